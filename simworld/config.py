@@ -46,7 +46,11 @@ def _describe(err: dict) -> str:
     msg = err.get("msg", "invalid value")
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
-    return f"'{key}' is {got!r}: {msg[0].lower() + msg[1:] if msg else msg}"
+    msg = msg[0].lower() + msg[1:] if msg else msg
+    if kind == "value_error" or isinstance(got, (dict, list)):
+        # a model-level check: its message already names the keys involved
+        return msg if not err.get("loc") else f"'{key}': {msg}"
+    return f"'{key}' is {got!r}: {msg}"
 
 
 def validate(model: type[M], data: Any, source: str) -> M:

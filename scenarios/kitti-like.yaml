@@ -1,0 +1,34 @@
+# kitti-like: a front pinhole camera 1.65 m above the road with KITTI's field of view
+# (~81 deg horizontal; 1240x376 keeps KITTI's 1242x375 aspect at multiples of 8), frames
+# every ~1 m along drives on the road graph (turns included; `sequence` in meta.json),
+# 100 m north-up satellite tiles (512 px at KITTI's 0.195829 m/px) centred near the camera.
+# test_same holds disjoint stretches of the same drives' towns; test_cross unseen towns.
+name: kitti-like
+seed: 0
+towns:
+  same_area:
+    - {style: suburb, size_m: 360, lane_density: 0.3}
+    - {style: downtown, size_m: 320, lane_density: 0.3}
+  cross_area:
+    - {style: village, size_m: 320, lane_density: 0.3}
+splits: {train: 3000, val: 300, test_same: 600, test_cross: 600}
+split_layout: {cell_m: 60.0, val_share: 0.1, test_share: 0.2}
+ground:
+  model: pinhole
+  width: 1240
+  height: 376
+  hfov_deg: 81.4
+  height_m: 1.65
+  placement: road
+  sampling: trajectory
+  frame_spacing_m: 1.0
+  frames_per_sequence: 200
+  clearance_m: 0.3
+satellite:
+  size: 512
+  mpp: 0.195829
+  position: near_center
+  center_jitter_m: 2.0
+  semi_positives: false
+transients: {probability: 0.5}
+render: {backend: mujoco}

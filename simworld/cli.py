@@ -1,0 +1,113 @@
+"""`simworld` command line (SPEC section 4): generate, verify, export, preview.
+
+Every subcommand validates its inputs before doing work and exits 2 with one sentence naming
+the bad input (no traceback) on user errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="simworld", description="Procedural towns rendered into "
+                                "paired ground/satellite views with exact ground truth.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    g = sub.add_parser("generate", help="generate a dataset from a scenario",
+                       description="Generate a SPEC dataset from a scenario YAML.")
+    g.add_argument("scenario", help="scenario YAML (e.g. scenarios/tiny.yaml)")
+    g.add_argument("--out", required=True, help="dataset folder to write")
+    g.add_argument("--workers", type=int, default=1, help="worker processes (bytes do not depend on it)")
+    g.add_argument("--resume", action="store_true", help="continue an interrupted dataset in --out")
+    g.add_argument("--limit", type=int, default=None,
+                   help="write only N of the scenario's samples (each equal to the full run's)")
+    g.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    g.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    v = sub.add_parser("verify", help="re-hash a dataset against its dataset.json",
+                       description="Re-hash every file against dataset.json; non-zero on mismatch.")
+    v.add_argument("dataset")
+
+    e = sub.add_parser("export", help="write a public dataset layout (VIGOR or KITTI)",
+                       description="Write the layout of a public dataset, readable by its usual loaders.")
+    e.add_argument("format", choices=["vigor", "kitti"])
+    e.add_argument("dataset")
+    e.add_argument("--out", required=True)
+
+    pv = sub.add_parser("preview", help="town overview and a few sample pairs as PNG",
+                        description="Write a town overview with sampled poses and a few "
+                                    "ground/satellite pairs with depth and labels as PNG.")
+    pv.add_argument("scenario")
+    pv.add_argument("--out", required=True)
+    pv.add_argument("--samples", type=int, default=4, help="pairs to show")
+    pv.add_argument("--seed", type=int, default=None)
+    return p
+
+
+def _generate(a) -> int:
+    from .generate import generate
+    doc = generate(a.scenario, a.out, workers=a.workers, resume=a.resume, limit=a.limit,
+                   seed=a.seed, progress=not a.quiet)
+    t = doc["_timing"]
+    n = sum(len(v) for v in doc["splits"].values())
+    print(f"wrote {a.out}: {n} samples ({t['rendered']} rendered, "
+          f"{t['samples_per_s']:.1f} samples/s), fingerprint {doc['fingerprint']}")
+    return 0
+
+
+def _verify(a) -> int:
+    from .dataset.verify import verify
+    problems = verify(a.dataset)
+    if problems:
+        for p in problems:
+            print(p, file=sys.stderr)
+        print(f"{a.dataset}: {len(problems)} problem(s).", file=sys.stderr)
+        return 1
+    print(f"{a.dataset}: ok")
+    return 0
+
+
+def _export(a) -> int:
+    if a.format == "vigor":
+        from .export.vigor import export_vigor as fn
+    else:
+        from .export.kitti import export_kitti as fn
+    fn(a.dataset, a.out)
+    print(f"wrote {a.format} layout to {a.out}")
+    return 0
+
+
+def _preview(a) -> int:
+    from .preview import preview
+    written = preview(a.scenario, a.out, samples=a.samples, seed=a.seed)
+    for p in written:
+        print(p)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    a = parser.parse_args(argv)
+    if a.command is None:
+        parser.print_help()
+        return 0
+    from .config import ConfigError
+    from .dataset.errors import DatasetError
+    try:
+        return {"generate": _generate, "verify": _verify, "export": _export,
+                "preview": _preview}[a.command](a)
+    except (ConfigError, DatasetError) as e:
+        msg = str(e)
+        print(f"simworld {a.command}: {msg}" if msg.endswith(".") else f"simworld {a.command}: {msg}.",
+              file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"simworld {a.command}: interrupted; rerun with --resume to continue.", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

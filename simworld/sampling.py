@@ -1,0 +1,317 @@
+"""Sample planning: which town, split, ground pose, satellite tiles and seeds every sample gets.
+
+The plan is computed once for the full scenario, before any rendering, and every sample draws
+from its own generator `SeedSequence([seed, split index, k])` (or, for trajectories, from its
+town's sequence generator), so a `--limit` run's samples equal the full run's and the number
+of workers cannot change a byte.
+
+- Splits: same-area towns are cut into square cells of `split_layout.cell_m`, each cell
+  assigned to train / val / test_same, so those splits cover disjoint places of the same towns
+  (for trajectories: disjoint stretches of the same drives). Cross-area towns are test_cross.
+- Ground poses stand in free space (roads and/or sidewalks, minus buildings, trunks and any
+  crown at camera height, grown by a clearance); vehicles of the ground capture that would
+  contain the camera are removed from that capture.
+- Satellite tiles: 'central_quarter' puts the true position uniformly in the tile's central
+  quarter (VIGOR) with three semi-positive neighbours; 'near_center' centres the tile on the
+  camera up to a jitter (KITTI).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import Point
+from shapely.geometry import box as sbox
+
+from .geometry import OrthoCamera, ground_T_world_cam
+from .scenario import CROSS_AREA_CITIES, SAME_AREA_CITIES, SPLITS, VIGOR_MPP, Scenario
+
+SPLIT_INDEX = {name: i for i, name in enumerate(SPLITS)}
+_CELL_STREAM, _SEQ_STREAM = 0x5CE11, 0x5E0
+
+
+@dataclass
+class TownSlot:
+    """A town of the scenario as the planner sees it."""
+    index: int                # position in the scenario's town list (same-area first)
+    area: str                 # 'same' or 'cross'
+    seed: int
+    vigor_city: str
+
+
+@dataclass
+class SamplePlan:
+    sample_id: str
+    split: str
+    town: int                              # index into the planner's towns
+    pose: tuple[float, float, float, float]  # x, y, z, yaw (radians)
+    sat_center: tuple[float, float]
+    sat_mpp: float
+    semi_centers: list[tuple[float, float]] = field(default_factory=list)
+    sequence: dict | None = None           # {"id": str, "index": int}
+    seed_words: tuple[int, ...] = ()       # SeedSequence words for appearance / transients
+
+    @property
+    def T_world_cam(self) -> np.ndarray:
+        return ground_T_world_cam(*self.pose)
+
+    def rng(self, stream: str) -> np.random.Generator:
+        """Independent generator per purpose ('appearance_ground', 'transients', ...)."""
+        words = [int(b) for b in stream.encode()]
+        return np.random.default_rng(np.random.SeedSequence([*self.seed_words, *words]))
+
+
+def town_slots(scenario: Scenario) -> list[TownSlot]:
+    """Same-area towns then cross-area towns, with seeds and VIGOR cities."""
+    out = []
+    entries = [("same", t) for t in scenario.towns.same_area] + \
+              [("cross", t) for t in scenario.towns.cross_area]
+    n_same = 0
+    for i, (area, t) in enumerate(entries):
+        seed = t.seed if t.seed is not None else scenario.seed * 1000 + i
+        cities = SAME_AREA_CITIES if area == "same" else CROSS_AREA_CITIES
+        k = i if area == "same" else i - n_same
+        out.append(TownSlot(i, area, int(seed), cities[k % len(cities)]))
+        n_same += area == "same"
+    return out
+
+
+def town_config(scenario: Scenario, index: int):
+    """The TownConfig of town `index` (the scenario entry without its seed)."""
+    from .town.config import TownConfig
+    entries = list(scenario.towns.same_area) + list(scenario.towns.cross_area)
+    return TownConfig(**entries[index].model_dump(exclude={"seed"}))
+
+
+# ------------------------------------------------------------------------------------ regions
+
+
+def split_regions(town, scenario: Scenario, index: int) -> dict[str, object]:
+    """{split: shapely region} for a same-area town: its cells dealt to train/val/test_same."""
+    lay = scenario.split_layout
+    xmin, ymin, xmax, ymax = town.bounds
+    nx = max(1, int(np.ceil((xmax - xmin) / lay.cell_m)))
+    ny = max(1, int(np.ceil((ymax - ymin) / lay.cell_m)))
+    rng = np.random.default_rng(np.random.SeedSequence([scenario.seed, _CELL_STREAM, index]))
+    p = np.array([1.0 - lay.val_share - lay.test_share, lay.val_share, lay.test_share])
+    labels = rng.choice(3, size=nx * ny, p=p)
+    # every split that asks for samples gets at least one cell
+    wanted = [scenario.splits.train > 0, scenario.splits.val > 0, scenario.splits.test_same > 0]
+    order = rng.permutation(nx * ny)
+    for s in range(3):
+        if wanted[s] and not np.any(labels == s) and nx * ny >= 3:
+            for c in order:
+                if np.sum(labels == labels[c]) > 1:
+                    labels[c] = s
+                    break
+    cells: dict[str, list] = {"train": [], "val": [], "test_same": []}
+    for c, lab in enumerate(labels):
+        i, j = c % nx, c // nx
+        x0, y0 = xmin + i * lay.cell_m, ymin + j * lay.cell_m
+        cells[("train", "val", "test_same")[lab]].append(
+            sbox(x0, y0, min(x0 + lay.cell_m, xmax), min(y0 + lay.cell_m, ymax)))
+    return {k: shapely.union_all(v) if v else shapely.Polygon() for k, v in cells.items()}
+
+
+def camera_free_space(town, scenario: Scenario):
+    """Where a ground camera may stand in `town` (shapely), before split cells."""
+    g = scenario.ground
+    kind = {"sidewalk": "developed", "road": "road", "both": "street"}[g.placement]
+    free = town.free_space(kind, clearance=g.clearance_m)
+    # crowns reaching camera height are obstacles too (a camera inside a crown sees leaves)
+    crowns = []
+    for t in town.trees:
+        z_cam = t.z + g.height_m
+        bottom, top = t.z + t.trunk_h, t.z + t.trunk_h + t.crown_h
+        if bottom - 0.5 <= z_cam + g.height_jitter_m and z_cam - g.height_jitter_m <= top + 0.5:
+            crowns.append(Point(t.x, t.y).buffer(t.crown_r + g.clearance_m, quad_segs=4))
+    if crowns:
+        free = free.difference(shapely.union_all(crowns))
+    return free
+
+
+def _uniform_in(region, rng: np.random.Generator, tries: int = 2000) -> tuple[float, float]:
+    """A uniform point in a shapely region by rejection from its bounding box."""
+    xmin, ymin, xmax, ymax = region.bounds
+    for _ in range(tries // 50):
+        pts = rng.uniform([xmin, ymin], [xmax, ymax], size=(50, 2))
+        inside = shapely.contains_xy(region, pts[:, 0], pts[:, 1])
+        if inside.any():
+            return tuple(float(v) for v in pts[int(np.argmax(inside))])
+    raise RuntimeError("could not place a ground pose: the free region is too small")
+
+
+# ------------------------------------------------------------------------------------ tiles
+
+
+def satellite_tiles(scenario: Scenario, xy, mpp: float, rng: np.random.Generator):
+    """(tile centre, semi-positive centres) for a camera at world xy."""
+    sat = scenario.satellite
+    S = sat.size
+    x, y = xy
+    if sat.position == "central_quarter":
+        # uniform pixel offset strictly inside the central quarter: |du|, |dv| < S/4
+        du, dv = rng.uniform(-S / 4, S / 4, size=2) * (1 - 1e-6)
+        cx, cy = x - du * mpp, y + dv * mpp
+    else:
+        j = rng.uniform(-1.0, 1.0, size=2) * sat.center_jitter_m
+        cx, cy = x + j[0], y + j[1]
+    semis = []
+    if sat.semi_positives:
+        # VIGOR semi-positives: the neighbour tiles half a tile over towards the position
+        half = S / 2 * mpp
+        sx = 1.0 if x >= cx else -1.0
+        sy = 1.0 if y >= cy else -1.0
+        semis = [(cx + sx * half, cy), (cx, cy + sy * half), (cx + sx * half, cy + sy * half)]
+    return (float(cx), float(cy)), [(float(a), float(b)) for a, b in semis]
+
+
+# ------------------------------------------------------------------------------------ plans
+
+
+def _tile_mpp(scenario: Scenario, slot: TownSlot) -> float:
+    m = scenario.satellite.mpp
+    return VIGOR_MPP[slot.vigor_city] if m == "vigor" else float(m)
+
+
+def _split_towns(slots: list[TownSlot], split: str) -> list[TownSlot]:
+    return [s for s in slots if (s.area == "cross") == (split == "test_cross")]
+
+
+def _camera_z(town, scenario, x, y, rng) -> float:
+    g = scenario.ground
+    jitter = rng.uniform(-1, 1) * g.height_jitter_m if g.height_jitter_m else 0.0
+    return float(town.ground_height(np.array([x]), np.array([y]))[0] + g.height_m + jitter)
+
+
+def plan_random(scenario: Scenario, slots: list[TownSlot], towns: list, split: str,
+                regions: dict[int, dict]) -> list[SamplePlan]:
+    """Independent poses: sample k uses town k mod n of the split and its own generator."""
+    n = getattr(scenario.splits, split)
+    cands = _split_towns(slots, split)
+    plans = []
+    for k in range(n):
+        slot = cands[k % len(cands)]
+        town = towns[slot.index]
+        words = (scenario.seed, SPLIT_INDEX[split], k)
+        rng = np.random.default_rng(np.random.SeedSequence(list(words)))
+        region = regions[slot.index][split]
+        x, y = _uniform_in(region, rng)
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        z = _camera_z(town, scenario, x, y, rng)
+        mpp = _tile_mpp(scenario, slot)
+        center, semis = satellite_tiles(scenario, (x, y), mpp, rng)
+        plans.append(SamplePlan(f"{split}_{k:06d}", split, slot.index, (x, y, z, yaw), center, mpp,
+                                semis, None, words))
+    return plans
+
+
+def plan_trajectories(scenario: Scenario, slots: list[TownSlot], towns: list,
+                      regions: dict[int, dict]) -> dict[str, list[SamplePlan]]:
+    """Frames along drives on the road graph, frame_spacing_m apart. Drives are generated per
+    town from its own generator until every split has its quota; a frame belongs to the split
+    of the cell it stands in, so splits are disjoint stretches of the same drives."""
+    g = scenario.ground
+    need = {s: getattr(scenario.splits, s) for s in SPLITS}
+    out: dict[str, list[SamplePlan]] = {s: [] for s in SPLITS}
+    for area_splits, area in ((("train", "val", "test_same"), "same"), (("test_cross",), "cross")):
+        area_slots = [s for s in slots if s.area == area]
+        if not area_slots or not any(need[s] for s in area_splits):
+            continue
+        rngs = {s.index: np.random.default_rng(np.random.SeedSequence(
+            [scenario.seed, _SEQ_STREAM, s.index])) for s in area_slots}
+        counters = {s.index: 0 for s in area_slots}
+        attempts = 0
+        while any(len(out[s]) < need[s] for s in area_splits):
+            attempts += 1
+            if attempts > 2000:
+                short = [s for s in area_splits if len(out[s]) < need[s]]
+                raise RuntimeError(f"the towns' drives cannot fill splits {short}: enlarge the "
+                                   "towns or lower the split sizes")
+            slot = area_slots[(attempts - 1) % len(area_slots)]
+            town, rng = towns[slot.index], rngs[slot.index]
+            pts, yaws = town.random_route(rng, g.frames_per_sequence * g.frame_spacing_m,
+                                          g.frame_spacing_m)
+            seq_no = counters[slot.index]
+            counters[slot.index] += 1
+            seq_id = f"{town.town_id}_d{seq_no:03d}"
+            free = regions[slot.index]["free"]
+            ok = shapely.contains_xy(free, pts[:, 0], pts[:, 1])
+            for fi, ((x, y), yaw) in enumerate(zip(pts, yaws)):
+                if not ok[fi]:
+                    continue
+                split = "test_cross" if area == "cross" else next(
+                    (s for s in area_splits if shapely.contains_xy(regions[slot.index][s], x, y)),
+                    None)
+                if split is None or len(out[split]) >= need[split]:
+                    continue
+                k = len(out[split])
+                words = (scenario.seed, SPLIT_INDEX[split], k)
+                srng = np.random.default_rng(np.random.SeedSequence(list(words)))
+                z = _camera_z(town, scenario, float(x), float(y), srng)
+                mpp = _tile_mpp(scenario, slot)
+                center, semis = satellite_tiles(scenario, (float(x), float(y)), mpp, srng)
+                out[split].append(SamplePlan(
+                    f"{split}_{k:06d}", split, slot.index, (float(x), float(y), z, float(yaw)),
+                    center, mpp, semis, {"id": seq_id, "index": fi}, words))
+    return out
+
+
+def plan_scenario(scenario: Scenario, towns: list) -> dict[str, list[SamplePlan]]:
+    """{split: [SamplePlan]} for the full scenario; `towns` are built in town_slots order."""
+    slots = town_slots(scenario)
+    regions: dict[int, dict] = {}
+    for slot in slots:
+        town = towns[slot.index]
+        free = camera_free_space(town, scenario)
+        if slot.area == "same":
+            cells = split_regions(town, scenario, slot.index)
+            regions[slot.index] = {s: free.intersection(c) for s, c in cells.items()}
+        else:
+            regions[slot.index] = {"test_cross": free}
+        regions[slot.index]["free"] = free
+        for r in regions[slot.index].values():
+            shapely.prepare(r)
+    if scenario.ground.sampling == "trajectory":
+        return plan_trajectories(scenario, slots, towns, regions)
+    return {s: plan_random(scenario, slots, towns, s, regions) if getattr(scenario.splits, s) else []
+            for s in SPLITS}
+
+
+def limit_plan(plans: dict[str, list[SamplePlan]], limit: int | None) -> dict[str, list[SamplePlan]]:
+    """SPEC `--limit N`: N of the scenario's samples spread over the splits, at least one in
+    each (non-empty) split while N allows, the rest in proportion; always each split's first."""
+    if limit is None:
+        return plans
+    sizes = {s: len(p) for s, p in plans.items()}
+    total = sum(sizes.values())
+    if limit >= total:
+        return plans
+    take = {s: 0 for s in plans}
+    nonempty = [s for s in SPLITS if sizes.get(s)]
+    for s in nonempty[:limit]:
+        take[s] = 1
+    left = limit - sum(take.values())
+    while left > 0:
+        # largest remaining share first; ties by split order (deterministic)
+        s = max(nonempty, key=lambda s: (sizes[s] * limit / total - take[s], -SPLITS.index(s))
+                if take[s] < sizes[s] else (-1e9, 0))
+        take[s] += 1
+        left -= 1
+    return {s: p[:take[s]] for s, p in plans.items()}
+
+
+def ortho_for(plan: SamplePlan, size: int, center=None) -> OrthoCamera:
+    c = plan.sat_center if center is None else center
+    return OrthoCamera(size, plan.sat_mpp, (float(c[0]), float(c[1])))
+
+
+def position_pixel(plan: SamplePlan, size: int) -> np.ndarray:
+    """The true position's pixel in the sample's satellite tile."""
+    return ortho_for(plan, size).project(np.array(plan.pose[:2]))
+
+
+__all__ = ["SamplePlan", "TownSlot", "town_slots", "town_config", "plan_scenario", "limit_plan",
+           "ortho_for", "position_pixel"]

@@ -1,0 +1,137 @@
+"""Scenario files (scenarios/*.yaml): what a dataset is made of, validated strictly at load.
+
+A scenario names the towns (same-area towns shared by train/val/test_same, cross-area towns
+for test_cross), the ground and satellite cameras, the appearance gap between the views, the
+transient vehicles, the render backend and how many samples each split gets. Everything else
+(every random draw) follows from (scenario, seed).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from .config import ConfigError, StrictModel, load_config
+from .render.appearance import AppearanceConfig
+from .town.config import TownConfig
+
+SPLITS = ("train", "val", "test_same", "test_cross")
+
+# VIGOR's four cities and the metres per pixel its loaders hard-code at 640 px
+# (../shared/notes/peer-layouts.md). Same-area towns map to the first two, cross-area to the rest.
+VIGOR_MPP = {"NewYork": 0.113248, "Seattle": 0.100817, "SanFrancisco": 0.118141, "Chicago": 0.111262}
+SAME_AREA_CITIES = ("NewYork", "Seattle")
+CROSS_AREA_CITIES = ("SanFrancisco", "Chicago")
+
+
+class TownEntry(TownConfig):
+    """A town of the scenario: TownConfig plus an optional fixed seed (default: derived from
+    the scenario seed and the town's position in the list, so `--seed` changes every town)."""
+    seed: int | None = Field(None, ge=0)
+
+
+class GroundCameraConfig(StrictModel):
+    model: Literal["pinhole", "equirect"] = "equirect"
+    width: int = Field(512, ge=16, le=8192)
+    height: int = Field(256, ge=8, le=4096)
+    hfov_deg: float = Field(81.0, gt=10.0, lt=170.0)   # pinhole only
+    height_m: float = Field(2.5, gt=0.3, le=20.0)      # camera centre above the ground surface
+    height_jitter_m: float = Field(0.0, ge=0.0, le=1.0)
+    # where ground poses are drawn: on sidewalks/plazas, on roads, or both
+    placement: Literal["sidewalk", "road", "both"] = "both"
+    # 'random': independent poses; 'trajectory': frames along driving trajectories (kitti-like)
+    sampling: Literal["random", "trajectory"] = "random"
+    frame_spacing_m: float = Field(1.0, gt=0.1, le=20.0)   # trajectory sampling only
+    frames_per_sequence: int = Field(50, ge=2, le=100000)  # trajectory sampling only
+    clearance_m: float = Field(0.6, ge=0.0, le=5.0)  # min distance to buildings, trees, vehicles
+
+    @model_validator(mode="after")
+    def _shape(self):
+        if self.width % 8 or self.height % 8:
+            raise ValueError(f"ground image size {self.width}x{self.height} must be multiples of 8")
+        if self.model == "equirect" and self.width != 2 * self.height:
+            raise ValueError(f"an equirect ground image needs width = 2 x height, "
+                             f"got {self.width}x{self.height}")
+        return self
+
+
+class SatelliteConfig(StrictModel):
+    size: int = Field(640, ge=16, le=8192)
+    # metres per pixel: a number, or 'vigor' for the town's VIGOR city value (export-ready)
+    mpp: float | Literal["vigor"] = "vigor"
+    # 'central_quarter': true position uniform in the central quarter (VIGOR);
+    # 'near_center': tile centred on the camera up to center_jitter_m away (KITTI)
+    position: Literal["central_quarter", "near_center"] = "central_quarter"
+    center_jitter_m: float = Field(0.0, ge=0.0, le=50.0)
+    semi_positives: bool = True   # VIGOR's three semi-positive neighbour tiles (RGB)
+
+    @model_validator(mode="after")
+    def _shape(self):
+        if self.size % 8:
+            raise ValueError(f"satellite size {self.size} must be a multiple of 8")
+        if isinstance(self.mpp, float) and not (0.01 <= self.mpp <= 5.0):
+            raise ValueError(f"satellite mpp {self.mpp} must lie in [0.01, 5.0]")
+        return self
+
+
+class TransientConfig(StrictModel):
+    probability: float = Field(0.5, ge=0.0, le=1.0)  # chance a vehicle differs in the ground capture
+
+
+class RenderConfig(StrictModel):
+    backend: Literal["mujoco", "pyrender"] = "mujoco"
+
+
+class SplitSizes(StrictModel):
+    train: int = Field(ge=0)
+    val: int = Field(ge=0)
+    test_same: int = Field(ge=0)
+    test_cross: int = Field(ge=0)
+
+
+class TownsConfig(StrictModel):
+    same_area: list[TownEntry] = Field(min_length=1)
+    cross_area: list[TownEntry] = Field(default_factory=list)
+
+
+class SplitLayoutConfig(StrictModel):
+    """How same-area towns are cut into disjoint places for train / val / test_same."""
+    cell_m: float = Field(40.0, ge=5.0, le=1000.0)   # side of the square cells assigned to splits
+    val_share: float = Field(0.15, ge=0.0, lt=1.0)
+    test_share: float = Field(0.2, ge=0.0, lt=1.0)
+
+
+class Scenario(StrictModel):
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
+    seed: int = Field(0, ge=0)
+    towns: TownsConfig
+    splits: SplitSizes
+    split_layout: SplitLayoutConfig = Field(default_factory=SplitLayoutConfig)
+    ground: GroundCameraConfig = Field(default_factory=GroundCameraConfig)
+    satellite: SatelliteConfig = Field(default_factory=SatelliteConfig)
+    appearance: AppearanceConfig = Field(default_factory=AppearanceConfig)
+    transients: TransientConfig = Field(default_factory=TransientConfig)
+    render: RenderConfig = Field(default_factory=RenderConfig)
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.splits.test_cross > 0 and not self.towns.cross_area:
+            raise ValueError("splits.test_cross > 0 needs at least one town under towns.cross_area")
+        if self.split_layout.val_share + self.split_layout.test_share >= 1.0:
+            raise ValueError("split_layout.val_share + test_share must stay below 1")
+        return self
+
+    def resolved(self) -> dict:
+        """The fully resolved scenario (every default filled in), as stored in dataset.json."""
+        return self.model_dump(mode="json")
+
+
+def load_scenario(path: str | Path, seed: int | None = None) -> Scenario:
+    """Read and validate a scenario; `seed` overrides its seed (the CLI's --seed)."""
+    overrides = {"seed": seed} if seed is not None else None
+    return load_config(Scenario, path, overrides)
+
+
+__all__ = ["Scenario", "load_scenario", "ConfigError", "SPLITS", "VIGOR_MPP"]
