@@ -93,10 +93,27 @@ def make_jobs(scenario: Scenario, towns: list, plans: dict[str, list[SamplePlan]
 # ------------------------------------------------------------------------------------ rendering
 
 
+@dataclass
+class RenderScene:
+    """What a worker renders for one town: the static scene with every vehicle of the settled
+    pool (so re-drawn captures never rebuild the renderer) and the satellite capture's set."""
+    scene: object
+    satellite_vehicles: list[SceneObject]
+
+
+def render_scene(town) -> RenderScene:
+    from .town.vehicles import vehicle_object
+    pool = [vehicle_object(s, s) for s in town.vehicle_pool if s.settled]
+    sat = town.scene.transient_objects
+    sat_ids = {o.instance_id for o in sat}
+    every = sat + [o for o in pool if o.instance_id not in sat_ids]
+    return RenderScene(town.scene.with_transients(every), sat)
+
+
 class SampleRenderer:
     """Renders jobs into SampleData; keeps one renderer per town (built on first use)."""
 
-    def __init__(self, scenario: Scenario, scenes: dict[str, object]):
+    def __init__(self, scenario: Scenario, scenes: dict[str, RenderScene]):
         self.scenario = scenario
         self.scenes = scenes
         self._renderers: dict[str, object] = {}
@@ -108,7 +125,8 @@ class SampleRenderer:
             s = self.scenario
             size = max(s.ground.width, s.ground.height, s.satellite.size, s.ground.width // 4 + 2)
             opts = RenderOptions(max_width=max(size, 64), max_height=max(size, 64))
-            self._renderers[town_id] = make_renderer(self.scenes[town_id], s.render.backend, opts)
+            self._renderers[town_id] = make_renderer(self.scenes[town_id].scene, s.render.backend,
+                                                     opts)
         return self._renderers[town_id]
 
     def close(self):
@@ -129,7 +147,7 @@ class SampleRenderer:
             g = r.render_pinhole(self.camera, p.T_world_cam, app_g)
         else:
             g = r.render_equirect(self.camera, p.T_world_cam, app_g)
-        r.reset_transients()
+        r.set_transients(self.scenes[job.town_id].satellite_vehicles)
         sat_cam = ortho_for(p, s.satellite.size)
         sv = r.render_ortho(sat_cam, app_s)
         semis = [r.render_ortho(ortho_for(p, s.satellite.size, c), app_s).rgb for c in p.semi_centers]
@@ -202,7 +220,7 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
                dynamic_ncols=True)
     t1 = time.perf_counter()
     if workers == 1 or len(todo) <= 1:
-        renderer = SampleRenderer(scenario, {t.town_id: t.scene for t in towns})
+        renderer = SampleRenderer(scenario, {t.town_id: render_scene(t) for t in towns})
         try:
             for job in todo:
                 writer.write_sample(renderer.render(job))
@@ -213,7 +231,7 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
         # spawn: GL contexts and EGL displays must never cross a fork
         ctx = mp.get_context("spawn")
         needed = {j.town_id for j in todo}
-        scenes = {t.town_id: t.scene for t in towns if t.town_id in needed}
+        scenes = {t.town_id: render_scene(t) for t in towns if t.town_id in needed}
         with ctx.Pool(workers, initializer=_worker_init,
                       initargs=(resolved, scenes, str(out))) as pool:
             for _ in pool.imap_unordered(_worker_run, todo, chunksize=1):

@@ -113,14 +113,14 @@ def legend() -> str:
 
 def preview(scenario_path, out, samples: int = 4, seed: int | None = None) -> list[Path]:
     """Write overview_<town>.png for every town and pair_<sample>.png for a few samples."""
-    from .generate import SampleRenderer, build_towns, make_jobs
+    from .generate import SampleRenderer, build_towns, make_jobs, render_scene
     scenario = load_scenario(scenario_path, seed)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     towns = build_towns(scenario, progress=False)
     plans = plan_scenario(scenario, towns)
     written = []
-    sr = SampleRenderer(scenario, {t.town_id: t.scene for t in towns})
+    sr = SampleRenderer(scenario, {t.town_id: render_scene(t) for t in towns})
     try:
         all_plans = [p for s in SPLITS for p in plans[s]]
         from .render import RenderOptions, make_renderer
