@@ -59,8 +59,9 @@ def build_towns(scenario: Scenario, progress: bool = True) -> list:
 
 def _ground_vehicles(town, plan: SamplePlan, probability: float):
     """The ground capture's vehicles and how they differ from the satellite capture's."""
-    from .town.build import draw_transients
     from shapely import contains_xy
+
+    from .town.build import differing_transients, draw_transients
 
     drawn = draw_transients(town, plan.rng("transients"), probability)
     x, y = plan.pose[0], plan.pose[1]
@@ -69,12 +70,11 @@ def _ground_vehicles(town, plan: SamplePlan, probability: float):
         fp = town.vehicle_footprints([o], margin=_CAMERA_VEHICLE_MARGIN_M)
         if not contains_xy(fp, x, y):
             kept.append(o)
-    sat = {o.instance_id: o for o in town.scene.transient_objects}
     transients = [{"instance": o.instance_id, "class": VEHICLE, "T_world_obj": o.T_world_obj}
-                  for o in kept if o.instance_id not in sat
-                  or not np.array_equal(sat[o.instance_id].T_world_obj, o.T_world_obj)]
+                  for o in differing_transients(town, kept)]
     present = {o.instance_id for o in kept}
-    removed = sorted(i for i in sat if i not in present)
+    removed = sorted(o.instance_id for o in town.scene.transient_objects
+                     if o.instance_id not in present)
     return kept, transients, removed
 
 
@@ -102,8 +102,7 @@ class RenderScene:
 
 
 def render_scene(town) -> RenderScene:
-    from .town.vehicles import vehicle_object
-    pool = [vehicle_object(s, s) for s in town.vehicle_pool if s.settled]
+    pool = [s.scene_object(town.config.textures) for s in town.vehicle_pool if s.settled]
     sat = town.scene.transient_objects
     sat_ids = {o.instance_id for o in sat}
     every = sat + [o for o in pool if o.instance_id not in sat_ids]

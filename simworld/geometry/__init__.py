@@ -30,6 +30,7 @@ from .poses import (
     wrap_rad,
     yaw_from_R_world_cam,
     yaw_to_R_world_cam,
+    yaw_to_R_world_obj,
 )
 
 __all__ = [name for name in dir() if not name.startswith("_")]

@@ -31,6 +31,12 @@ def ground_T_world_cam(x: float, y: float, z: float, yaw: float) -> np.ndarray:
     return T
 
 
+def yaw_to_R_world_obj(yaw) -> np.ndarray:
+    """Rotation (3, 3) of an object (x forward, y left, z up) turned by yaw (radians) about z."""
+    c, s = float(np.cos(yaw)), float(np.sin(yaw))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def yaw_from_R_world_cam(R) -> float:
     """Yaw (radians) of a camera's optical axis projected on the ground plane."""
     fwd = np.asarray(R)[:3, 2]

@@ -1,0 +1,40 @@
+"""town.json and the settled MJCF beside a town's scene.usdc (atomic writes)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+
+def _atomic_write_text(path: Path, text: str) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def write_town_json(town, path) -> Path:
+    """town.layout as compact, key-order-stable JSON."""
+    return _atomic_write_text(Path(path), town_json_bytes(town).decode("utf-8"))
+
+
+def write_mjcf(town, path) -> Path:
+    """The settled MuJoCo model (spec.to_xml()), e.g. towns/TOWN_ID/vehicles.xml."""
+    return _atomic_write_text(Path(path), town.mjcf)
+
+
+MJCF_NAME = "vehicles.mjcf.xml"
+
+
+def town_json_bytes(town) -> bytes:
+    return (json.dumps(town.layout, separators=(",", ":")) + "\n").encode("utf-8")
+
+
+def town_files(town) -> dict[str, bytes]:
+    """{file name: bytes} of a town's folder: scene.usdc, town.json and the settled MJCF."""
+    from ..export.usd import scene_usd_bytes
+    return {"scene.usdc": scene_usd_bytes(town.scene), "town.json": town_json_bytes(town),
+            MJCF_NAME: town.mjcf.encode("utf-8")}

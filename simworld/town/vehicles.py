@@ -1,0 +1,265 @@
+"""Vehicles: a few car models (body + cabin + wheels), the pool of parking / lane slots, the
+satellite capture's vehicles, and re-drawing a ground capture's vehicles from the pool.
+
+Vehicle frame: origin at the centre of the wheels' ground contact, x forward, y left, z up.
+Each slot owns one vehicle identity (model, colour, instance id = VEHICLE_ID_BASE-relative);
+a car moved between captures keeps its identity, so moves go only to slots of its own model,
+whose settled pose for that very model the physics pass computed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+
+from ..classes import VEHICLE
+from ..geometry import yaw_to_R_world_obj
+from ..scene import SceneObject
+from .meshutil import MeshBuilder, box, oriented_rect
+from .roads import RoadNetwork, offset_polyline
+
+
+BODY_UV, GLASS_UV, TYRE_UV = (1 / 6, 0.5), (0.5, 0.5), (5 / 6, 0.5)
+
+
+def car_texture(rgb) -> np.ndarray:
+    """(8, 24, 3): body colour | glass | tyre, one third each (see *_UV)."""
+    img = np.zeros((8, 24, 3), np.uint8)
+    img[:, :8] = np.round(np.asarray(rgb) * 255)
+    img[:, 8:16] = (40, 52, 66)
+    img[:, 16:] = (22, 22, 24)
+    return img
+
+
+@dataclass(frozen=True)
+class CarModel:
+    name: str
+    length: float
+    width: float
+    body_z: tuple[float, float]    # body box bottom, top
+    cabin_len: float
+    cabin_top: float
+    wheel_r: float = 0.32
+
+    def boxes(self) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+        """(lo, hi) of the collision/visual boxes: body, cabin, 4 wheels (vehicle frame)."""
+        L, W = self.length, self.width
+        out = [((-L / 2, -W / 2, self.body_z[0]), (L / 2, W / 2, self.body_z[1]))]
+        cx = -0.08 * L
+        out.append(((cx - self.cabin_len / 2, -W / 2 + 0.09, self.body_z[1] - 0.01),
+                    (cx + self.cabin_len / 2, W / 2 - 0.09, self.cabin_top)))
+        ax = L / 2 - 0.85
+        r = self.wheel_r
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                y_out = sy * (W / 2 - 0.03)
+                y_in = sy * (W / 2 - 0.25)
+                out.append(((sx * ax - r, min(y_out, y_in), 0.0), (sx * ax + r, max(y_out, y_in), 2 * r)))
+        return out
+
+    def mesh(self):
+        """(vertices, faces, texcoords): texcoords pick body / glass / tyre in car_texture."""
+        mb = MeshBuilder()
+        for k, (lo, hi) in enumerate(self.boxes()):
+            if k == 0:
+                box(mb, lo, hi, uv=BODY_UV)
+            elif k == 1:   # cabin: glass all round, painted roof; its floor would hide in the body
+                box(mb, lo, hi, bottom=False, uv=GLASS_UV, uv_top=BODY_UV)
+            else:
+                box(mb, lo, hi, uv=TYRE_UV)
+        return mb.build()
+
+
+CAR_MODELS: tuple[CarModel, ...] = (
+    CarModel("compact", 3.9, 1.72, (0.30, 0.95), 2.0, 1.45),
+    CarModel("sedan", 4.6, 1.82, (0.32, 1.00), 2.4, 1.47),
+    CarModel("van", 5.0, 2.00, (0.34, 1.25), 3.3, 1.95),
+)
+MODEL_P = (0.35, 0.45, 0.20)
+CAR_COLOURS = ((0.85, 0.85, 0.86), (0.08, 0.08, 0.09), (0.55, 0.56, 0.58), (0.60, 0.08, 0.07),
+               (0.10, 0.18, 0.45), (0.80, 0.70, 0.30), (0.20, 0.35, 0.22), (0.92, 0.92, 0.90))
+
+
+@dataclass
+class VehicleSlot:
+    slot_id: int
+    kind: str                   # 'parking' or 'lane'
+    x: float
+    y: float
+    yaw: float                  # radians, vehicle forward
+    model: int                  # index into CAR_MODELS (the slot identity's model)
+    rgb: tuple[float, float, float]
+    instance_id: int            # the slot identity's instance id
+    T_world_obj: np.ndarray = field(default_factory=lambda: np.eye(4))   # settled pose
+    settled: bool = False
+    colour: int = 0             # index into CAR_COLOURS (texture car_<colour>)
+
+    @property
+    def name(self) -> str:
+        return f"vehicle_{self.slot_id:04d}"
+
+    def scene_object(self, textured: bool = False) -> SceneObject:
+        """This slot's own vehicle (mesh of its model, its colour) at its settled pose."""
+        return vehicle_object(self, self, textured)
+
+
+def footprint(x, y, yaw, model: CarModel, margin: float = 0.0):
+    return oriented_rect(x, y, yaw, model.length + 2 * margin, model.width + 2 * margin)
+
+
+def plan_slots(net: RoadNetwork, parking_lots, obstacles, rng: np.random.Generator,
+               max_slots: int) -> list[tuple[str, float, float, float, int]]:
+    """Candidate (kind, x, y, yaw, model) slots that never overlap each other, buildings or
+    trunks (`obstacles`), nor leave the road / lot surface."""
+    road_in = net.road.buffer(-0.15)
+    shapely.prepare(road_in)
+    shapely.prepare(obstacles)
+    nodes = net.nodes
+    deg = net.degree()
+    junction = nodes[deg >= 3]
+    cands = []
+
+    def along(poly, spacing, kind, jitter):
+        seg = np.diff(poly, axis=0)
+        sl = np.linalg.norm(seg, axis=1)
+        cum = np.concatenate([[0], np.cumsum(sl)])
+        s = rng.uniform(4, 4 + spacing[1])
+        while s < cum[-1] - 4:
+            k = min(np.searchsorted(cum, s, side="right") - 1, len(seg) - 1)
+            p = poly[k] + seg[k] * (s - cum[k]) / max(sl[k], 1e-9)
+            yaw = float(np.arctan2(seg[k][1], seg[k][0]))
+            cands.append((kind, float(p[0]), float(p[1]), yaw, int(rng.choice(len(CAR_MODELS), p=MODEL_P))))
+            s += rng.uniform(*spacing) + (rng.uniform(0, jitter) if jitter else 0.0)
+
+    for lane in net.lanes:
+        along(lane.polyline, (16.0, 34.0), "lane", 0.0)
+        e = net.edges[lane.edge]
+        if e.parking:
+            # parking lane on the right of this direction: shift from the lane by the difference
+            q = offset_polyline(lane.polyline, e.parking_offset - e.lane_offset)
+            along(q, (6.2, 7.0), "parking", 3.0)
+    for lot in parking_lots:
+        cands += _lot_slots(lot, rng)
+    keep = []
+    polys = []
+    for kind, x, y, yaw, m in cands:
+        model = CAR_MODELS[m]
+        fp = footprint(x, y, yaw, model, 0.25)
+        if kind == "lane":
+            if len(junction) and np.min(np.hypot(*(junction - (x, y)).T)) < 16.0:
+                continue
+            if not road_in.contains(fp):
+                continue
+        elif kind == "parking" and not any(lot.contains(fp) for lot in parking_lots) \
+                and not road_in.contains(fp):
+            continue
+        if obstacles.intersects(fp.buffer(0.3)):
+            continue
+        if polys and shapely.intersects(fp, np.array(polys, dtype=object)).any():
+            continue
+        keep.append((kind, x, y, yaw, m))
+        polys.append(fp)
+    if len(keep) > max_slots:
+        idx = np.sort(rng.choice(len(keep), max_slots, replace=False))
+        keep = [keep[i] for i in idx]
+    return keep
+
+
+def _lot_slots(lot, rng):
+    """Double rows of perpendicular stalls (2.7 x 5.4 m) with 6 m aisles across a lot."""
+    from .parcels import _axis
+    c, u, L, W = _axis(lot)
+    n = np.array([-u[1], u[0]])
+    out = []
+    pitch = 2 * 5.4 + 6.0
+    inner = lot.buffer(-0.4)
+    for r in np.arange(-W / 2 + 2.9, W / 2 - 2.5, pitch):
+        for side, off in ((1.0, 0.0), (-1.0, 5.4)):
+            row = r + off
+            for a in np.arange(-L / 2 + 1.6, L / 2 - 1.4, 2.7):
+                p = c + u * a + n * row
+                yaw = float(np.arctan2(n[1], n[0])) + (0.0 if side > 0 else np.pi)
+                if inner.contains(shapely.Point(p).buffer(2.2)):
+                    out.append(("parking", float(p[0]), float(p[1]), yaw,
+                                int(rng.choice(len(CAR_MODELS), p=MODEL_P))))
+    return out
+
+
+def make_slots(cands, id_base: int, rng) -> list[VehicleSlot]:
+    slots = []
+    for k, (kind, x, y, yaw, m) in enumerate(cands):
+        c = int(rng.integers(len(CAR_COLOURS)))
+        slots.append(VehicleSlot(k, kind, x, y, yaw, m, CAR_COLOURS[c], id_base + k, colour=c))
+    return slots
+
+
+def initial_pose(slot: VehicleSlot, z: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = yaw_to_R_world_obj(slot.yaw)
+    T[:3, 3] = (slot.x, slot.y, z)
+    return T
+
+
+_MESHES: dict[int, tuple] = {}
+
+
+def vehicle_object(identity: VehicleSlot, at: VehicleSlot, textured: bool = False) -> SceneObject:
+    """The SceneObject of vehicle `identity` standing in slot `at` (same model); textured
+    ones use the scene texture car_<colour> (see car_texture)."""
+    if identity.model not in _MESHES:
+        _MESHES[identity.model] = CAR_MODELS[identity.model].mesh()
+    v, f, uv = _MESHES[identity.model]
+    return SceneObject(identity.name, VEHICLE, identity.instance_id, v.copy(), f.copy(),
+                       rgb=identity.rgb, texture=f"car_{identity.colour}" if textured else None,
+                       texcoords=uv.copy() if textured else None,
+                       T_world_obj=at.T_world_obj.copy())
+
+
+def satellite_occupancy(slots: list[VehicleSlot], parking_density: float, lane_density: float,
+                        rng) -> list[int]:
+    """Slot ids occupied (by their own identity) in the satellite capture."""
+    occ = []
+    for s in slots:
+        if not s.settled:
+            continue
+        p = parking_density if s.kind == "parking" else lane_density
+        if rng.random() < p:
+            occ.append(s.slot_id)
+    return occ
+
+
+def redraw(slots: list[VehicleSlot], satellite: list[int], rng, probability: float,
+           parking_density: float, lane_density: float) -> list[tuple[int, int]]:
+    """(identity slot id, slot id it stands in) for a ground capture; see draw_transients."""
+    usable = [s for s in slots if s.settled]
+    taken: dict[int, int] = {}          # slot -> identity
+    movers = []
+    for sid in satellite:
+        r = rng.random()
+        if r >= probability:
+            taken[sid] = sid
+        elif rng.random() < 0.5:
+            movers.append(sid)          # moves to another free slot of its model
+        # else: removed
+    sat = set(satellite)
+    for sid in movers:
+        m = slots[sid].model
+        free = [s.slot_id for s in usable if s.model == m and s.slot_id not in taken
+                and s.slot_id not in sat]
+        if free:
+            taken[int(free[int(rng.integers(len(free)))])] = sid
+    used = set(taken.values())
+    for s in usable:                    # newcomers in slots empty in both captures so far
+        if s.slot_id in taken or s.slot_id in sat or s.slot_id in used:
+            continue
+        dens = parking_density if s.kind == "parking" else lane_density
+        if rng.random() < probability * dens:
+            taken[s.slot_id] = s.slot_id
+    return sorted((ident, slot) for slot, ident in taken.items())
+
+
+def lot_polygons(parcels) -> list:
+    return [p.polygon for p in parcels if p.use == "parking"]
+
