@@ -1,0 +1,158 @@
+"""3D-grounded alignment (paper Sec. 3.3): the 2D-3D-2D pathway.
+
+ground node (u, v) + depth --back-project--> camera point --pose hypothesis (x, y, yaw; camera
+z known)--> world point --project--> target view pixel --> sample the target's multi-scale
+embedding and reliability maps.
+
+All camera and pose math comes from `simworld.geometry` (the one home of it):
+pinhole_unproject / equirect_unproject, ground_cam_to_world / world_to_ground_cam,
+ortho_project, pinhole_project / equirect_project, pixel_to_grid.
+
+Targets: `SatelliteTarget` (ortho tile; the localization case) and `GroundTarget` (another
+ground image with its own known pose: pinhole or equirect; ground-to-ground transfer).
+Sampling is bilinear `grid_sample(align_corners=False)` with g = 2 u / W - 1 (SPEC); equirect
+maps are padded circularly so sampling across the seam u = 0 = W is continuous.
+A node the target cannot see (outside the tile / image, behind the camera) reads a zero
+embedding and a zero reliability logit, so its cosine is 0 (grid_sample's zero padding, made
+explicit).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from simworld.geometry import (
+    equirect_project, equirect_unproject, ground_cam_to_world, ortho_project, pinhole_project,
+    pinhole_unproject, pixel_to_grid, world_to_ground_cam,
+)
+
+
+def backproject(uv: torch.Tensor, depth: torch.Tensor, model: str, K: torch.Tensor | None,
+                width: int, height: int) -> torch.Tensor:
+    """Ground pixels (B, N, 2) + depth (B, N) -> camera-frame points (B, N, 3).
+
+    pinhole: z-depth with K (B, 3, 3) (X = d K^-1 [u, v, 1]); equirect: range along the ray.
+    """
+    if model == "pinhole":
+        return pinhole_unproject(uv, depth, K[:, None])
+    if model == "equirect":
+        return equirect_unproject(uv, depth, width, height)
+    raise ValueError(f"unknown ground camera model {model!r}")
+
+
+def to_world(points_cam: torch.Tensor, poses: torch.Tensor, cam_z: torch.Tensor) -> torch.Tensor:
+    """Camera points (B, N, 3) under hypotheses (B, K, 3) = (x, y, yaw) -> world (B, K, N, 3)."""
+    z = cam_z[:, None].expand_as(poses[..., 0])
+    return ground_cam_to_world(points_cam[:, None], poses[..., 0], poses[..., 1], z, poses[..., 2])
+
+
+def sample_maps(maps: list[torch.Tensor], uv: torch.Tensor, width: int, height: int,
+                wrap: bool = False) -> list[torch.Tensor]:
+    """Bilinear samples of every map at full-resolution pixels.
+
+    maps[l]: (B, C, h_l, w_l) covering the same field as a width x height image;
+    uv: (B, M, 2) full-resolution pixel coordinates. Returns [(B, M, C)] per map.
+    wrap: the maps are periodic in u (equirect): sample across u = 0 = width continuously.
+    """
+    out = []
+    B, M, _ = uv.shape
+    for m in maps:
+        h, w = m.shape[-2:]
+        if wrap:
+            u = torch.remainder(uv[..., 0], float(width)) * (w / width) + 1.0  # padded map px
+            v = uv[..., 1] * (h / height)
+            grid = pixel_to_grid(torch.stack([u, v], -1), w + 2, h)
+            m = F.pad(m, (1, 1, 0, 0), mode="circular")
+        else:
+            grid = pixel_to_grid(uv, width, height)
+        s = F.grid_sample(m, grid.view(B, M, 1, 2).to(m.dtype), mode="bilinear",
+                          padding_mode="zeros", align_corners=False)
+        out.append(s[..., 0].transpose(1, 2))
+    return out
+
+
+@dataclass
+class SatelliteTarget:
+    """A satellite tile's multi-scale maps and its ortho camera (per sample)."""
+
+    emb: list[torch.Tensor]   # [(B, E, S/l, S/l)] for l = 1, 2, 4, 8
+    rel: list[torch.Tensor]   # [(B, 1, S/l, S/l)]
+    center: torch.Tensor      # (B, 2) world (x, y) of the tile centre
+    mpp: torch.Tensor         # (B,) metres per pixel at full resolution S
+    size: int                 # S
+
+    wrap = False
+
+    @property
+    def width(self) -> int:
+        return self.size
+
+    @property
+    def height(self) -> int:
+        return self.size
+
+    def project(self, world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """World (B, K, N, 3) -> pixels (B, K, N, 2), inside-the-tile mask (B, K, N)."""
+        uv = ortho_project(world[..., :2], self.center[:, None, None], self.size,
+                           self.mpp[:, None, None])
+        inside = (uv >= 0).all(-1) & (uv < self.size).all(-1)
+        return uv, inside
+
+    def index(self, idx: torch.Tensor) -> "SatelliteTarget":
+        return SatelliteTarget([e[idx] for e in self.emb], [r[idx] for r in self.rel],
+                               self.center[idx], self.mpp[idx], self.size)
+
+
+@dataclass
+class GroundTarget:
+    """Another ground image (the reference) with its own known pose."""
+
+    emb: list[torch.Tensor]   # [(B, E, H/l, W/l)]
+    rel: list[torch.Tensor]   # [(B, 1, H/l, W/l)]
+    pose: torch.Tensor        # (B, 3) reference (x, y, yaw)
+    cam_z: torch.Tensor       # (B,) reference camera world z
+    model: str                # 'pinhole' or 'equirect'
+    K: torch.Tensor | None    # (B, 3, 3) for pinhole
+    width: int
+    height: int
+
+    @property
+    def wrap(self) -> bool:
+        return self.model == "equirect"
+
+    def project(self, world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """World (B, K, N, 3) -> reference pixels (B, K, N, 2), visible mask (B, K, N)."""
+        p = self.pose[:, None]
+        cam = world_to_ground_cam(world, p[..., 0], p[..., 1], self.cam_z[:, None], p[..., 2])
+        if self.model == "pinhole":
+            uv, z = pinhole_project(cam, self.K[:, None, None])
+            inside = (z > 1e-6) & (uv >= 0).all(-1) & (uv[..., 0] < self.width) \
+                & (uv[..., 1] < self.height)
+        else:
+            uv, rng = equirect_project(cam, self.width, self.height)
+            inside = rng > 1e-6
+        return uv, inside
+
+    def index(self, idx: torch.Tensor) -> "GroundTarget":
+        return GroundTarget([e[idx] for e in self.emb], [r[idx] for r in self.rel],
+                            self.pose[idx], self.cam_z[idx], self.model,
+                            None if self.K is None else self.K[idx], self.width, self.height)
+
+
+def align(target, world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Sample a target's maps at projected world points.
+
+    world: (B, K, N, 3). Returns embeddings (B, K, L, N, E) and reliability logits (B, K, L, N)
+    for the L = 4 scales; invisible nodes read zeros.
+    """
+    B, K, N, _ = world.shape
+    uv, inside = target.project(world)
+    maps = [torch.cat([e, r], 1) for e, r in zip(target.emb, target.rel)]
+    samples = sample_maps(maps, uv.reshape(B, K * N, 2), target.width, target.height,
+                          target.wrap)
+    s = torch.stack(samples, 1).view(B, len(maps), K, N, -1).transpose(1, 2)  # (B, K, L, N, E+1)
+    s = s * inside[:, :, None, :, None].to(s.dtype)
+    return s[..., :-1], s[..., -1]

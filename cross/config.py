@@ -1,0 +1,112 @@
+"""Typed configuration of the CROSS model, its losses and its inference search.
+
+All three are `simworld.config.StrictModel`s (pydantic, extra keys forbidden, frozen), so a
+YAML section is validated once at the edge and the code below reads plain typed attributes.
+Angles are given in degrees here (they come from files) and converted to radians by the
+properties ending in `_rad`; everything inside the model is metres and radians.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal, Optional
+
+from pydantic import Field, model_validator
+
+from simworld.config import StrictModel
+
+Backbone = Literal["cnn", "dinov2_vits14", "dinov2_vitb14", "dinov2_vitl14"]
+
+
+class ModelConfig(StrictModel):
+    """Architecture of CROSS (paper Sec. 3 and the implementation details)."""
+
+    backbone: Backbone = "cnn"
+    # Local path of a DINOv2 state dict with the official key names (e.g.
+    # dinov2_vits14_pretrain.pth). Required for dinov2_*; nothing is ever downloaded.
+    weights: Optional[str] = None
+    # Four ViT blocks fed to the DPT decoder (0-based). None: evenly spaced like DPT
+    # (12 blocks: 2, 5, 8, 11; 24 blocks: 4, 11, 17, 23).
+    vit_layers: Optional[tuple[int, int, int, int]] = None
+    vit_fp16: bool = True                     # run the frozen ViT in fp16 on CUDA (as the authors)
+    cnn_width: int = Field(32, ge=4)          # channels of the first stage of the cnn encoder
+    feat_dim: int = Field(64, ge=4)           # C, DPT output channels at every stride
+    embed_dim: int = Field(8, ge=1)           # semantic embedding size
+    depth_bins: int = Field(64, ge=2)         # D, uniform in log depth
+    depth_min_m: float = Field(1.0, gt=0)
+    depth_max_m: float = Field(100.0, gt=0)
+    logvar_clamp: float = Field(10.0, gt=0)   # log-variance clamped to [-c, c]
+    num_nodes: int = Field(256, ge=4)         # N over the 4 scales (N/4 per scale)
+    nms_radius: Optional[int] = Field(None, ge=0)   # None: max(1, h // 64) of each map
+    node_border: Optional[int] = Field(None, ge=0)  # excluded border (map px); None: = radius
+    temperature_init: float = Field(0.07, gt=0)
+    learn_temperature: bool = True
+
+    @model_validator(mode="after")
+    def _check(self) -> "ModelConfig":
+        if self.depth_max_m <= self.depth_min_m:
+            raise ValueError("depth_max_m must be larger than depth_min_m")
+        if self.num_nodes % 4:
+            raise ValueError("num_nodes must be a multiple of 4 (N/4 nodes per scale)")
+        if self.backbone.startswith("dinov2") and not self.weights:
+            raise ValueError(f"backbone {self.backbone} needs 'weights': a local DINOv2 "
+                             "state-dict file (nothing is downloaded)")
+        return self
+
+
+class HypothesisConfig(StrictModel):
+    """Pose hypotheses around a centre: a regular (x, y, yaw) grid or random perturbations."""
+
+    mode: Literal["grid", "random"] = "grid"
+    n_xy: int = Field(17, ge=1)       # grid steps per translation axis (odd keeps the centre)
+    n_yaw: int = Field(17, ge=1)      # grid steps in yaw
+    max_xy_m: float = Field(20.0, ge=0)
+    max_yaw_deg: float = Field(180.0, ge=0, le=180)
+    n_random: int = Field(4912, ge=1)  # negatives in `random` mode
+
+    @property
+    def max_yaw_rad(self) -> float:
+        return math.radians(self.max_yaw_deg)
+
+
+class LossConfig(StrictModel):
+    """Training objective: hypothesis ranking (+ lambda * monocular guidance)."""
+
+    supervision: Literal["full", "weak_2dof", "weak_3dof"] = "full"
+    hypotheses: HypothesisConfig = HypothesisConfig()
+    # The authors' code adds one ranking term per scale (weights softmaxed over the nodes of
+    # that scale) to the combined term; the paper has only the combined term.
+    per_scale_terms: bool = False
+    # Authors' code, full supervision with per-scale terms: scale l's term scores its own grid
+    # with the translation / yaw radius times sqrt(l) (yaw capped at 180 deg).
+    per_scale_sqrt_radius: bool = False
+    # The paper writes sums (over pixels, over the batch); `mean` averages instead so the
+    # loss does not grow with the image size or the batch.
+    reduction: Literal["mean", "sum"] = "mean"
+    mono_weight: float = Field(0.1, ge=0)   # lambda
+    chunk_size: int = Field(2048, ge=1)     # hypotheses scored at once
+    checkpoint_chunks: bool = False         # recompute chunks in backward (bounded memory)
+
+
+class SearchConfig(StrictModel):
+    """Inference: exhaustive grid argmax or coarse-to-fine search around the initial pose."""
+
+    search: Literal["exhaustive", "c2f"] = "exhaustive"
+    n_xy: int = Field(33, ge=1)
+    n_yaw: int = Field(129, ge=1)
+    max_xy_m: float = Field(20.0, ge=0)
+    max_yaw_deg: float = Field(180.0, ge=0, le=180)
+    # c2f: a coarse grid of (c2f_coarse_xy, c2f_coarse_yaw) over the full range, then
+    # `c2f_levels` finer grids of (c2f_fine_xy, c2f_fine_yaw) spanning +-1 previous step around
+    # each of the `c2f_topk` best hypotheses of the level before.
+    c2f_coarse_xy: int = Field(9, ge=1)
+    c2f_coarse_yaw: int = Field(33, ge=1)
+    c2f_fine_xy: int = Field(5, ge=1)
+    c2f_fine_yaw: int = Field(5, ge=1)
+    c2f_levels: int = Field(2, ge=0)
+    c2f_topk: int = Field(3, ge=1)
+    chunk_size: int = Field(4096, ge=1)
+
+    @property
+    def max_yaw_rad(self) -> float:
+        return math.radians(self.max_yaw_deg)

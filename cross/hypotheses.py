@@ -1,0 +1,82 @@
+"""Pose hypotheses (x, y, yaw) around a centre: regular grids and random perturbations.
+
+Grid order: index k = (ix * n_xy + iy) * n_yaw + iyaw (x outer, yaw inner), so scores reshape
+to (B, n_xy, n_xy, n_yaw) as a score map, or (B, n_xy^2, n_yaw) for the 2-DoF max over
+translation. Offsets along x, y are linspace(-max, max, n) (world east / north metres).
+Yaw offsets: linspace(-max, max, n) for a partial range; for the full circle (max >= 180 deg)
+n evenly spaced angles 2 pi (k - n // 2) / n, so -180 and +180 are not both scored.
+For odd n the centre (offset 0, 0, 0) is hypothesis K // 2.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from simworld.geometry import wrap_rad
+
+FULL_CIRCLE = math.pi - 1e-6
+
+
+def axis_offsets(n: int, max_value: float, device=None, dtype=torch.float32) -> torch.Tensor:
+    if n == 1:
+        return torch.zeros(1, device=device, dtype=dtype)
+    return torch.linspace(-max_value, max_value, n, device=device, dtype=dtype)
+
+
+def yaw_offsets(n: int, max_yaw: float, device=None, dtype=torch.float32) -> torch.Tensor:
+    if n > 1 and max_yaw >= FULL_CIRCLE:
+        k = torch.arange(n, device=device, dtype=dtype) - n // 2
+        return 2.0 * math.pi * k / n
+    return axis_offsets(n, max_yaw, device, dtype)
+
+
+def grid_step(n: int, max_value: float, is_yaw: bool = False) -> float:
+    """Spacing of the grid along one axis (0 for a single step)."""
+    if n == 1:
+        return 0.0
+    if is_yaw and max_value >= FULL_CIRCLE:
+        return 2.0 * math.pi / n
+    return 2.0 * max_value / (n - 1)
+
+
+def grid_offsets(n_xy: int, n_yaw: int, max_xy: float, max_yaw: float, device=None,
+                 dtype=torch.float32) -> torch.Tensor:
+    """(n_xy^2 n_yaw, 3) offsets (dx, dy, dyaw) in the grid order above."""
+    xy = axis_offsets(n_xy, max_xy, device, dtype)
+    yaw = yaw_offsets(n_yaw, max_yaw, device, dtype)
+    gx, gy, gyaw = torch.meshgrid(xy, xy, yaw, indexing="ij")
+    return torch.stack([gx, gy, gyaw], -1).reshape(-1, 3)
+
+
+def centre_index(n_xy: int, n_yaw: int) -> int:
+    """Index of the zero offset (exists when n_xy and n_yaw are odd, or n_yaw is full-circle)."""
+    return ((n_xy // 2) * n_xy + n_xy // 2) * n_yaw + n_yaw // 2
+
+
+def apply_offsets(centre: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
+    """centre (B, 3) + offsets (K, 3) or (B, K, 3) -> (B, K, 3), yaw wrapped to (-pi, pi]."""
+    poses = centre[:, None, :] + offsets
+    return torch.cat([poses[..., :2], wrap_rad(poses[..., 2:])], -1)
+
+
+def grid_hypotheses(centre: torch.Tensor, n_xy: int, n_yaw: int, max_xy: float,
+                    max_yaw: float) -> torch.Tensor:
+    """(B, 3) centres -> (B, n_xy^2 n_yaw, 3) grid hypotheses."""
+    return apply_offsets(centre, grid_offsets(n_xy, n_yaw, max_xy, max_yaw, centre.device,
+                                              centre.dtype))
+
+
+def random_hypotheses(centre: torch.Tensor, k: int, max_xy: float, max_yaw: float,
+                      generator: torch.Generator) -> torch.Tensor:
+    """(B, 3) -> (B, k, 3): uniform perturbations in [-max_xy, max_xy]^2 x [-max_yaw, max_yaw].
+
+    `generator` (a seeded torch.Generator on the CPU) makes the draw reproducible; it is
+    required so no code path depends on the global RNG.
+    """
+    B = centre.shape[0]
+    u = torch.rand(B, k, 3, generator=generator, dtype=torch.float64)
+    scale = torch.tensor([max_xy, max_xy, max_yaw], dtype=torch.float64)
+    offsets = ((2.0 * u - 1.0) * scale).to(device=centre.device, dtype=centre.dtype)
+    return apply_offsets(centre, offsets)

@@ -1,0 +1,239 @@
+"""Hypothesis ranking losses (paper Sec. 3.5) and the monocular-guided loss.
+
+Logits are matching scores times the learnable 1 / tau (`CrossModel.logit_scale`, init
+1 / 0.07). The NLL of eqs. 15-17 is a cross-entropy over the candidates:
+
+- full:      candidates = the ground-truth hypothesis and K perturbations of it.
+             Grid mode: the (x, y, yaw) grid centred on the true pose, label = its centre
+             (so the grid holds H* and K = n_xy^2 n_yaw - 1 negatives, as the authors' code).
+             Random mode: H* first, then `n_random` uniform perturbations, label 0.
+- weak_2dof: hypotheses around the NOISY translation with yaw candidates around the TRUE yaw
+             (the centre (x~, y~, yaw*) - true x, y are never read); scores (B, Kxy, Kyaw) are
+             max-pooled over translation; label = the zero yaw offset.
+- weak_3dof: for every pair (ground i, satellite j) the hypotheses around satellite j's noisy
+             pose are scored with ground i's nodes, max-pooled to m_ij; row-wise cross-entropy
+             over j with label i. The true pose is never read.
+- mono:      c = exp(-sigma), g = log d_pred - log d_prior, mu = sum c g / sum c (per image),
+             L = sum c (g - mu)^2 + sum sigma, on every scale (prior area-averaged to it).
+
+Reductions (`LossConfig.reduction`): the paper writes sums; `mean` (default) averages over
+pixels (mono), scales (mono) and the batch (all terms) so the loss is independent of the
+image size and batch; `sum` reproduces the paper's sums (over pixels, scales and the batch).
+`per_scale_terms` adds the authors' extra terms: one ranking loss per scale, with weights
+softmaxed over that scale's nodes, to the combined one (`per_scale_sqrt_radius`: in full
+supervision each scale's term uses its own grid with radii times sqrt(stride), as the authors).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+
+from .batch import hide_unsupervised
+from .config import HypothesisConfig, LossConfig
+from .hypotheses import (
+    FULL_CIRCLE, apply_offsets, axis_offsets, centre_index, grid_hypotheses, random_hypotheses,
+    yaw_offsets,
+)
+from .models.dpt import OUT_STRIDES as SCALE_STRIDES
+
+
+def nll_rank(logits: torch.Tensor, target: torch.Tensor, reduction: str = "mean") -> torch.Tensor:
+    """-log softmax(logits)[target]: logits (B, M), target (B,) long."""
+    return F.cross_entropy(logits, target, reduction=reduction)
+
+
+def rank_full(m: torch.Tensor, label: int | torch.Tensor, scale, reduction: str = "mean"):
+    """Full supervision: m (B, K) scores incl. the ground truth at index `label`."""
+    target = torch.as_tensor(label, device=m.device).expand(m.shape[0]).long()
+    return nll_rank(m * scale, target, reduction)
+
+
+def rank_2dof(m: torch.Tensor, label: int, scale, reduction: str = "mean"):
+    """2-DoF weak: m (B, K_trans, K_yaw); max over translation, label = true-yaw column."""
+    pooled = m.max(dim=1).values
+    target = torch.full((m.shape[0],), label, dtype=torch.long, device=m.device)
+    return nll_rank(pooled * scale, target, reduction)
+
+
+def rank_3dof(m: torch.Tensor, scale, reduction: str = "mean"):
+    """3-DoF weak: m (B_ground, B_sat, K); m_ij = max_k; row i's label is the aligned pair i."""
+    pooled = m.max(dim=-1).values
+    target = torch.arange(m.shape[0], device=m.device)
+    return nll_rank(pooled * scale, target, reduction)
+
+
+def downsample_prior(prior: torch.Tensor, size: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Area-average a (B, 1, H, W) prior to `size` (an exact integer stride).
+
+    Invalid pixels (<= 0 or non-finite) are left out; an output pixel is valid only if all its
+    inputs are. Returns (prior (B, 1, h, w), valid bool (B, 1, h, w)).
+    """
+    valid = torch.isfinite(prior) & (prior > 0)
+    p = torch.where(valid, prior, torch.zeros_like(prior))
+    H, W = prior.shape[-2:]
+    h, w = size
+    if (h, w) == (H, W):
+        return p, valid
+    if H % h or W % w:
+        raise ValueError(f"prior {H}x{W} does not divide into {h}x{w}")
+    k = (H // h, W // w)
+    frac = F.avg_pool2d(valid.to(p.dtype), k)
+    mean = F.avg_pool2d(p, k) / frac.clamp_min(1e-12)
+    ok = frac > 1.0 - 1e-6
+    return torch.where(ok, mean, torch.zeros_like(mean)), ok
+
+
+def mono_loss(depth: torch.Tensor, logvar: torch.Tensor, prior: torch.Tensor,
+              valid: torch.Tensor | None = None, reduction: str = "mean") -> torch.Tensor:
+    """Monocular-guided loss of one scale (eqs. 18-20).
+
+    depth, logvar, prior: (B, 1, h, w) (prior of arbitrary scale); valid: bool, same shape.
+    Per image b: c = exp(-sigma), g = log depth - log prior, mu_b = sum c g / sum c,
+    L_b = sum c (g - mu_b)^2 + sum sigma over valid pixels. `mean`: L_b divided by the valid
+    pixel count, then averaged over images with any valid pixel; `sum`: summed over both.
+    """
+    if valid is None:
+        valid = torch.isfinite(prior) & (prior > 0)
+    B = depth.shape[0]
+    v = valid.reshape(B, -1).to(depth.dtype)
+    sigma = logvar.reshape(B, -1)
+    c = torch.exp(-sigma) * v
+    safe = torch.where(valid, prior, torch.ones_like(prior)).reshape(B, -1)
+    g = (torch.log(depth.reshape(B, -1).clamp_min(1e-6)) - torch.log(safe)) * v
+    mu = (c * g).sum(1) / c.sum(1).clamp_min(1e-12)
+    per_image = (c * (g - mu[:, None]) ** 2).sum(1) + (sigma * v).sum(1)
+    n = v.sum(1)
+    if reduction == "sum":
+        return per_image.sum()
+    has = n > 0
+    if not has.any():
+        return depth.sum() * 0.0
+    return (per_image[has] / n[has]).mean()
+
+
+def mono_loss_multiscale(depths: list[torch.Tensor], logvars: list[torch.Tensor],
+                         prior: torch.Tensor, reduction: str = "mean") -> torch.Tensor:
+    """`mono_loss` on every scale (prior area-averaged to each); mean (or sum) over scales."""
+    terms = []
+    for d, s in zip(depths, logvars):
+        p, ok = downsample_prior(prior, d.shape[-2:])
+        terms.append(mono_loss(d, s, p, ok, reduction))
+    total = torch.stack(terms).sum()
+    return total if reduction == "sum" else total / len(terms)
+
+
+def _check_centred(h: HypothesisConfig) -> None:
+    if h.n_xy % 2 == 0:
+        raise ValueError("hypotheses.n_xy must be odd so the grid holds the centre translation")
+    if h.n_yaw % 2 == 0 and not (h.n_yaw > 1 and h.max_yaw_rad >= FULL_CIRCLE):
+        raise ValueError("hypotheses.n_yaw must be odd (or span the full circle) so the grid "
+                         "holds the centre yaw")
+
+
+def translation_yaw_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
+                               generator: torch.Generator | None) -> torch.Tensor:
+    """(B, 3) -> (B, K_trans, K_yaw, 3): translations (grid or random) x the yaw grid."""
+    B, dev, dt = centre.shape[0], centre.device, centre.dtype
+    yaw = yaw_offsets(h.n_yaw, h.max_yaw_rad, dev, dt)
+    if h.mode == "grid":
+        xy = axis_offsets(h.n_xy, h.max_xy_m, dev, dt)
+        t = torch.stack(torch.meshgrid(xy, xy, indexing="ij"), -1).reshape(1, -1, 2).expand(B, -1, -1)
+    else:
+        if generator is None:
+            raise ValueError("random hypotheses need a seeded torch.Generator")
+        u = torch.rand(B, h.n_random, 2, generator=generator, dtype=torch.float64)
+        t = ((2 * u - 1) * h.max_xy_m).to(dev, dt)
+        t[:, 0] = 0.0  # keep the noisy translation itself
+    Kt, Ky = t.shape[1], yaw.shape[0]
+    off = torch.cat([t[:, :, None].expand(B, Kt, Ky, 2),
+                     yaw.view(1, 1, Ky, 1).expand(B, Kt, Ky, 1)], -1)
+    return apply_offsets(centre, off.reshape(B, Kt * Ky, 3)).view(B, Kt, Ky, 3)
+
+
+def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
+                  prep=None) -> dict[str, torch.Tensor]:
+    """The training objective L = L_rank + lambda L_mono for one batch.
+
+    Returns {'loss', 'rank', 'mono', 'logit_scale'} (scalars; 'loss' carries the gradient).
+    `generator` is required for `hypotheses.mode == 'random'`.
+    """
+    batch = hide_unsupervised(batch, cfg.supervision)   # weak runs never see true x, y (yaw)
+    prep = model.prepare(batch) if prep is None else prep
+    scale = model.logit_scale()
+    h, red = cfg.hypotheses, cfg.reduction
+    score = lambda p, poses: model.score(p, poses, cfg.chunk_size, cfg.checkpoint_chunks)
+
+    if cfg.supervision == "full":
+        centre = batch["pose_true"]
+        if not torch.isfinite(centre).all():
+            raise ValueError("full supervision needs a finite pose_true for every sample")
+        if h.mode == "grid":
+            _check_centred(h)
+            poses = grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
+            label = centre_index(h.n_xy, h.n_yaw)
+        else:
+            if generator is None:
+                raise ValueError("random hypotheses need a seeded torch.Generator")
+            neg = random_hypotheses(centre, h.n_random, h.max_xy_m, h.max_yaw_rad, generator)
+            poses, label = torch.cat([centre[:, None], neg], 1), 0
+        m, ml = score(prep, poses)
+        terms = [rank_full(m, label, scale, red)]
+        if cfg.per_scale_terms and cfg.per_scale_sqrt_radius and h.mode == "grid":
+            for l, stride in enumerate(SCALE_STRIDES):
+                if stride == 1:
+                    terms.append(rank_full(ml[..., l], label, scale, red))
+                    continue
+                r = math.sqrt(stride)
+                poses_l = grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m * r,
+                                          min(h.max_yaw_rad * r, math.pi))
+                terms.append(rank_full(score(prep, poses_l)[1][..., l], label, scale, red))
+        elif cfg.per_scale_terms:
+            terms += [rank_full(ml[..., l], label, scale, red) for l in range(ml.shape[-1])]
+
+    elif cfg.supervision == "weak_2dof":
+        _check_centred(h)
+        init, true = batch["pose_init"], batch["pose_true"]
+        centre = torch.stack([init[:, 0], init[:, 1], true[:, 2]], -1)  # never the true x, y
+        if not torch.isfinite(centre).all():
+            raise ValueError("2-DoF weak supervision needs pose_init and the true yaw")
+        poses = translation_yaw_hypotheses(centre, h, generator)      # (B, Kt, Ky, 3)
+        B, Kt, Ky, _ = poses.shape
+        m, ml = score(prep, poses.reshape(B, Kt * Ky, 3))
+        label = Ky // 2
+        terms = [rank_2dof(m.view(B, Kt, Ky), label, scale, red)]
+        if cfg.per_scale_terms:
+            terms += [rank_2dof(ml[..., l].reshape(B, Kt, Ky), label, scale, red)
+                      for l in range(ml.shape[-1])]
+
+    elif cfg.supervision == "weak_3dof":
+        init = batch["pose_init"]
+        if h.mode == "grid":
+            poses = grid_hypotheses(init, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
+        else:
+            if generator is None:
+                raise ValueError("random hypotheses need a seeded torch.Generator")
+            poses = torch.cat([init[:, None], random_hypotheses(
+                init, h.n_random, h.max_xy_m, h.max_yaw_rad, generator)], 1)
+        B, K = poses.shape[:2]
+        gi = torch.arange(B, device=init.device).repeat_interleave(B)   # ground i
+        tj = torch.arange(B, device=init.device).repeat(B)              # satellite j
+        m, ml = score(prep.pair(gi, tj), poses[tj])
+        terms = [rank_3dof(m.view(B, B, K), scale, red)]
+        if cfg.per_scale_terms:
+            terms += [rank_3dof(ml[..., l].reshape(B, B, K), scale, red)
+                      for l in range(ml.shape[-1])]
+    else:  # pragma: no cover - the config validates the choice
+        raise ValueError(f"unknown supervision {cfg.supervision!r}")
+
+    rank = torch.stack(terms).sum()
+    prior = batch.get("mono_prior")
+    if prior is not None and cfg.mono_weight > 0:
+        mono = mono_loss_multiscale(prep.ground.depth, prep.ground.logvar, prior, red)
+    else:
+        mono = rank.new_zeros(())
+    loss = rank + cfg.mono_weight * mono
+    return {"loss": loss, "rank": rank.detach(), "mono": mono.detach(),
+            "logit_scale": scale.detach()}

@@ -1,0 +1,3 @@
+from .cross_model import CrossModel, GroundMaps, Prepared
+
+__all__ = ["CrossModel", "GroundMaps", "Prepared"]

@@ -1,0 +1,126 @@
+"""CROSS: encoder + shared DPT decoder + structure / semantic heads + hypothesis scoring.
+
+    model = CrossModel(ModelConfig(...))
+    prep = model.prepare(batch)                 # features, nodes, back-projected points, target
+    m, m_l = model.score(prep, poses)           # poses (B, K, 3) -> scores (B, K), (B, K, 4)
+    logits = m * model.logit_scale()            # 1 / tau, learnable, init 1 / 0.07
+
+Ground-to-ground: `model.reference_target(...)` gives a `GroundTarget` to score against.
+Batch format: `cross.batch`. Losses: `cross.losses`. Search: `cross.inference`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from ..alignment import GroundTarget, SatelliteTarget, backproject
+from ..batch import check_batch
+from ..config import ModelConfig
+from ..matching import score_hypotheses
+from ..nodes import Nodes, select_nodes
+from .dpt import DPTDecoder
+from .encoders import build_encoder
+from .heads import SemanticHead, StructureHead
+
+
+@dataclass
+class GroundMaps:
+    """Per-scale ground outputs, lists over strides (1, 2, 4, 8)."""
+
+    emb: list[torch.Tensor]     # (B, E, H/l, W/l)
+    rel: list[torch.Tensor]     # (B, 1, H/l, W/l)
+    depth: list[torch.Tensor]   # (B, 1, H/l, W/l) metres
+    logvar: list[torch.Tensor]  # (B, 1, H/l, W/l)
+
+
+@dataclass
+class Prepared:
+    """Everything hypothesis scoring needs, computed once per batch."""
+
+    ground: GroundMaps
+    nodes: Nodes
+    points_cam: torch.Tensor    # (B, N, 3) nodes back-projected with their depth
+    cam_z: torch.Tensor         # (B,)
+    target: SatelliteTarget
+
+    def pair(self, gi: torch.Tensor, tj: torch.Tensor) -> "Prepared":
+        """Ground graphs of samples gi against targets of samples tj (both (P,) long)."""
+        g = self.ground
+        ground = GroundMaps(*([m[gi] for m in maps] for maps in (g.emb, g.rel, g.depth, g.logvar)))
+        return Prepared(ground, self.nodes.index(gi), self.points_cam[gi], self.cam_z[gi],
+                        self.target.index(tj))
+
+
+class CrossModel(nn.Module):
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = build_encoder(cfg)
+        self.decoder = DPTDecoder(self.encoder.out_channels, cfg.feat_dim)
+        self.structure = StructureHead(cfg.feat_dim, cfg.depth_bins, cfg.depth_min_m,
+                                       cfg.depth_max_m, cfg.logvar_clamp)
+        self.semantic = SemanticHead(cfg.feat_dim, cfg.embed_dim)
+        init = torch.tensor(math.log(1.0 / cfg.temperature_init))
+        if cfg.learn_temperature:
+            self.log_inv_tau = nn.Parameter(init)
+        else:
+            self.register_buffer("log_inv_tau", init)
+
+    def logit_scale(self) -> torch.Tensor:
+        """1 / tau (clamped at 100 as in CLIP so the learnable temperature stays sane)."""
+        return self.log_inv_tau.clamp(max=math.log(100.0)).exp()
+
+    def features(self, image: torch.Tensor) -> list[torch.Tensor]:
+        """(B, 3, H, W) in [0, 1] -> [(B, C, H/l, W/l)] for l = 1, 2, 4, 8."""
+        return self.decoder(self.encoder(image), image)
+
+    def ground_maps(self, image: torch.Tensor) -> GroundMaps:
+        feats = self.features(image)
+        sem = [self.semantic(f) for f in feats]
+        struct = [self.structure(f) for f in feats]
+        return GroundMaps([s[0] for s in sem], [s[1] for s in sem], [s[0] for s in struct],
+                          [s[1] for s in struct])
+
+    def satellite_maps(self, image: torch.Tensor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        sem = [self.semantic(f) for f in self.features(image)]
+        return [s[0] for s in sem], [s[1] for s in sem]
+
+    def nodes(self, ground: GroundMaps, image_size: tuple[int, int], wrap: bool) -> Nodes:
+        c = self.cfg
+        return select_nodes(ground.emb, ground.rel, ground.depth, image_size, c.num_nodes,
+                            c.nms_radius, c.node_border, wrap)
+
+    def prepare(self, batch: dict) -> Prepared:
+        check_batch(batch)
+        image = batch["ground"]
+        H, W = image.shape[-2:]
+        model = batch["ground_model"]
+        ground = self.ground_maps(image)
+        nodes = self.nodes(ground, (H, W), wrap=model == "equirect")
+        points = backproject(nodes.uv, nodes.depth, model, batch.get("K"), W, H)
+        sat_emb, sat_rel = self.satellite_maps(batch["sat"])
+        target = SatelliteTarget(sat_emb, sat_rel, batch["sat_center"], batch["sat_mpp"],
+                                 batch["sat"].shape[-1])
+        return Prepared(ground, nodes, points, batch["cam_height"], target)
+
+    def reference_target(self, image: torch.Tensor, pose: torch.Tensor, cam_height: torch.Tensor,
+                         ground_model: str, K: torch.Tensor | None = None) -> GroundTarget:
+        """A ground image with a known pose as the target (ground-to-ground transfer).
+
+        image (B, 3, H, W) in [0, 1]; pose (B, 3) (x, y, yaw); cam_height (B,) world z;
+        K (B, 3, 3) for pinhole. Use it in place of `prep.target`:
+        `score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, target, poses)`.
+        """
+        maps = self.ground_maps(image)
+        H, W = image.shape[-2:]
+        return GroundTarget(maps.emb, maps.rel, pose, cam_height, ground_model, K, W, H)
+
+    def score(self, prep: Prepared, poses: torch.Tensor, chunk_size: int = 2048,
+              use_checkpoint: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """Matching scores m (B, K) and per-scale m^l (B, K, 4) of hypotheses (B, K, 3)."""
+        return score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, prep.target, poses,
+                                chunk_size, use_checkpoint)

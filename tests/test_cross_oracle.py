@@ -1,0 +1,114 @@
+"""Oracle localization: with perfect depth and class embeddings, search recovers the pose.
+
+A synthetic world: a 64 m satellite tile (1 m / px) whose class map is a Voronoi partition
+into static classes plus a few vehicles; one-hot class embeddings; reliability high for
+static classes and low for void / vehicle. Ground nodes are known 3D points (with exact
+depth) seen by a pinhole or an equirect camera at a known pose, some of them transient
+vehicles that are not in the satellite view.
+"""
+
+import math
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from cross.alignment import SatelliteTarget, backproject
+from cross.hypotheses import grid_step
+from cross.inference import search_c2f, search_exhaustive
+from cross.matching import score_hypotheses
+from cross.nodes import Nodes
+from simworld.geometry import equirect_project, pinhole_project, world_to_ground_cam
+
+S, MPP, E = 64, 1.0, 8
+STATIC_REL, TRANSIENT_REL = 3.0, -4.0
+W, H = 64, 32
+K = torch.tensor([[32.0, 0.0, 32.0], [0.0, 32.0, 16.0], [0.0, 0.0, 1.0]]).view(1, 3, 3)
+CAM_Z = torch.tensor([1.6])
+TRUE = torch.tensor([[3.0, -2.0, 0.7]])
+INIT = TRUE + torch.tensor([[4.0, -3.0, 0.3]])
+
+
+def _world(gen):
+    seeds = torch.rand(40, 2, generator=gen) * S
+    cls = torch.randint(1, 6, (40,), generator=gen)
+    jj, ii = torch.meshgrid(torch.arange(S) + 0.5, torch.arange(S) + 0.5, indexing="xy")
+    d = (jj[..., None] - seeds[:, 0]) ** 2 + (ii[..., None] - seeds[:, 1]) ** 2
+    class_map = cls[d.argmin(-1)]                                  # (S, S) ids 1..5
+    for _ in range(4):                                             # parked vehicles
+        r, c = torch.randint(4, S - 6, (2,), generator=gen)
+        class_map[r: r + 2, c: c + 4] = 6
+    return class_map
+
+
+def _rel_of(cls):
+    static = (cls >= 1) & (cls <= 5)
+    return torch.where(static, torch.tensor(STATIC_REL), torch.tensor(TRANSIENT_REL))
+
+
+def _target(class_map):
+    onehot = F.one_hot(class_map, E).permute(2, 0, 1)[None].float()
+    rel = _rel_of(class_map)[None, None].float()
+    embs = [onehot if l == 1 else F.avg_pool2d(onehot, l) for l in (1, 2, 4, 8)]
+    rels = [rel if l == 1 else F.avg_pool2d(rel, l) for l in (1, 2, 4, 8)]
+    return SatelliteTarget(embs, rels, torch.zeros(1, 2), torch.tensor([MPP]), S)
+
+
+def _nodes(class_map, model, gen, n=64):
+    x, y, yaw = TRUE[0]
+    if model == "pinhole":
+        az = (torch.rand(n, generator=gen) - 0.5) * math.radians(80)    # within the FOV
+    else:
+        az = (torch.rand(n, generator=gen) - 0.5) * 2 * math.pi
+    dist = 4 + 16 * torch.rand(n, generator=gen)
+    ang = yaw - az                                       # azimuth to the right of the axis
+    P = torch.stack([x + dist * torch.cos(ang), y + dist * torch.sin(ang), torch.zeros(n)], -1)
+    uv_sat = torch.stack([S / 2 + P[:, 0] / MPP, S / 2 - P[:, 1] / MPP], -1)
+    cls = class_map[uv_sat[:, 1].long().clamp(0, S - 1), uv_sat[:, 0].long().clamp(0, S - 1)]
+    cls[:6] = 6                                          # transient vehicles seen on the ground
+    cam = world_to_ground_cam(P[None], TRUE[:, 0], TRUE[:, 1], CAM_Z, TRUE[:, 2])  # (1, n, 3)
+    if model == "pinhole":
+        uv, depth = pinhole_project(cam, K[:, None])
+        w, h = W, H
+    else:
+        uv, depth = equirect_project(cam, 2 * H, H)
+        w, h = 2 * H, H
+    nodes = Nodes(uv, F.one_hot(cls, E)[None].float(), _rel_of(cls)[None].float(), depth,
+                  torch.zeros(n, dtype=torch.long))
+    return nodes, backproject(uv, depth, model, K, w, h)
+
+
+@pytest.mark.parametrize("model", ["pinhole", "equirect"])
+def test_oracle_search_recovers_true_pose(model):
+    gen = torch.Generator().manual_seed(3)
+    class_map = _world(gen)
+    target = _target(class_map)
+    nodes, pts = _nodes(class_map, model, gen)
+    fn = lambda poses: score_hypotheses(nodes, pts, CAM_Z, target, poses, chunk_size=1500)[0]
+
+    n_xy, n_yaw, max_xy, max_yaw = 17, 25, 8.0, math.radians(30)
+    ex = search_exhaustive(fn, INIT, n_xy, n_yaw, max_xy, max_yaw)
+    step_xy, step_yaw = grid_step(n_xy, max_xy), grid_step(n_yaw, max_yaw)
+    err = (ex.pose - TRUE)[0]
+    assert abs(err[0]) <= step_xy and abs(err[1]) <= step_xy and abs(err[2]) <= step_yaw, err
+    assert ex.score_map.shape == (1, n_xy, n_xy, n_yaw)
+    assert ex.score.item() == pytest.approx(ex.score_map.max().item())
+    # the true pose itself scores about as well as the best grid pose (bilinear blur)
+    assert fn(TRUE[:, None])[0, 0] >= ex.score[0] - 0.01
+
+    c2f = search_c2f(fn, INIT, max_xy, max_yaw, coarse_xy=9, coarse_yaw=13, fine_xy=5,
+                     fine_yaw=5, levels=2, topk=3)
+    d = (c2f.pose - ex.pose)[0]
+    assert abs(d[0]) <= step_xy and abs(d[1]) <= step_xy and abs(d[2]) <= step_yaw, d
+    assert c2f.scores.shape[1] < ex.scores.shape[1] / 4     # far fewer hypotheses scored
+    assert c2f.score[0] >= ex.score[0] - 0.02
+
+
+def test_oracle_transients_are_downweighted():
+    gen = torch.Generator().manual_seed(3)
+    class_map = _world(gen)
+    target = _target(class_map)
+    nodes, pts = _nodes(class_map, "pinhole", gen)
+    m, _ = score_hypotheses(nodes, pts, CAM_Z, target, TRUE[:, None])
+    # at the truth nearly all weight is on static nodes, which match their class
+    assert m.item() > 0.85
