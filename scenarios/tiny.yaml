@@ -3,9 +3,9 @@ name: tiny
 seed: 0
 towns:
   same_area:                     # train, val and test_same: disjoint places of these towns
-    - {style: suburb, size_m: 120}
+    - {style: suburb, size_m: 160}
   cross_area:                    # test_cross: an unseen seed and a style held out of training
-    - {style: village, size_m: 100}
+    - {style: village, size_m: 120}
 splits: {train: 6, val: 2, test_same: 2, test_cross: 2}
 split_layout: {cell_m: 30.0, val_share: 0.2, test_share: 0.25}
 ground:

@@ -22,7 +22,7 @@ from . import __version__
 from .classes import VEHICLE
 from .config import ConfigError
 from .geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
-from .sampling import SamplePlan, limit_plan, ortho_for, plan_scenario, town_config, town_slots
+from .sampling import SamplePlan, check_tiles_fit, limit_plan, ortho_for, plan_scenario, town_config, town_slots
 from .scenario import SPLITS, Scenario, load_scenario
 from .scene import SceneObject
 
@@ -191,16 +191,24 @@ def library_versions() -> dict:
 
 
 def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, resume: bool = False,
-             limit: int | None = None, seed: int | None = None, progress: bool = True) -> dict:
-    """Generate (or resume) a dataset. Returns the dataset.json dict."""
+             limit: int | None = None, seed: int | None = None, progress: bool = True,
+             executor: str = "process", ray_address: str | None = None) -> dict:
+    """Generate (or resume) a dataset. Returns the dataset.json dict.
+
+    executor: "process" (a local spawn pool of `workers` processes) or "ray" (`workers` Ray
+    actors, see simworld.executors; `ray_address` names a cluster). The bytes depend on neither.
+    """
     from .dataset.writer import DatasetWriter
+    from .executors import check_executor
     from .town.io import town_files
 
+    check_executor(executor)
     if workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}.")
     if limit is not None and limit < 1:
         raise ConfigError(f"--limit must be at least 1, got {limit}.")
     scenario = load_scenario(scenario_path, seed)
+    check_tiles_fit(scenario)
     resolved = scenario.resolved()
     writer = DatasetWriter.create(out, resolved, resume=resume)
 
@@ -218,7 +226,13 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
     bar = tqdm(total=len(todo), desc="samples", unit="sample", disable=not progress,
                dynamic_ncols=True)
     t1 = time.perf_counter()
-    if workers == 1 or len(todo) <= 1:
+    if executor == "ray":
+        from .executors import run_ray
+        needed = {j.town_id for j in todo}
+        scenes = {t.town_id: render_scene(t) for t in towns if t.town_id in needed}
+        run_ray(todo, resolved, scenes, str(out), workers=workers, on_done=bar.update,
+                address=ray_address)
+    elif workers == 1 or len(todo) <= 1:
         renderer = SampleRenderer(scenario, {t.town_id: render_scene(t) for t in towns})
         try:
             for job in todo:

@@ -59,7 +59,7 @@ def _row(images: list[np.ndarray], height: int) -> np.ndarray:
     return np.concatenate(out[:-1], axis=1)
 
 
-def town_overview(renderer, town, plans, size: int = 1024) -> np.ndarray:
+def town_overview(renderer, town, plans, size: int = 1024, max_poses: int = 400) -> np.ndarray:
     """Satellite view of the whole town with sample poses drawn (dot + heading, split colour)."""
     from .render import Appearance
     xmin, ymin, xmax, ymax = town.bounds
@@ -68,7 +68,8 @@ def town_overview(renderer, town, plans, size: int = 1024) -> np.ndarray:
     rgb = renderer.render_ortho(cam, Appearance()).rgb
     im = Image.fromarray(rgb)
     d = ImageDraw.Draw(im)
-    for p in plans:
+    step = max(1, len(plans) // max_poses)   # a readable subset when there are thousands
+    for p in plans[::step]:
         u, v = cam.project(np.array(p.pose[:2]))
         du, dv = np.cos(p.pose[3]) * 10, -np.sin(p.pose[3]) * 10
         c = SPLIT_COLORS[p.split]
@@ -100,8 +101,7 @@ def pair_panel(sample) -> np.ndarray:
     h = sample.satellite_height
     s = [_label(np.asarray(im), "satellite"), _label(colorize_depth(h, float(h.max()) or 1.0), "height"),
          _label(colorize_labels(sample.satellite_semantic), "classes")]
-    h_g = sample.ground_rgb.shape[0]
-    top, bottom = _row(g, max(h_g, 128)), _row(s, 256)
+    top, bottom = _row(g, 256), _row(s, 512)
     w = max(top.shape[1], bottom.shape[1])
     pad = lambda a: np.pad(a, ((0, 0), (0, w - a.shape[1]), (0, 0)), constant_values=255)
     return np.concatenate([pad(top), np.full((4, w, 3), 255, np.uint8), pad(bottom)], axis=0)

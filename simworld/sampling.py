@@ -26,6 +26,7 @@ from shapely.geometry import Point
 from shapely.geometry import box as sbox
 
 from .geometry import OrthoCamera, ground_T_world_cam
+from .config import ConfigError
 from .scenario import CROSS_AREA_CITIES, SAME_AREA_CITIES, SPLITS, VIGOR_MPP, Scenario
 
 SPLIT_INDEX = {name: i for i, name in enumerate(SPLITS)}
@@ -88,8 +89,10 @@ def town_config(scenario: Scenario, index: int):
 # ------------------------------------------------------------------------------------ regions
 
 
-def split_regions(town, scenario: Scenario, index: int) -> dict[str, object]:
-    """{split: shapely region} for a same-area town: its cells dealt to train/val/test_same."""
+def split_regions(town, scenario: Scenario, index: int, usable=None) -> dict[str, object]:
+    """{split: shapely region} for a same-area town: its cells dealt to train/val/test_same.
+    Only cells that overlap `usable` (where cameras may stand) count when making sure every
+    split that asks for samples gets a cell."""
     lay = scenario.split_layout
     xmin, ymin, xmax, ymax = town.bounds
     nx = max(1, int(np.ceil((xmax - xmin) / lay.cell_m)))
@@ -100,10 +103,16 @@ def split_regions(town, scenario: Scenario, index: int) -> dict[str, object]:
     # every split that asks for samples gets at least one cell
     wanted = [scenario.splits.train > 0, scenario.splits.val > 0, scenario.splits.test_same > 0]
     order = rng.permutation(nx * ny)
+    live = np.ones(nx * ny, bool)
+    if usable is not None:
+        for c in range(nx * ny):
+            i, j = c % nx, c // nx
+            x0, y0 = xmin + i * lay.cell_m, ymin + j * lay.cell_m
+            live[c] = usable.intersection(sbox(x0, y0, x0 + lay.cell_m, y0 + lay.cell_m)).area > 1.0
     for s in range(3):
-        if wanted[s] and not np.any(labels == s) and nx * ny >= 3:
+        if wanted[s] and not np.any(labels[live] == s) and live.sum() >= 3:
             for c in order:
-                if np.sum(labels == labels[c]) > 1:
+                if live[c] and np.sum(labels[live] == labels[c]) > 1:
                     labels[c] = s
                     break
     cells: dict[str, list] = {"train": [], "val": [], "test_same": []}
@@ -140,7 +149,8 @@ def _uniform_in(region, rng: np.random.Generator, tries: int = 2000) -> tuple[fl
         inside = shapely.contains_xy(region, pts[:, 0], pts[:, 1])
         if inside.any():
             return tuple(float(v) for v in pts[int(np.argmax(inside))])
-    raise RuntimeError("could not place a ground pose: the free region is too small")
+    raise ConfigError("could not place a ground pose: a split's free region is too small; "
+                      "enlarge the towns or the split_layout cells.")
 
 
 # ------------------------------------------------------------------------------------ tiles
@@ -228,8 +238,8 @@ def plan_trajectories(scenario: Scenario, slots: list[TownSlot], towns: list,
             attempts += 1
             if attempts > 2000:
                 short = [s for s in area_splits if len(out[s]) < need[s]]
-                raise RuntimeError(f"the towns' drives cannot fill splits {short}: enlarge the "
-                                   "towns or lower the split sizes")
+                raise ConfigError(f"the towns' drives cannot fill splits {short} of "
+                                  f"'{scenario.name}': enlarge the towns or lower the split sizes.")
             slot = area_slots[(attempts - 1) % len(area_slots)]
             town, rng = towns[slot.index], rngs[slot.index]
             pts, yaws = town.random_route(rng, g.frames_per_sequence * g.frame_spacing_m,
@@ -259,21 +269,59 @@ def plan_trajectories(scenario: Scenario, slots: list[TownSlot], towns: list,
     return out
 
 
-def plan_scenario(scenario: Scenario, towns: list) -> dict[str, list[SamplePlan]]:
-    """{split: [SamplePlan]} for the full scenario; `towns` are built in town_slots order."""
-    slots = town_slots(scenario)
+def tile_margin(scenario: Scenario, mpp: float) -> float:
+    """How far (m) a camera must stay from the town edge for its whole tile to lie inside."""
+    sat = scenario.satellite
+    half = sat.size / 2 * mpp
+    if sat.position == "central_quarter":
+        return half + sat.size / 4 * mpp
+    return half + sat.center_jitter_m * np.sqrt(2)
+
+
+def check_tiles_fit(scenario: Scenario) -> None:
+    """With satellite.inside_town, every town must be wider than two tile margins (checked
+    from the scenario alone, before any work)."""
+    if not scenario.satellite.inside_town:
+        return
+    entries = list(scenario.towns.same_area) + list(scenario.towns.cross_area)
+    for slot in town_slots(scenario):
+        m = tile_margin(scenario, _tile_mpp(scenario, slot))
+        area = "same_area" if slot.area == "same" else "cross_area"
+        k = slot.index if slot.area == "same" else slot.index - len(scenario.towns.same_area)
+        size = entries[slot.index].size_m
+        if size <= 2 * m + 10.0:
+            raise ConfigError(
+                f"'towns.{area}.{k}.size_m' is {size:g}: too small for satellite tiles of "
+                f"{scenario.satellite.size} px that stay inside the town (needs more than "
+                f"{2 * m + 10:.0f} m); enlarge it or set satellite.inside_town: false.")
+
+
+def camera_regions(scenario: Scenario, towns: list) -> dict[int, dict[str, object]]:
+    """{town index: {split: region, 'free': region}}: where each split's cameras may stand."""
     regions: dict[int, dict] = {}
-    for slot in slots:
+    for slot in town_slots(scenario):
         town = towns[slot.index]
         free = camera_free_space(town, scenario)
+        if scenario.satellite.inside_town:
+            m = tile_margin(scenario, _tile_mpp(scenario, slot))
+            xmin, ymin, xmax, ymax = town.bounds
+            free = free.intersection(sbox(xmin + m, ymin + m, xmax - m, ymax - m))
         if slot.area == "same":
-            cells = split_regions(town, scenario, slot.index)
+            cells = split_regions(town, scenario, slot.index, free)
             regions[slot.index] = {s: free.intersection(c) for s, c in cells.items()}
         else:
             regions[slot.index] = {"test_cross": free}
         regions[slot.index]["free"] = free
         for r in regions[slot.index].values():
             shapely.prepare(r)
+    return regions
+
+
+def plan_scenario(scenario: Scenario, towns: list) -> dict[str, list[SamplePlan]]:
+    """{split: [SamplePlan]} for the full scenario; `towns` are built in town_slots order."""
+    check_tiles_fit(scenario)
+    slots = town_slots(scenario)
+    regions = camera_regions(scenario, towns)
     if scenario.ground.sampling == "trajectory":
         return plan_trajectories(scenario, slots, towns, regions)
     return {s: plan_random(scenario, slots, towns, s, regions) if getattr(scenario.splits, s) else []

@@ -66,6 +66,8 @@ class SatelliteConfig(StrictModel):
     position: Literal["central_quarter", "near_center"] = "central_quarter"
     center_jitter_m: float = Field(0.0, ge=0.0, le=50.0)
     semi_positives: bool = True   # VIGOR's three semi-positive neighbour tiles (RGB)
+    # keep every (positive) tile inside the town, so no tile shows the void beyond its edge
+    inside_town: bool = True
 
     @model_validator(mode="after")
     def _shape(self):

@@ -177,3 +177,16 @@ def test_bad_scenario_refused_before_work(tmp_path, what, patch, needle):
     lines = [l for l in r.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and needle in lines[0] and "bad.yaml" in lines[0], r.stderr
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+def test_town_too_small_for_its_tiles_is_refused_before_work(tmp_path):
+    import yaml
+    data = yaml.safe_load((ROOT / "scenarios/tiny.yaml").read_text())
+    data["towns"]["cross_area"][0]["size_m"] = 70
+    bad = tmp_path / "small.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    out = tmp_path / "new"
+    r = subprocess.run([sys.executable, "-m", "simworld.cli", "generate", str(bad), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "towns.cross_area.0.size_m" in r.stderr, r.stderr
+    assert not out.exists()

@@ -50,6 +50,15 @@ def test_pinhole_principal_point_and_round_trip():
     np.testing.assert_allclose(z2, d)
 
 
+def test_pinhole_rays_have_unit_z():
+    cam = PinholeCamera(64, 32, pinhole_intrinsics(64, 32, 80.0))
+    rays = cam.rays()
+    assert rays.shape == (32, 64, 3)
+    np.testing.assert_allclose(rays[..., 2], 1.0)
+    uv, _ = cam.project(rays[5, 7])
+    np.testing.assert_allclose(uv, [7.5, 5.5])
+
+
 def test_pinhole_resize_keeps_rays():
     cam = PinholeCamera(1240, 376, pinhole_intrinsics(1240, 376, 81.0))
     small = cam.resized(620, 188)

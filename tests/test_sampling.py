@@ -10,7 +10,7 @@ import shapely
 
 from simworld.generate import build_towns
 from simworld.geometry import in_central_quarter
-from simworld.sampling import limit_plan, plan_scenario, position_pixel, split_regions, town_slots
+from simworld.sampling import camera_regions, limit_plan, plan_scenario, position_pixel, town_slots
 from simworld.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,7 +45,7 @@ def test_poses_outside_buildings_trees_and_on_streets(tiny_many):
 
 def test_same_area_splits_are_disjoint_places(tiny_many):
     s, towns, plans = tiny_many
-    regions = split_regions(towns[0], s, 0)
+    regions = camera_regions(s, towns)[0]
     for a in ("train", "val", "test_same"):
         for b in ("train", "val", "test_same"):
             if a < b:
@@ -83,8 +83,8 @@ def test_trajectory_frames_about_a_metre_apart():
     s = load_scenario(ROOT / "scenarios/kitti-like.yaml")
     s = s.model_copy(update={
         "towns": s.towns.model_copy(update={
-            "same_area": [s.towns.same_area[0].model_copy(update={"size_m": 160.0})],
-            "cross_area": [s.towns.cross_area[0].model_copy(update={"size_m": 140.0})]}),
+            "same_area": [s.towns.same_area[0].model_copy(update={"size_m": 240.0})],
+            "cross_area": [s.towns.cross_area[0].model_copy(update={"size_m": 220.0})]}),
         "splits": s.splits.model_copy(update={"train": 120, "val": 20, "test_same": 20,
                                               "test_cross": 30}),
         "ground": s.ground.model_copy(update={"frames_per_sequence": 80})})

@@ -44,6 +44,7 @@ def pinhole_unproject(uv, depth, K):
     ns = xp(uv, depth, K)
     y = (uv[..., 1] - K[..., 1, 2]) / K[..., 1, 1]
     x = (uv[..., 0] - K[..., 0, 2] - K[..., 0, 1] * y) / K[..., 0, 0]
+    depth = depth + ns.zeros_like(x)  # a scalar depth broadcasts to every pixel
     return ns.stack([x * depth, y * depth, depth], axis=-1)
 
 

@@ -1,0 +1,238 @@
+"""Deterministic encoders, atomic writes and readers that name the file they fail on.
+
+Determinism: the PNG encoder below is written out here (fixed filter, fixed zlib level, no
+timestamps, no optional chunks) instead of delegating to Pillow or OpenCV, whose defaults and
+chunk choices change between releases. Identical arrays give identical bytes (given one zlib;
+zlib's deflate output at a fixed level has been stable for decades). `.npy` files are
+`np.save` of a C-contiguous array of a fixed dtype, whose header holds only dtype and shape.
+
+Atomicity: `atomic_write_bytes` writes to a hidden temporary name in the same folder
+(`.NAME.tmp-PID-RANDOM`), fsyncs it, then `os.replace`s it onto the final name and fsyncs the
+folder. A crash at any point leaves either no file under the final name or the complete one;
+what a crash can leave is a temporary file, which `is_temp_name` recognises.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import struct
+import uuid
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DatasetError
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PNG_ZLIB_LEVEL = 6
+TEMP_MARK = ".tmp-"
+
+# ---------------------------------------------------------------------------------------------
+# hashing
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
+    """sha256 hex of a file's bytes; DatasetError naming the file if it cannot be read."""
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            while True:
+                block = f.read(chunk)
+                if not block:
+                    break
+                h.update(block)
+    except OSError as e:
+        raise DatasetError(f"{path}: cannot be read ({e.strerror or e}).") from None
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------------------------------------
+# encoders
+
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+def encode_png(array: np.ndarray) -> bytes:
+    """PNG bytes of an image array, identical for identical arrays.
+
+    array: (H, W, 3) uint8 RGB, (H, W) uint8 grey (class ids) or (H, W) uint16 grey (instance
+    ids, stored big-endian as PNG requires). Every row uses the Sub filter (good on rendered
+    images and label maps, and a fixed choice unlike adaptive filtering).
+    """
+    a = np.asarray(array)
+    if a.ndim == 3 and a.shape[2] == 3 and a.dtype == np.uint8:
+        color, depth, bpp = 2, 8, 3
+        raw = a.reshape(a.shape[0], -1)
+    elif a.ndim == 2 and a.dtype == np.uint8:
+        color, depth, bpp = 0, 8, 1
+        raw = a
+    elif a.ndim == 2 and a.dtype == np.uint16:
+        color, depth, bpp = 0, 16, 2
+        raw = a.astype(">u2").view(np.uint8).reshape(a.shape[0], -1)
+    else:
+        raise ValueError(f"encode_png takes (H, W, 3) uint8, (H, W) uint8 or (H, W) uint16, "
+                         f"got {a.shape} {a.dtype}")
+    h, w = a.shape[:2]
+    if h == 0 or w == 0:
+        raise ValueError(f"encode_png got an empty image {a.shape}")
+    raw = np.ascontiguousarray(raw)
+    filtered = np.empty((h, raw.shape[1] + 1), np.uint8)
+    filtered[:, 0] = 1  # filter type Sub
+    filtered[:, 1:bpp + 1] = raw[:, :bpp]
+    filtered[:, bpp + 1:] = raw[:, bpp:] - raw[:, :-bpp]  # uint8 arithmetic wraps mod 256
+    ihdr = struct.pack(">IIBBBBB", w, h, depth, color, 0, 0, 0)
+    return (PNG_SIGNATURE + _png_chunk(b"IHDR", ihdr)
+            + _png_chunk(b"IDAT", zlib.compress(filtered.tobytes(), PNG_ZLIB_LEVEL))
+            + _png_chunk(b"IEND", b""))
+
+
+def encode_npy(array: np.ndarray, dtype=np.float32) -> bytes:
+    """`.npy` bytes (np.save, C order) of `array` cast to `dtype`."""
+    buf = io.BytesIO()
+    np.save(buf, np.ascontiguousarray(np.asarray(array, dtype=dtype)), allow_pickle=False)
+    return buf.getvalue()
+
+
+def encode_json(obj) -> bytes:
+    """Canonical JSON bytes: sorted keys, 2-space indent, trailing newline, UTF-8."""
+    return (json.dumps(obj, indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False)
+            + "\n").encode("utf-8")
+
+
+# ---------------------------------------------------------------------------------------------
+# atomic writes
+
+
+def is_temp_name(name: str) -> bool:
+    """True for the temporary names `atomic_write_bytes` uses (leftovers of a crash)."""
+    return name.startswith(".") and TEMP_MARK in name
+
+
+def fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return  # some filesystems do not allow opening folders; the rename is still atomic
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, *, durable: bool = True,
+                       sync_dir: bool = True) -> None:
+    """Write `data` to `path` so that `path` is never seen incomplete (see module docstring).
+
+    durable=False skips the fsyncs (still atomic against crashes of the process, not of the
+    machine): for regenerable outputs such as exports. sync_dir=False leaves the folder fsync
+    to the caller, who can do it once for many files (`fsync_dir`).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}{TEMP_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            if durable:
+                os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise
+    if durable and sync_dir:
+        fsync_dir(path.parent)
+
+
+def atomic_write_json(path: str | Path, obj, *, durable: bool = True) -> None:
+    atomic_write_bytes(path, encode_json(obj), durable=durable)
+
+
+# ---------------------------------------------------------------------------------------------
+# readers
+
+
+def read_bytes(path: str | Path) -> bytes:
+    try:
+        return Path(path).read_bytes()
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: file is missing.") from None
+    except OSError as e:
+        raise DatasetError(f"{path}: cannot be read ({e.strerror or e}).") from None
+
+
+def decode_png(data: bytes, source: str | Path = "<bytes>") -> np.ndarray:
+    """Decode PNG bytes to (H, W, 3) uint8 RGB or (H, W) uint8/uint16; DatasetError if damaged.
+
+    zlib checks the compressed stream and PNG chunk CRCs are checked here, so a flipped byte
+    or a truncated file is an error, never a silently wrong image.
+    """
+    import cv2
+
+    if not data.startswith(PNG_SIGNATURE):
+        raise DatasetError(f"{source}: not a PNG file (damaged or truncated).")
+    pos = len(PNG_SIGNATURE)
+    while pos + 8 <= len(data):  # CRC walk: cheap, and catches damage the decoder would hide
+        (n,) = struct.unpack(">I", data[pos:pos + 4])
+        kind = data[pos + 4:pos + 8]
+        end = pos + 12 + n
+        if end > len(data):
+            raise DatasetError(f"{source}: PNG is truncated.")
+        if zlib.crc32(data[pos + 4:end - 4]) != struct.unpack(">I", data[end - 4:end])[0]:
+            raise DatasetError(f"{source}: PNG chunk {kind.decode('latin-1')} is damaged (CRC mismatch).")
+        pos = end
+        if kind == b"IEND":
+            break
+    else:
+        raise DatasetError(f"{source}: PNG is truncated (no IEND chunk).")
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DatasetError(f"{source}: PNG cannot be decoded (damaged).")
+    if img.ndim == 3:
+        img = np.ascontiguousarray(img[..., 2::-1])  # OpenCV decodes to BGR
+    return img
+
+
+def read_png(path: str | Path, dtype=None, ndim: int | None = None) -> np.ndarray:
+    """Read a PNG written by `encode_png`. dtype / ndim, if given, are checked (DatasetError)."""
+    img = decode_png(read_bytes(path), path)
+    if dtype is not None and img.dtype != np.dtype(dtype):
+        raise DatasetError(f"{path}: expected a {np.dtype(dtype)} image, got {img.dtype}.")
+    if ndim is not None and img.ndim != ndim:
+        raise DatasetError(f"{path}: expected a {ndim}-D image, got shape {img.shape}.")
+    return img
+
+
+def read_npy(path: str | Path, dtype=np.float32) -> np.ndarray:
+    """Read a .npy array (no pickles); DatasetError naming the file if missing or damaged."""
+    data = read_bytes(path)
+    try:
+        arr = np.load(io.BytesIO(data), allow_pickle=False)
+    except Exception as e:  # numpy raises ValueError/OSError/EOFError variously
+        raise DatasetError(f"{path}: not a valid .npy array ({e}).") from None
+    if dtype is not None and arr.dtype != np.dtype(dtype):
+        raise DatasetError(f"{path}: expected {np.dtype(dtype)}, got {arr.dtype}.")
+    return arr
+
+
+def read_json(path: str | Path):
+    data = read_bytes(path)
+    try:
+        return json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise DatasetError(f"{path}: not valid JSON ({e}).") from None

@@ -1,0 +1,96 @@
+"""Re-hash a dataset against its dataset.json and name every missing, damaged or extra file.
+
+`verify(root)` returns a list of `Problem`s (empty = the dataset is intact); `report(problems)`
+turns them into sentences for the command line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import DatasetError
+from .io import read_json, sha256_file
+from .layout import DATASET_JSON, FORMAT_VERSION, SPLITS
+from .manifest import fingerprint, list_files
+
+REQUIRED_KEYS = ("format_version", "generator", "scenario", "classes", "splits", "files",
+                 "fingerprint")
+
+
+@dataclass(frozen=True)
+class Problem:
+    kind: str    # 'missing' | 'damaged' | 'unexpected' | 'fingerprint' | 'dataset.json'
+    path: str    # relative path ('dataset.json' for problems of the manifest itself)
+    detail: str  # one sentence
+
+    def __str__(self) -> str:
+        return f"{self.kind:<12} {self.path}: {self.detail}"
+
+
+def verify(root: str | Path) -> list[Problem]:
+    """Every problem of the dataset at `root`, in path order (see module docstring)."""
+    root = Path(root)
+    if not root.is_dir():
+        return [Problem("missing", ".", f"{root} is not a folder.")]
+    try:
+        doc = read_json(root / DATASET_JSON)
+    except DatasetError as e:
+        return [Problem("dataset.json", DATASET_JSON, str(e))]
+    if not isinstance(doc, dict):
+        return [Problem("dataset.json", DATASET_JSON, "is not a JSON object.")]
+    problems = [Problem("dataset.json", DATASET_JSON, f"missing key '{k}'.")
+                for k in REQUIRED_KEYS if k not in doc]
+    files = doc.get("files")
+    if not isinstance(files, dict) or not all(isinstance(v, str) for v in files.values()):
+        return problems + [Problem("dataset.json", DATASET_JSON, "'files' is not a {path: sha256} map.")]
+    if doc.get("format_version") != FORMAT_VERSION:
+        problems.append(Problem("dataset.json", DATASET_JSON,
+                                f"format_version is {doc.get('format_version')!r}, expected {FORMAT_VERSION}."))
+    splits = doc.get("splits")
+    if isinstance(splits, dict):
+        for name in splits:
+            if name not in SPLITS:
+                problems.append(Problem("dataset.json", DATASET_JSON, f"unknown split {name!r}."))
+    on_disk = set(list_files(root, include_internal=True))
+    actual: dict[str, str] = {}
+    for rel in sorted(set(files) | on_disk):
+        if rel not in on_disk:
+            problems.append(Problem("missing", rel, "listed in dataset.json but not on disk."))
+            continue
+        if rel not in files:
+            problems.append(Problem("unexpected", rel, "on disk but not listed in dataset.json."))
+            continue
+        try:
+            actual[rel] = sha256_file(root / rel)
+        except DatasetError as e:
+            problems.append(Problem("damaged", rel, str(e)))
+            continue
+        if actual[rel] != files[rel]:
+            problems.append(Problem("damaged", rel, f"sha256 {actual[rel][:12]}... differs from "
+                                                    f"dataset.json's {files[rel][:12]}...."))
+    stored = doc.get("fingerprint")
+    if stored != fingerprint(files):
+        problems.append(Problem("fingerprint", DATASET_JSON,
+                                "the stored fingerprint does not match the listed file hashes."))
+    return problems
+
+
+def report(problems: list[Problem], root: str | Path = "") -> str:
+    """Human-readable text: one line per problem and a closing sentence."""
+    if not problems:
+        return f"{root}: OK, every file matches dataset.json." if root else "OK"
+    kinds: dict[str, int] = {}
+    for p in problems:
+        kinds[p.kind] = kinds.get(p.kind, 0) + 1
+    summary = ", ".join(f"{n} {k}" for k, n in sorted(kinds.items()))
+    lines = [f"{'problem':<12} path: detail"] + [str(p) for p in problems]
+    lines.append(f"{root or 'dataset'}: {len(problems)} problem(s) ({summary}).")
+    return "\n".join(lines)
+
+
+def run(root: str | Path, echo=print) -> int:
+    """What `simworld verify DATASET` does: print the report, return the exit status (0 = OK)."""
+    problems = verify(root)
+    echo(report(problems, root))
+    return 1 if problems else 0

@@ -1,0 +1,272 @@
+"""`DatasetWriter`: atomic samples, --resume, town files and dataset.json with the fingerprint.
+
+Completion protocol. A sample's files are written one by one (each atomically); meta.json is
+written last and lists the sha256 of every other file of the sample under `files`. So:
+
+- a crash before meta.json leaves a sample without meta.json: incomplete, redone by --resume;
+- `is_complete` also re-hashes the files against meta.json, so a sample whose files were
+  damaged or half-replaced afterwards is redone too;
+- dataset.json is written last of all by `finalize`, after every file is hashed.
+
+While a dataset is being written its root holds the hidden marker `.simworld-writing.json`
+(the scenario digest), which identifies a resumable folder before dataset.json exists; it is
+not part of the fingerprint and is removed once dataset.json is in place.
+
+Processes: `DatasetWriter(root)` does no checks and holds no handles, so worker processes can
+construct or unpickle one and write distinct samples in parallel. The main process calls
+`DatasetWriter.create(...)` once to vet the output folder.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+
+from ..classes import CLASSES
+from .errors import DatasetError
+from .io import (atomic_write_bytes, atomic_write_json, encode_json, encode_npy, encode_png,
+                 fsync_dir, is_temp_name, read_json, sha256_bytes, sha256_file)
+from .layout import (DATASET_JSON, FORMAT_VERSION, META_JSON, SAMPLES_DIR, SPLITS, TOWN_FILES,
+                     SampleData, check_id, sample_dir, town_dir, town_relpath, validate_meta)
+from .manifest import WRITING_MARKER, fingerprint, hash_files
+
+GENERATOR_NAME = "simworld"
+
+
+def scenario_digest(scenario: dict) -> str:
+    """sha256 of the canonical JSON of a resolved scenario (what 'same scenario' means)."""
+    try:
+        text = json.dumps(scenario, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise DatasetError(f"the resolved scenario is not plain JSON data ({e}).") from None
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def encode_sample(sample: SampleData) -> dict[str, bytes]:
+    """{file name: bytes} of a sample in write order, meta.json (with `files` hashes) last."""
+    sample.validate()
+    out: dict[str, bytes] = {}
+    for spec, array in sample.arrays().values():
+        out[spec.name] = encode_npy(array) if spec.kind == "f32" else encode_png(array)
+    meta = {k: v for k, v in sample.meta.items() if k != "files"}
+    meta["files"] = {name: sha256_bytes(b) for name, b in out.items()}
+    out[META_JSON] = encode_json(meta)
+    return out
+
+
+class DatasetWriter:
+    """Writes one dataset folder (SPEC section 3). See the module docstring for the protocol."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+
+    # -- the output folder -------------------------------------------------------------------
+
+    @classmethod
+    def create(cls, root: str | Path, scenario: dict, *, resume: bool = False) -> "DatasetWriter":
+        """Vet `root` for writing the dataset of `scenario` and return a writer.
+
+        An absent or empty folder is started fresh. A non-empty folder is accepted only with
+        resume=True and only if it is a simworld dataset (finished or in progress) of the same
+        resolved scenario; otherwise DatasetError, and nothing in the folder is touched.
+        """
+        root = Path(root)
+        digest = scenario_digest(scenario)
+        if root.exists() and not root.is_dir():
+            raise DatasetError(f"{root}: exists and is not a folder; choose a folder for --out.")
+        if root.is_dir() and any(root.iterdir()):
+            found = cls._digest_on_disk(root)
+            if found is None:
+                raise DatasetError(f"{root}: the folder is not empty and is not a simworld dataset; "
+                                   f"choose an empty or new folder for --out.")
+            if not resume:
+                raise DatasetError(f"{root}: the folder already holds a dataset; pass --resume to "
+                                   f"continue it or choose an empty folder for --out.")
+            if found != digest:
+                raise DatasetError(f"{root}: the folder holds a dataset of a different scenario "
+                                   f"(or seed), so it cannot be resumed; choose another --out.")
+        root.mkdir(parents=True, exist_ok=True)
+        marker = root / WRITING_MARKER
+        if not marker.exists():
+            atomic_write_json(marker, {"format_version": FORMAT_VERSION, "scenario_digest": digest})
+        return cls(root)
+
+    @staticmethod
+    def _digest_on_disk(root: Path) -> str | None:
+        """Scenario digest of the dataset in `root` (marker first, then dataset.json), or None."""
+        for name, key in ((WRITING_MARKER, "scenario_digest"), (DATASET_JSON, "scenario")):
+            path = root / name
+            if path.is_file():
+                try:
+                    doc = read_json(path)
+                except DatasetError:
+                    continue
+                if isinstance(doc, dict) and key in doc:
+                    value = doc[key]
+                    return value if key == "scenario_digest" else scenario_digest(value)
+        return None
+
+    def clean_temp(self) -> int:
+        """Delete temporary files left by interrupted writes; returns how many."""
+        n = 0
+        for dirpath, _, filenames in os.walk(self.root):
+            for name in filenames:
+                if is_temp_name(name):
+                    try:
+                        os.unlink(os.path.join(dirpath, name))
+                        n += 1
+                    except FileNotFoundError:
+                        pass
+        return n
+
+    # -- samples -----------------------------------------------------------------------------
+
+    def write_sample(self, sample: SampleData) -> str:
+        """Write every file of `sample` atomically, meta.json last. Returns the sample id.
+
+        Rewriting a sample first removes its meta.json (so it reads incomplete until done) and
+        any file the new sample does not have (e.g. semi-positive tiles of an older version);
+        files already holding exactly the new bytes (hash-checked) are kept, not rewritten.
+        """
+        files = encode_sample(sample)
+        sid = sample.sample_id
+        d = sample_dir(self.root, sid)
+        d.mkdir(parents=True, exist_ok=True)
+        (d / META_JSON).unlink(missing_ok=True)
+        for p in d.iterdir():
+            if p.name not in files:
+                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        for name, data in files.items():  # dict order: meta.json comes last
+            path = d / name
+            if name == META_JSON:
+                fsync_dir(d)  # the data files' renames are durable before the marker's
+            # --resume redoing a partial sample: files already there with the right bytes stay
+            elif path.is_file() and path.stat().st_size == len(data) \
+                    and sha256_file(path) == sha256_bytes(data):
+                continue
+            atomic_write_bytes(path, data, sync_dir=name == META_JSON)
+        return sid
+
+    def is_complete(self, sample_id: str) -> bool:
+        """True iff meta.json is valid and every file it lists is there with its hash, and the
+        folder holds nothing else. What --resume skips; anything else is redone."""
+        check_id(sample_id, "sample id")
+        d = sample_dir(self.root, sample_id)
+        try:
+            meta = validate_meta(read_json(d / META_JSON), str(d / META_JSON))
+        except DatasetError:
+            return False
+        listed = meta.get("files")
+        if meta["sample_id"] != sample_id or not isinstance(listed, dict) or not listed:
+            return False
+        present = {p.name for p in d.iterdir() if not is_temp_name(p.name)} - {META_JSON}
+        if present != set(listed):
+            return False
+        try:
+            return all(sha256_file(d / name) == h for name, h in listed.items())
+        except DatasetError:
+            return False
+
+    def pending(self, sample_ids) -> list[str]:
+        """The ids among `sample_ids` that are not complete (what --resume must (re)write)."""
+        return [sid for sid in sample_ids if not self.is_complete(sid)]
+
+    def sample_ids_on_disk(self) -> list[str]:
+        d = self.root / SAMPLES_DIR
+        return sorted(p.name for p in d.iterdir() if p.is_dir()) if d.is_dir() else []
+
+    # -- towns -------------------------------------------------------------------------------
+
+    def write_town_files(self, town_id: str, files: dict[str, bytes]) -> None:
+        """Write towns/TOWN_ID/NAME for each {NAME: bytes} (e.g. scene.usdc, town.json)."""
+        check_id(town_id, "town id")
+        d = town_dir(self.root, town_id)
+        for name, data in files.items():
+            if "/" in name or "\\" in name or name in ("", ".", "..") or is_temp_name(name):
+                raise DatasetError(f"town file name {name!r} must be a plain file name.")
+            if not isinstance(data, (bytes, bytearray, memoryview)):
+                raise DatasetError(f"towns/{town_id}/{name}: expected bytes, got {type(data).__name__}.")
+            atomic_write_bytes(d / name, bytes(data))
+
+    def has_town_files(self, town_id: str, names) -> bool:
+        d = town_dir(self.root, town_id)
+        return all((d / n).is_file() for n in names)
+
+    # -- dataset.json ------------------------------------------------------------------------
+
+    def finalize(self, scenario_resolved: dict, splits: dict[str, list[str]],
+                 generator_version: str, extra: dict | None = None, *,
+                 require_towns: bool = True) -> dict:
+        """Hash every file, check the samples, write dataset.json last (atomically).
+
+        splits: {name: [sample ids]} with names among train, val, test_same, test_cross (all
+        four are written; missing ones as empty lists). Every listed sample must be complete
+        and say the same split in its meta.json; every sample folder must be listed.
+        extra: more top-level keys (e.g. {"libraries": {...}}), refused if they clash.
+        require_towns: every town a sample names must have towns/TOWN_ID/{scene.usdc,
+        town.json} (SPEC); False only for partial test fixtures.
+        Returns the dataset.json dict.
+        """
+        found = self._digest_on_disk(self.root)
+        if found is not None and found != scenario_digest(scenario_resolved):
+            raise DatasetError(f"{self.root}: finalize got a different scenario from the one this "
+                               f"dataset was started with.")
+        unknown = set(splits) - set(SPLITS)
+        if unknown:
+            raise DatasetError(f"unknown split name(s) {sorted(unknown)}; expected {list(SPLITS)}.")
+        full = {name: [check_id(s, f"split {name}: sample id") for s in splits.get(name, [])]
+                for name in SPLITS}
+        owner: dict[str, str] = {}
+        for name, ids in full.items():
+            for sid in ids:
+                if sid in owner:
+                    raise DatasetError(f"sample {sid!r} is listed in both split {owner[sid]!r} "
+                                       f"and {name!r}.")
+                owner[sid] = name
+        on_disk = set(self.sample_ids_on_disk())
+        stray = sorted(on_disk - set(owner))
+        if stray:
+            raise DatasetError(f"{self.root / SAMPLES_DIR / stray[0]}: sample folder is in no split "
+                               f"({len(stray)} such); remove it or list it in a split.")
+        self.clean_temp()
+        files = hash_files(self.root)
+        for sid, name in owner.items():
+            meta_path = sample_dir(self.root, sid) / META_JSON
+            if sid not in on_disk or not meta_path.is_file():
+                raise DatasetError(f"{meta_path}: sample {sid!r} of split {name!r} is missing or "
+                                   f"incomplete; run generate with --resume.")
+            meta = validate_meta(read_json(meta_path), str(meta_path))
+            listed = meta.get("files") or {}
+            rel = f"{SAMPLES_DIR}/{sid}/"
+            have = {p[len(rel):]: h for p, h in files.items() if p.startswith(rel)}
+            have.pop(META_JSON, None)
+            if have != listed:
+                raise DatasetError(f"{meta_path}: the sample's files do not match the hashes in its "
+                                   f"meta.json (incomplete or damaged); run generate with --resume.")
+            if meta["split"] != name:
+                raise DatasetError(f"{meta_path}: says split {meta['split']!r} but the sample is "
+                                   f"listed in split {name!r}.")
+            if require_towns:
+                for tf in TOWN_FILES:
+                    if town_relpath(meta["town_id"], tf) not in files:
+                        raise DatasetError(f"{self.root / town_relpath(meta['town_id'], tf)}: is "
+                                           f"missing (sample {sid!r} is in this town).")
+        doc = {
+            "format_version": FORMAT_VERSION,
+            "generator": {"name": GENERATOR_NAME, "version": str(generator_version)},
+            "scenario": scenario_resolved,
+            "classes": {str(k): v for k, v in sorted(CLASSES.items())},
+            "splits": full,
+            "files": files,
+            "fingerprint": fingerprint(files),
+        }
+        for k, v in (extra or {}).items():
+            if k in doc:
+                raise DatasetError(f"finalize: extra key {k!r} clashes with a dataset.json key.")
+            doc[k] = v
+        atomic_write_json(self.root / DATASET_JSON, doc)
+        (self.root / WRITING_MARKER).unlink(missing_ok=True)
+        return doc
