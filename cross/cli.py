@@ -1,4 +1,8 @@
-"""`cross` command line (SPEC section 4): train, eval, experiment, report."""
+"""`cross` command line (SPEC section 4): train, eval, experiment, report.
+
+Every subcommand validates its inputs before doing work; bad input prints one sentence and
+exits 2; a training run stopped by a non-finite loss exits 1.
+"""
 
 from __future__ import annotations
 
@@ -16,19 +20,92 @@ SUBCOMMANDS = {
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="cross", description="CROSS cross-view localization.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    for name, help_text in SUBCOMMANDS.items():
-        sub.add_parser(name, help=help_text, description=help_text)
+    t = sub.add_parser("train", help=SUBCOMMANDS["train"], description=SUBCOMMANDS["train"])
+    t.add_argument("config", help="training YAML (scenarios/train/*.yaml)")
+    t.add_argument("--data", required=True, help="dataset folder (simworld generate)")
+    t.add_argument("--out", required=True, help="run folder")
+    t.add_argument("--resume", action="store_true", help="continue RUN from latest.pt")
+    t.add_argument("--max-steps", type=int, default=None,
+                   help="stop at this step (the schedule stays the config's)")
+    t.add_argument("--no-progress", action="store_true")
+    e = sub.add_parser("eval", help=SUBCOMMANDS["eval"], description=SUBCOMMANDS["eval"])
+    e.add_argument("run", help="run folder")
+    e.add_argument("--data", default=None, help="dataset folder (default: the run's)")
+    e.add_argument("--split", required=True)
+    e.add_argument("--max-samples", type=int, default=None, help="evaluate the first N only")
+    e.add_argument("--checkpoint", choices=("best", "latest"), default="best")
+    e.add_argument("--no-progress", action="store_true")
+    x = sub.add_parser("experiment", help=SUBCOMMANDS["experiment"],
+                       description=SUBCOMMANDS["experiment"])
+    x.add_argument("experiment", help="experiment YAML (scenarios/experiments/*.yaml)")
+    x.add_argument("--out", required=True, help="experiment folder")
+    x.add_argument("--workers", type=int, default=1, help="dataset generation workers")
+    x.add_argument("--no-progress", action="store_true")
+    r = sub.add_parser("report", help=SUBCOMMANDS["report"], description=SUBCOMMANDS["report"])
+    r.add_argument("target", help="run folder or experiment folder")
+    r.add_argument("--out", required=True, help="FILE.html (self-contained)")
+    r.add_argument("--split", default=None, help="split to show (default: every evaluated one)")
+    r.add_argument("--samples", type=int, default=3, help="samples drawn in detail")
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.command is None:
-        build_parser().print_help()
+def _run(args) -> int:
+    if args.command == "train":
+        from .train.config import load_train_config
+        from .train.trainer import train
+        cfg = load_train_config(args.config)
+        res = train(cfg, args.data, args.out, resume=args.resume, max_steps=args.max_steps,
+                    progress=not args.no_progress)
+        best = "n/a" if res.best_val is None else f"{res.best_val:.2f} m"
+        print(f"trained {res.run_dir} to step {res.step} ({res.stopped}); best validation "
+              f"median localization error {best}")
         return 0
-    print(f"cross {args.command}: not available yet (the training issue adds it). "
-          f"Subcommands: {', '.join(SUBCOMMANDS)}.", file=sys.stderr)
+    if args.command == "eval":
+        from .evaluation.runner import evaluate_run
+        if args.max_samples is not None and args.max_samples < 1:
+            from simworld.config import ConfigError
+            raise ConfigError(f"--max-samples must be at least 1, got {args.max_samples}.")
+        doc = evaluate_run(args.run, args.data, args.split, max_samples=args.max_samples,
+                           checkpoint=args.checkpoint, progress=not args.no_progress)
+        for s in doc["by_setting"]:
+            print(f"{s['setting']:>24}: n={s['n']} loc median {s['loc_median_m']:.2f} m, "
+                  f"ori median {s['ori_median_deg']:.1f} deg, R@1m {s['loc_recall']['1']:.2f}, "
+                  f"{s['fps']:.1f} fps")
+        print(f"wrote {args.run}/metrics-{args.split}.json")
+        return 0
+    if args.command == "experiment":
+        from .experiment import run_experiment
+        out = run_experiment(args.experiment, args.out, workers=args.workers,
+                             progress=not args.no_progress)
+        print(f"wrote {out}/results.json and {out}/results.md")
+        return 0
+    if args.command == "report":
+        from .report import write_report
+        path = write_report(args.target, args.out, split=args.split, n_samples=args.samples)
+        print(f"wrote {path}")
+        return 0
     return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    from simworld.config import ConfigError
+    from simworld.dataset.errors import DatasetError
+    try:
+        return _run(args)
+    except (ConfigError, DatasetError) as e:
+        print(f"cross {args.command}: {e}", file=sys.stderr)
+        return 2
+    except Exception as e:
+        from .train.trainer import TrainingError
+        if isinstance(e, TrainingError):
+            print(f"cross {args.command}: {e}", file=sys.stderr)
+            return 1
+        raise
 
 
 if __name__ == "__main__":

@@ -26,6 +26,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="write only N of the scenario's samples (each equal to the full run's)")
     g.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     g.add_argument("--quiet", action="store_true", help="no progress bars")
+    g.add_argument("--executor", choices=["process", "ray"], default="process",
+                   help="process: a local worker pool (default); ray: --workers Ray actors, "
+                        "optional extra `pip install -e .[ray]`")
+    g.add_argument("--ray-address", default=None, metavar="ADDR",
+                   help="Ray cluster to use with --executor ray (default: $RAY_ADDRESS, else a "
+                        "local Ray instance); --out must then be on a filesystem shared by all nodes")
 
     v = sub.add_parser("verify", help="re-hash a dataset against its dataset.json",
                        description="Re-hash every file against dataset.json; non-zero on mismatch.")
@@ -50,7 +56,8 @@ def _parser() -> argparse.ArgumentParser:
 def _generate(a) -> int:
     from .generate import generate
     doc = generate(a.scenario, a.out, workers=a.workers, resume=a.resume, limit=a.limit,
-                   seed=a.seed, progress=not a.quiet)
+                   seed=a.seed, progress=not a.quiet, executor=a.executor,
+                   ray_address=a.ray_address)
     t = doc["_timing"]
     n = sum(len(v) for v in doc["splits"].values())
     print(f"wrote {a.out}: {n} samples ({t['rendered']} rendered, "
@@ -59,15 +66,10 @@ def _generate(a) -> int:
 
 
 def _verify(a) -> int:
-    from .dataset.verify import verify
+    from .dataset.verify import report, verify
     problems = verify(a.dataset)
-    if problems:
-        for p in problems:
-            print(p, file=sys.stderr)
-        print(f"{a.dataset}: {len(problems)} problem(s).", file=sys.stderr)
-        return 1
-    print(f"{a.dataset}: ok")
-    return 0
+    print(report(problems, a.dataset), file=sys.stderr if problems else sys.stdout)
+    return 1 if problems else 0
 
 
 def _export(a) -> int:
