@@ -14,16 +14,14 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from .config import ConfigError, StrictModel, load_config
+from .export.vigor import CITY_MPP, CROSS_AREA_CITIES, SAME_AREA_CITIES
 from .render.appearance import AppearanceConfig
 from .town.config import TownConfig
 
 SPLITS = ("train", "val", "test_same", "test_cross")
-
-# VIGOR's four cities and the metres per pixel its loaders hard-code at 640 px
-# (../shared/notes/peer-layouts.md). Same-area towns map to the first two, cross-area to the rest.
-VIGOR_MPP = {"NewYork": 0.113248, "Seattle": 0.100817, "SanFrancisco": 0.118141, "Chicago": 0.111262}
-SAME_AREA_CITIES = ("NewYork", "Seattle")
-CROSS_AREA_CITIES = ("SanFrancisco", "Chicago")
+# VIGOR's cities and the metres per pixel its loaders hard-code at 640 px: same-area towns map
+# to NewYork / Seattle, cross-area towns to SanFrancisco / Chicago.
+VIGOR_MPP = CITY_MPP
 
 
 class TownEntry(TownConfig):
