@@ -1,0 +1,169 @@
+"""Backend-neutral renderer interface and the `Views` every render returns.
+
+A backend implements two primitives, a perspective render with a square-pixel symmetric
+frustum (`_render_perspective`) and a straight-down orthographic render (`_render_top`);
+`Renderer` turns them into the three SPEC camera models. Equirect panoramas are assembled from
+six cube faces by `simworld.render.cubemap`, the same way for every backend.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import EquirectCamera, OrthoCamera, PinholeCamera
+from ..scene import Scene, SceneObject
+from .appearance import Appearance, apply_color_shift
+
+
+@dataclass
+class Views:
+    """One capture. Void pixels (nothing hit) are 0 in depth, semantic and instance.
+
+    rgb: (H, W, 3) uint8 (None if not requested); depth: (H, W) float32 metres: z-depth
+    (pinhole), range (equirect) or HEIGHT = world z of the top surface (ortho);
+    semantic: (H, W) uint8 class ids; instance: (H, W) uint16 instance ids.
+    """
+    rgb: np.ndarray | None
+    depth: np.ndarray
+    semantic: np.ndarray
+    instance: np.ndarray
+
+    @property
+    def void(self) -> np.ndarray:
+        return self.semantic == 0
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    max_width: int = 2048        # off-screen framebuffer size (>= any render, cube faces incl.)
+    max_height: int = 2048
+    znear: float = 0.05          # metres
+    zfar: float = 5000.0         # metres
+    shadow_size: int = 1024      # shadow map texels (only with Appearance.shadows; 2048 costs ~1.7x)
+    rgb: bool = True             # render RGB at all (labels/depth are always rendered)
+
+
+@dataclass
+class RawView:
+    """What a backend primitive returns: rgb (H, W, 3) uint8 or None, zdepth (H, W) float64 along
+    the optical axis (perspective) or from the camera plane (ortho), inst (H, W) uint16,
+    cls (H, W) uint8; void pixels have inst = cls = 0 (zdepth there is undefined)."""
+    rgb: np.ndarray | None
+    zdepth: np.ndarray
+    inst: np.ndarray
+    cls: np.ndarray
+
+
+def check_square_centred(cam: PinholeCamera) -> float:
+    """Vertical field of view (radians) of a square-pixel, centred-principal-point K.
+
+    Raises ValueError for any other K rather than render it wrong."""
+    K = np.asarray(cam.K, float)
+    fx, fy, s, cx, cy = K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]
+    tol = 1e-6 * max(cam.width, cam.height)
+    if abs(fx - fy) > 1e-9 * fx or abs(s) > 1e-12 or abs(cx - cam.width / 2) > tol \
+            or abs(cy - cam.height / 2) > tol or K[2, 2] != 1.0 or np.any(K[2, :2] != 0):
+        raise ValueError("renderers support only square pixels (fx == fy, no skew) with the "
+                         f"principal point at the image centre (W/2, H/2); got K={K.tolist()}.")
+    return float(2.0 * np.arctan(cam.height / (2.0 * fy)))
+
+
+class Renderer(ABC):
+    """Renders a `Scene` into SPEC camera models. Use as a context manager or call `close()`.
+
+    Transient objects (vehicles) can be re-placed per capture without a rebuild:
+    `move_objects({instance_id: T_world_obj})` and `set_transients(objects)`.
+    """
+
+    backend: str = "?"
+
+    def __init__(self, scene: Scene, options: RenderOptions | None = None):
+        self.scene = scene
+        self.options = options or RenderOptions()
+        self._cube = {}
+
+    # --- backend primitives -----------------------------------------------------------------
+    @abstractmethod
+    def _render_perspective(self, width: int, height: int, fovy: float, T_world_cam: np.ndarray,
+                            appearance: Appearance | None) -> RawView:
+        """Symmetric frustum, square pixels; T_world_cam in the OpenCV camera convention."""
+
+    @abstractmethod
+    def _render_top(self, cam: OrthoCamera, z_cam: float, appearance: Appearance | None) -> RawView:
+        """Orthographic, looking straight down from height z_cam, north up."""
+
+    @abstractmethod
+    def move_objects(self, transforms: dict[int, np.ndarray]) -> None:
+        """Re-place transient objects: {instance_id: (4, 4) T_world_obj}."""
+
+    @abstractmethod
+    def set_transients(self, objects: list[SceneObject]) -> None:
+        """Show exactly these transient objects (by instance id, at their T_world_obj); other
+        transients are hidden. Unknown ids are added (may cost a rebuild, once)."""
+
+    def reset_transients(self) -> None:
+        """Back to the scene's own transients (the satellite capture's vehicles)."""
+        self.set_transients(self.scene.transient_objects)
+
+    @abstractmethod
+    def close(self) -> None: ...
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # --- camera models ------------------------------------------------------------------------
+    def _want_rgb(self, appearance):
+        return self.options.rgb and appearance is not None
+
+    def render_pinhole(self, cam: PinholeCamera, T_world_cam: np.ndarray,
+                       appearance: Appearance | None) -> Views:
+        """z-depth. appearance=None renders labels and depth only (rgb=None)."""
+        fovy = check_square_centred(cam)
+        raw = self._render_perspective(cam.width, cam.height, fovy, np.asarray(T_world_cam, float),
+                                       appearance if self._want_rgb(appearance) else None)
+        return self._finish(raw, raw.zdepth, appearance)
+
+    def render_equirect(self, cam: EquirectCamera, T_world_cam: np.ndarray,
+                        appearance: Appearance | None) -> Views:
+        """Range, from six cube faces of W/4 pixels (+1-pixel guard band)."""
+        from .cubemap import CubeRemap, FACE_ROTATIONS
+        key = (cam.width, cam.height)
+        if key not in self._cube:
+            self._cube[key] = CubeRemap(cam.width, cam.height)
+        cube = self._cube[key]
+        T = np.asarray(T_world_cam, float)
+        app = appearance if self._want_rgb(appearance) else None
+        faces = []
+        for R_cam_face in FACE_ROTATIONS:
+            Tf = T.copy()
+            Tf[:3, :3] = T[:3, :3] @ R_cam_face
+            faces.append(self._render_perspective(cube.gsize, cube.gsize, cube.fovy, Tf, app))
+        rgb, rng, inst, cls = cube.assemble(faces)
+        return self._finish(RawView(rgb, rng, inst, cls), rng, appearance)
+
+    def render_ortho(self, cam: OrthoCamera, appearance: Appearance | None) -> Views:
+        """Height = world z of the top surface."""
+        z_cam = self._top_z() + 10.0
+        raw = self._render_top(cam, z_cam, appearance if self._want_rgb(appearance) else None)
+        return self._finish(raw, z_cam - raw.zdepth, appearance)
+
+    # --- helpers ------------------------------------------------------------------------------
+    @abstractmethod
+    def _top_z(self) -> float:
+        """Highest world z of any object that can be shown."""
+
+    @staticmethod
+    def _finish(raw: RawView, depth: np.ndarray, appearance: Appearance | None) -> Views:
+        void = raw.inst == 0
+        d = np.where(void, 0.0, depth).astype(np.float32)
+        sem = np.where(void, 0, raw.cls).astype(np.uint8)
+        rgb = None
+        if raw.rgb is not None and appearance is not None:
+            rgb = apply_color_shift(raw.rgb, appearance, void)
+        return Views(rgb, d, sem, raw.inst.astype(np.uint16))
