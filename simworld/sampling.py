@@ -127,8 +127,9 @@ def split_regions(town, scenario: Scenario, index: int, usable=None) -> dict[str
 def camera_free_space(town, scenario: Scenario):
     """Where a ground camera may stand in `town` (shapely), before split cells."""
     g = scenario.ground
-    kind = {"sidewalk": "developed", "road": "road", "both": "street"}[g.placement]
-    free = town.free_space(kind, clearance=g.clearance_m)
+    # streets only: sidewalks and carriageways (not plazas or parking lots), as VIGOR and KITTI
+    kinds = {"sidewalk": ("sidewalk",), "road": ("road",), "both": ("road", "sidewalk")}[g.placement]
+    free = shapely.union_all([town.free_space(k, clearance=g.clearance_m) for k in kinds])
     # crowns reaching camera height are obstacles too (a camera inside a crown sees leaves)
     crowns = []
     for t in town.trees:

@@ -37,7 +37,7 @@ class GroundCameraConfig(StrictModel):
     hfov_deg: float = Field(81.0, gt=10.0, lt=170.0)   # pinhole only
     height_m: float = Field(2.5, gt=0.3, le=20.0)      # camera centre above the ground surface
     height_jitter_m: float = Field(0.0, ge=0.0, le=1.0)
-    # where ground poses are drawn: on sidewalks/plazas, on roads, or both
+    # where ground poses are drawn: on sidewalks, on carriageways, or both
     placement: Literal["sidewalk", "road", "both"] = "both"
     # 'random': independent poses; 'trajectory': frames along driving trajectories (kitti-like)
     sampling: Literal["random", "trajectory"] = "random"

@@ -33,8 +33,8 @@ def test_poses_outside_buildings_trees_and_on_streets(tiny_many):
             town = towns[p.town]
             x, y, z, yaw = p.pose
             assert not shapely.contains_xy(town.obstacles(0.3), x, y), (p.sample_id, "obstacle")
-            street = shapely.union(town.road_area, town.developed_area)
-            assert shapely.contains_xy(street, x, y), (p.sample_id, "not on road/sidewalk")
+            street = shapely.union(town.road_area, town.sidewalk_area)
+            assert shapely.contains_xy(street, x, y), (p.sample_id, "not on a road or sidewalk")
             for t in town.trees:  # never inside a crown at camera height
                 inside_xy = np.hypot(x - t.x, y - t.y) < t.crown_r
                 inside_z = t.z + t.trunk_h <= z <= t.z + t.trunk_h + t.crown_h
