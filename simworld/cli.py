@@ -20,7 +20,7 @@ def _parser() -> argparse.ArgumentParser:
                        description="Generate a SPEC dataset from a scenario YAML.")
     g.add_argument("scenario", help="scenario YAML (e.g. scenarios/tiny.yaml)")
     g.add_argument("--out", required=True, help="dataset folder to write")
-    g.add_argument("--workers", type=int, default=1, help="worker processes (bytes do not depend on it)")
+    g.add_argument("--workers", type=int, default=1, help="worker processes, or Ray actors with --executor ray (bytes do not depend on it)")
     g.add_argument("--resume", action="store_true", help="continue an interrupted dataset in --out")
     g.add_argument("--limit", type=int, default=None,
                    help="write only N of the scenario's samples (each equal to the full run's)")

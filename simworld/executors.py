@@ -1,0 +1,146 @@
+"""Where `simworld generate` renders its samples: `--executor process` (the default, a local
+multiprocessing pool in simworld.generate) or `--executor ray` (this module).
+
+The Ray executor runs the same deterministic `SampleJob`s as the process pool, so a dataset has
+the same bytes and fingerprint whichever executor, worker count or cluster made it. It starts
+`--workers N` Ray actors (1 CPU each); each builds one `SampleRenderer` (its GL contexts are
+made once per actor and town, not per sample) and writes every sample it renders through
+`DatasetWriter` straight into `--out`. The driver only plans, hands out jobs, shows the progress
+bar and writes dataset.json last, as with the process pool.
+
+Cluster use. `ray_address` (`--ray-address`, or the RAY_ADDRESS environment variable that
+`ray.init` reads) names a running cluster, e.g. `ray://head:10001` or `auto` on a cluster node;
+without either a local Ray instance is started for the run and shut down after it. On a real
+cluster `--out` must be a path on a filesystem shared by every node at the same path (NFS,
+Lustre, a mounted bucket...), since actors write the samples where they run; an actor that
+cannot see the folder the driver created refuses to start with a sentence saying so. simworld
+(same version) and its GL libraries must be installed on every node.
+
+Scheduling. Jobs go to whichever actor is free, one in flight per actor; actors the cluster
+cannot place yet (more `--workers` than free CPUs) simply get no jobs, so the run never waits
+on them. An actor that fails (a render error, a lost node) ends the run with its error; writes
+are atomic and a sample's bytes depend only on its job, so `--resume` continues the dataset to
+the same fingerprint.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from .config import ConfigError
+
+EXECUTORS = ("process", "ray")
+
+RAY_MISSING = ("--executor ray needs Ray, an optional extra; install it with "
+               "`pip install -e .[ray]` (or `pip install \"ray[default]>=2.9\"`).")
+
+
+def check_executor(executor: str) -> None:
+    """Refuse an unknown executor, or `ray` without Ray installed, before any work."""
+    if executor not in EXECUTORS:
+        raise ConfigError(f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}.")
+    if executor == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise ConfigError(RAY_MISSING) from None
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError(RAY_MISSING) from None
+    return ray
+
+
+class _RenderWorker:
+    """Body of a Ray actor: one SampleRenderer and one DatasetWriter for the whole run."""
+
+    def __init__(self, scenario_dict: dict, scenes: dict, out: str):
+        self.scenario_dict, self.scenes, self.out = scenario_dict, scenes, out
+        self.renderer = self.writer = None
+
+    def setup(self) -> str | None:
+        """Build the renderer; None when ready, else one sentence saying why not."""
+        from .dataset.manifest import WRITING_MARKER
+        from .dataset.writer import DatasetWriter
+        from .generate import SampleRenderer
+        from .scenario import Scenario
+        if not (Path(self.out) / WRITING_MARKER).is_file():
+            return (f"--out {self.out} is not visible from Ray node {socket.gethostname()}; on a "
+                    f"cluster --out must be a shared filesystem path mounted at the same place "
+                    f"on every node.")
+        self.renderer = SampleRenderer(Scenario.model_validate(self.scenario_dict), self.scenes)
+        self.writer = DatasetWriter(self.out)
+        self.scenes = None
+        return None
+
+    def run(self, job) -> str:
+        return self.writer.write_sample(self.renderer.render(job))
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+
+
+def run_ray(jobs: Sequence, scenario_dict: dict, scenes: dict, out: str | Path, *,
+            workers: int, on_done: Callable[[int], object] | None = None,
+            address: str | None = None) -> list[str]:
+    """Render and write `jobs` with `workers` Ray actors; returns the sample ids written.
+
+    Uses the Ray instance already initialised in this process if there is one (and leaves it
+    running); otherwise connects to `address` / RAY_ADDRESS, or starts a local instance, and
+    shuts it down afterwards. `on_done(1)` is called per finished sample (the progress bar).
+    """
+    ray = _ray()
+    if not jobs:
+        return []
+    started = False
+    if not ray.is_initialized():
+        kw = {"include_dashboard": False} if not (address or os.environ.get("RAY_ADDRESS")) else {}
+        ray.init(address=address, log_to_driver=True, **kw)
+        started = True
+    actors = []
+    try:
+        # no actor restarts: a failure (a lost node) ends the run; `--resume` continues it
+        worker_cls = ray.remote(num_cpus=1, max_restarts=0)(_RenderWorker)
+        scenes_ref = ray.put(scenes)
+        n = max(1, min(int(workers), len(jobs)))
+        actors = [worker_cls.remote(scenario_dict, scenes_ref, str(out)) for _ in range(n)]
+        setting_up = {a.setup.remote(): a for a in actors}
+        pending = list(reversed(jobs))          # pop() hands them out in plan order
+        running: dict = {}                      # ObjectRef -> actor
+        free: list = []
+        done: list[str] = []
+        while pending or running:
+            while free and pending:
+                a = free.pop()
+                running[a.run.remote(pending.pop())] = a
+            waiting = list(running) + list(setting_up)
+            ready, _ = ray.wait(waiting, num_returns=1)
+            ref = ready[0]
+            if ref in setting_up:
+                a = setting_up.pop(ref)
+                problem = ray.get(ref)
+                if problem:
+                    from .dataset.errors import DatasetError
+                    raise DatasetError(problem)
+                free.append(a)
+                continue
+            a = running.pop(ref)
+            done.append(ray.get(ref))
+            free.append(a)
+            if on_done is not None:
+                on_done(1)
+        # renderers hold GL contexts: close them in the actors that got that far
+        ray.get([a.close.remote() for a in free])
+        return done
+    finally:
+        for a in actors:
+            ray.kill(a)
+        if started:
+            ray.shutdown()

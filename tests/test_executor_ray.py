@@ -1,0 +1,38 @@
+"""`--executor ray` against a real local Ray cluster started here (current Ray has no
+`local_mode`): scenarios/tiny.yaml gives the same fingerprint as the one-worker process run.
+Costs about 15 s on 2 busy cores (cluster start ~7 s, the run ~6 s) beyond the shared
+`tiny_dataset` fixture.
+Skipped when Ray (the optional extra `pip install -e .[ray]`) is not installed."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from simworld.generate import generate  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def ray_cluster(tmp_path_factory):
+    """A fresh local cluster with the machine's 2 CPUs (address="local": never an existing one)."""
+    if ray.is_initialized():
+        ray.shutdown()
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
+             object_store_memory=128 * 1024 ** 2, configure_logging=False)
+    yield
+    ray.shutdown()
+
+
+def test_ray_executor_same_fingerprint_as_one_worker(ray_cluster, tiny_dataset,
+                                                     tiny_scenario_path, tmp_path):
+    # 3 actors on 2 CPUs: the one Ray cannot place gets no jobs and the run does not wait on it
+    out = tmp_path / "ray"
+    doc = generate(tiny_scenario_path, out, workers=3, executor="ray", progress=False)
+    ref = json.loads((tiny_dataset / "dataset.json").read_text())
+    assert doc["_timing"]["rendered"] == sum(len(v) for v in ref["splits"].values())
+    assert doc["fingerprint"] == ref["fingerprint"]
+    assert doc["splits"] == ref["splits"]
+    assert ray.is_initialized()  # generate() used the test's cluster and left it running
