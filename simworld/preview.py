@@ -28,10 +28,12 @@ def colorize_labels(sem: np.ndarray) -> np.ndarray:
     return table[sem]
 
 
-def colorize_depth(depth: np.ndarray, vmax: float | None = None) -> np.ndarray:
-    """(H, W) metres -> (H, W, 3) uint8 with a perceptual colormap; 0 (nothing hit) is black."""
+def colorize_depth(depth: np.ndarray, vmax: float | None = None,
+                   valid: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) metres -> (H, W, 3) uint8 with a perceptual colormap; invalid pixels (default:
+    depth 0, nothing hit) are black. Heights may be negative: pass valid = class != 0."""
     import matplotlib
-    valid = depth > 0
+    valid = depth > 0 if valid is None else valid
     if vmax is None:
         vmax = float(np.percentile(depth[valid], 98)) if valid.any() else 1.0
     lo = float(depth[valid].min()) if valid.any() else 0.0
@@ -49,12 +51,14 @@ def _label(img: np.ndarray, text: str) -> np.ndarray:
     return np.asarray(im)
 
 
-def _row(images: list[np.ndarray], height: int) -> np.ndarray:
+def _row(images: list[tuple[np.ndarray, str]], height: int) -> np.ndarray:
+    """Images scaled to one height (nearest: labels stay labels), captioned, side by side."""
     out = []
-    for im in images:
+    for im, caption in images:
         h, w = im.shape[:2]
-        out.append(np.asarray(Image.fromarray(im).resize((max(1, round(w * height / h)), height),
-                                                         Image.NEAREST)))
+        scaled = np.asarray(Image.fromarray(im).resize((max(1, round(w * height / h)), height),
+                                                       Image.NEAREST))
+        out.append(_label(scaled, caption))
         out.append(np.full((height, 4, 3), 255, np.uint8))
     return np.concatenate(out[:-1], axis=1)
 
@@ -85,8 +89,8 @@ def town_overview(renderer, town, plans, size: int = 1024, max_poses: int = 400)
 
 def pair_panel(sample) -> np.ndarray:
     """Ground RGB | depth | classes over satellite RGB | height | classes, with the position."""
-    g = [_label(sample.ground_rgb, "ground"), _label(colorize_depth(sample.ground_depth), "depth"),
-         _label(colorize_labels(sample.ground_semantic), "classes")]
+    g = [(sample.ground_rgb, "ground"), (colorize_depth(sample.ground_depth), "depth"),
+         (colorize_labels(sample.ground_semantic), "classes")]
     sat_rgb = sample.satellite_rgb.copy()
     m = sample.meta
     cam = OrthoCamera(m["satellite"]["size"], m["satellite"]["mpp"], tuple(m["satellite"]["center"]))
@@ -98,9 +102,9 @@ def pair_panel(sample) -> np.ndarray:
     r = max(3, cam.size // 60)
     d.line([u, v, u + 4 * r * np.cos(yaw), v - 4 * r * np.sin(yaw)], fill=(255, 0, 0), width=2)
     d.ellipse([u - r, v - r, u + r, v + r], outline=(255, 0, 0), width=2)
-    h = sample.satellite_height
-    s = [_label(np.asarray(im), "satellite"), _label(colorize_depth(h, float(h.max()) or 1.0), "height"),
-         _label(colorize_labels(sample.satellite_semantic), "classes")]
+    h, seen = sample.satellite_height, sample.satellite_semantic != 0
+    s = [(np.asarray(im), "satellite"), (colorize_depth(h, float(h.max()), seen), "height"),
+         (colorize_labels(sample.satellite_semantic), "classes")]
     top, bottom = _row(g, 256), _row(s, 512)
     w = max(top.shape[1], bottom.shape[1])
     pad = lambda a: np.pad(a, ((0, 0), (0, w - a.shape[1]), (0, 0)), constant_values=255)

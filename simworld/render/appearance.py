@@ -40,12 +40,13 @@ class ViewAppearanceConfig(StrictModel):
     """Ranges for one view kind (ground or satellite)."""
     sun_azimuth_deg: Range = (0.0, 360.0)      # CCW from east, where the light comes from
     sun_elevation_deg: Range = (25.0, 70.0)
-    sun_intensity: Range = (0.6, 0.9)          # diffuse strength of the directional light
-    ambient: Range = (0.25, 0.4)
+    sun_intensity: Range = (0.6, 0.85)         # diffuse strength of the directional light
+    ambient: Range = (0.4, 0.55)
     rgb_gain: tuple[Range, Range, Range] = ((0.95, 1.05), (0.95, 1.05), (0.95, 1.05))
     rgb_offset: tuple[Range, Range, Range] = ((-0.02, 0.02), (-0.02, 0.02), (-0.02, 0.02))
     seasons: tuple[Season, ...] = ("summer",)
-    sky_rgb: tuple[float, float, float] = (0.0, 0.0, 0.0)  # RGB of void pixels (SPEC: 0)
+    # RGB of void pixels (sky; beyond the town). Labels and depth mark void, not this colour.
+    sky_rgb: tuple[float, float, float] = (0.62, 0.74, 0.88)
 
     @model_validator(mode="after")
     def _ranges(self):
@@ -71,6 +72,7 @@ def _satellite_default() -> ViewAppearanceConfig:
         rgb_gain=((0.8, 1.0), (0.85, 1.05), (0.9, 1.15)),
         rgb_offset=((0.0, 0.06), (0.0, 0.06), (0.02, 0.09)),
         seasons=("autumn", "winter", "spring"),
+        sky_rgb=(0.0, 0.0, 0.0),   # beyond the town: no imagery
     )
 
 

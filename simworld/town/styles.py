@@ -52,7 +52,7 @@ STYLES: dict[str, Style] = {
         wall_palette=((0.85, 0.80, 0.70), (0.75, 0.82, 0.86), (0.90, 0.88, 0.82), (0.80, 0.70, 0.60),
                       (0.70, 0.78, 0.70)),
         roof_palette=((0.35, 0.20, 0.15), (0.25, 0.25, 0.28), (0.45, 0.30, 0.22), (0.30, 0.32, 0.36)),
-        grass_rgb=(0.30, 0.48, 0.22), road_rgb=(0.22, 0.22, 0.23), developed_rgb=(0.62, 0.60, 0.57)),
+        grass_rgb=(0.36, 0.56, 0.26), road_rgb=(0.36, 0.36, 0.37), developed_rgb=(0.62, 0.60, 0.57)),
     "downtown": Style(
         name="downtown", layout="grid", block_m=(48.0, 66.0), jitter_m=2.5,
         local_width_m=(11.0, 12.5), main_width_m=15.0, p_main=0.35, p_remove=0.05, n_culdesac=0.0,
@@ -63,7 +63,7 @@ STYLES: dict[str, Style] = {
                       (0.55, 0.42, 0.35)),
         roof_palette=((0.26, 0.26, 0.28), (0.78, 0.77, 0.72), (0.48, 0.36, 0.30), (0.36, 0.45, 0.33),
                       (0.55, 0.58, 0.62)),
-        grass_rgb=(0.28, 0.45, 0.20), road_rgb=(0.18, 0.18, 0.19), developed_rgb=(0.58, 0.57, 0.55)),
+        grass_rgb=(0.34, 0.53, 0.24), road_rgb=(0.32, 0.32, 0.33), developed_rgb=(0.58, 0.57, 0.55)),
     "village": Style(
         name="village", layout="radial", block_m=(70.0, 100.0), jitter_m=0.0,
         local_width_m=(5.0, 6.0), main_width_m=7.5, p_main=0.0, p_remove=0.2, n_culdesac=0.15,
@@ -72,5 +72,5 @@ STYLES: dict[str, Style] = {
         paved_lots=False, street_tree_m=18.0, park_tree_m2=70.0, yard_tree_p=0.8, conifer_p=0.35,
         wall_palette=((0.92, 0.88, 0.78), (0.78, 0.55, 0.42), (0.85, 0.82, 0.70), (0.70, 0.62, 0.52)),
         roof_palette=((0.60, 0.28, 0.18), (0.50, 0.22, 0.15), (0.35, 0.30, 0.28)),
-        grass_rgb=(0.33, 0.50, 0.20), road_rgb=(0.30, 0.29, 0.28), developed_rgb=(0.66, 0.62, 0.55)),
+        grass_rgb=(0.40, 0.58, 0.24), road_rgb=(0.42, 0.40, 0.38), developed_rgb=(0.66, 0.62, 0.55)),
 }
