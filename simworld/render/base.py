@@ -111,6 +111,12 @@ class Renderer(ABC):
     @abstractmethod
     def close(self) -> None: ...
 
+    def __del__(self):
+        try:  # GL contexts are scarce: free them even if the caller forgot close()
+            self.close()
+        except Exception:
+            pass
+
     def __enter__(self):
         return self
 

@@ -185,12 +185,6 @@ class MujocoRenderer(Renderer):
     def close(self) -> None:
         self._free_gl()
 
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
-
     def stats(self) -> dict:
         return {"objects": len(self._geom_inst), "triangles": int(self.model.nmeshface),
                 "geoms": int(self.model.ngeom)}

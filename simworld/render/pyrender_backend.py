@@ -237,12 +237,6 @@ class PyrenderRenderer(Renderer):
             self._r.delete()
             self._r = None
 
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
-
     def stats(self) -> dict:
         return {"objects": len(self.scene.objects), "triangles": self.scene.triangle_count(),
                 "nodes": len(self._pscene.mesh_nodes)}
