@@ -77,8 +77,7 @@ class RayCaster:
         """Returns (z-depth, cls, inst) at pixel centres, (H, W) or (N,) for given uv."""
         T = np.asarray(T_world_cam, float)
         uv = pixel_centers(cam.width, cam.height) if uv is None else np.asarray(uv, float)
-        # (PinholeCamera.rays() breaks on a scalar depth: pass an array of ones)
-        d_cam = cam.unproject(uv, np.ones(uv.shape[:-1]))
+        d_cam = cam.unproject(uv, 1.0)
         h = self.cast(T[:3, 3], d_cam @ T[:3, :3].T)   # z = 1 rays: t is z-depth
         return h.t, h.cls, h.inst
 

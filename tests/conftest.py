@@ -22,3 +22,33 @@ def tiny_dataset(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("tiny") / "ds"
     generate(TINY, out, workers=1, progress=False)
     return out
+
+
+TRAIN_TINY = ROOT / "scenarios" / "train" / "tiny.yaml"
+
+
+@pytest.fixture(scope="session")
+def tiny_train_config():
+    """scenarios/train/tiny.yaml as a TrainConfig."""
+    from cross.train.config import load_train_config
+    return load_train_config(TRAIN_TINY)
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tiny_dataset, tiny_train_config, tmp_path_factory) -> Path:
+    """The tiny config trained for 12 steps on the tiny dataset (a finished run folder)."""
+    from cross.train.trainer import train
+    out = tmp_path_factory.mktemp("tiny_run") / "run"
+    cfg = tiny_train_config.model_copy(update={"optim": tiny_train_config.optim.model_copy(
+        update={"max_steps": 12})})
+    train(cfg, tiny_dataset, out, progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_pinhole_dataset(tmp_path_factory) -> Path:
+    """scenarios/tiny-pinhole.yaml: front pinhole camera on drives (the kitti-like setting)."""
+    from simworld.generate import generate
+    out = tmp_path_factory.mktemp("tiny_pinhole") / "ds"
+    generate(ROOT / "scenarios" / "tiny-pinhole.yaml", out, workers=1, progress=False)
+    return out
