@@ -15,7 +15,7 @@ from pydantic import Field, model_validator
 
 from simworld.config import StrictModel
 
-Backbone = Literal["cnn", "dinov2_vits14", "dinov2_vitb14", "dinov2_vitl14"]
+Backbone = Literal["cnn", "dinov2_vits14", "dinov2_vitb14", "dinov2_vitl14", "efficientnet_lite0"]
 
 
 class ModelConfig(StrictModel):
@@ -24,11 +24,15 @@ class ModelConfig(StrictModel):
     backbone: Backbone = "cnn"
     # Local path of a DINOv2 state dict with the official key names (e.g.
     # dinov2_vits14_pretrain.pth). Required for dinov2_*; nothing is ever downloaded.
+    # efficientnet_lite0: optional (default: the state dict in the `pretrained` extra's wheel).
     weights: Optional[str] = None
     # Four ViT blocks fed to the DPT decoder (0-based). None: evenly spaced like DPT
     # (12 blocks: 2, 5, 8, 11; 24 blocks: 4, 11, 17, 23).
     vit_layers: Optional[tuple[int, int, int, int]] = None
     vit_fp16: bool = True                     # run the frozen ViT in fp16 on CUDA (as the authors)
+    # efficientnet_lite0 only: ImageNet weights from the `pretrained` extra's wheel (or the
+    # `weights` file); frozen, or fine-tuned with the rest (BatchNorm statistics stay frozen).
+    freeze_backbone: bool = False
     cnn_width: int = Field(32, ge=4)          # channels of the first stage of the cnn encoder
     feat_dim: int = Field(64, ge=4)           # C, DPT output channels at every stride
     embed_dim: int = Field(8, ge=1)           # semantic embedding size
