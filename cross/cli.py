@@ -34,6 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--split", required=True)
     e.add_argument("--max-samples", type=int, default=None, help="evaluate the first N only")
     e.add_argument("--checkpoint", choices=("best", "latest"), default="best")
+    e.add_argument("--search", choices=("exhaustive", "c2f"), default=None,
+                   help="only the configured settings with this search")
     e.add_argument("--no-progress", action="store_true")
     x = sub.add_parser("experiment", help=SUBCOMMANDS["experiment"],
                        description=SUBCOMMANDS["experiment"])
@@ -57,8 +59,10 @@ def _run(args) -> int:
         res = train(cfg, args.data, args.out, resume=args.resume, max_steps=args.max_steps,
                     progress=not args.no_progress)
         best = "n/a" if res.best_val is None else f"{res.best_val:.2f} m"
-        print(f"trained {res.run_dir} to step {res.step} ({res.stopped}); best validation "
-              f"median localization error {best}")
+        import os
+        if os.environ.get("RANK", "0") == "0":
+                print(f"trained {res.run_dir} to step {res.step} ({res.stopped}); best validation "
+                  f"median localization error {best}")
         return 0
     if args.command == "eval":
         from .evaluation.runner import evaluate_run
@@ -66,7 +70,8 @@ def _run(args) -> int:
             from simworld.config import ConfigError
             raise ConfigError(f"--max-samples must be at least 1, got {args.max_samples}.")
         doc = evaluate_run(args.run, args.data, args.split, max_samples=args.max_samples,
-                           checkpoint=args.checkpoint, progress=not args.no_progress)
+                           checkpoint=args.checkpoint, progress=not args.no_progress,
+                           search=args.search)
         for s in doc["by_setting"]:
             print(f"{s['setting']:>24}: n={s['n']} loc median {s['loc_median_m']:.2f} m, "
                   f"ori median {s['ori_median_deg']:.1f} deg, R@1m {s['loc_recall']['1']:.2f}, "

@@ -1,0 +1,92 @@
+"""Predictions of one evaluation setting: search every sample of a split, one record each.
+
+Record (one JSON line of predictions-SPLIT.jsonl):
+{"sample_id", "split", "setting", "orientation_noise_deg", "translation_noise_m", "search",
+ "pred": {"x", "y", "yaw_rad"}, "true": {...}, "init": {...}, "score",
+ "loc_err_m", "ori_err_deg", "lateral_m", "longitudinal_m", "infer_s"}
+(metres, radians; errors per SPEC section 5; infer_s = the batch's inference seconds / B).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Subset
+
+from simworld.dataset.derive import NoiseSetting
+from simworld.dataset.loader import collate
+
+from ..inference import localize
+from ..train.config import EvalSetting, TrainConfig, search_config
+from ..train.data import cache_path, make_dataset, to_device
+from .metrics import pose_errors
+
+EVAL_KEYS = ("ground", "K", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
+             "pose_init")
+
+
+def eval_dataset(cfg: TrainConfig, data_root: Path, split: str, setting: EvalSetting,
+                 cache_dir: Path | None):
+    noise = NoiseSetting(translation_m=setting.translation_noise_m,
+                         orientation_deg=setting.orientation_noise_deg)
+    cache = cache_path(cfg, cache_dir, split, data_root) if cache_dir is not None else None
+    return make_dataset(cfg, data_root, split, noise=noise, experiment_seed=cfg.eval.noise_seed,
+                        cache=cache, mono=False, keys=EVAL_KEYS)
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def _pose_dict(p) -> dict:
+    return {"x": float(p[0]), "y": float(p[1]), "yaw_rad": float(p[2])}
+
+
+@torch.no_grad()
+def predict(model, ds, cfg: TrainConfig, setting: EvalSetting, split: str,
+            device: torch.device, max_samples: int | None = None,
+            progress: bool = False) -> list[dict]:
+    """Localize every sample of `ds` (or the first max_samples) under `setting`."""
+    scfg = search_config(cfg.eval.search, setting)
+    if max_samples is not None and max_samples < len(ds):
+        ds = Subset(ds, range(max_samples))
+    loader = DataLoader(ds, batch_size=cfg.eval.batch_size, shuffle=False, collate_fn=collate,
+                        num_workers=cfg.data.num_workers)
+    was_training = model.training
+    model.eval()
+    records = []
+    it = loader
+    if progress:
+        from tqdm import tqdm
+        it = tqdm(loader, desc=f"eval {split} {setting.name}", unit="batch", leave=False)
+    for batch in it:
+        batch = to_device(batch, device)
+        _sync(device)
+        t0 = time.perf_counter()
+        res = localize(model, batch, scfg)
+        _sync(device)
+        dt = time.perf_counter() - t0
+        pred = res.pose.double().cpu().numpy()
+        true = batch["pose_true"].double().cpu().numpy()
+        init = batch["pose_init"].double().cpu().numpy()
+        err = pose_errors(pred, true)
+        B = len(pred)
+        for i in range(B):
+            records.append({
+                "sample_id": batch["sample_id"][i], "split": split, "setting": setting.name,
+                **setting.key(),
+                "pred": _pose_dict(pred[i]), "true": _pose_dict(true[i]),
+                "init": _pose_dict(init[i]), "score": float(res.score[i]),
+                **{k: float(v[i]) for k, v in err.items()},
+                "infer_s": dt / B,
+            })
+    model.train(was_training)
+    return records
+
+
+def median_loc_error(records: list[dict]) -> float:
+    return float(np.median([r["loc_err_m"] for r in records]))

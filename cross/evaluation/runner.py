@@ -1,0 +1,95 @@
+"""`cross eval RUN --data DATASET --split SPLIT`: every configured setting of a run.
+
+Writes RUN/predictions-SPLIT.jsonl (one record per sample and setting, `predict`) and
+RUN/metrics-SPLIT.json (`metrics.metrics_file`: the first setting's SPEC keys at the top
+level, `by_setting` with one object per setting), both atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import torch
+
+from simworld.config import ConfigError
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.reader import read_dataset_json, split_ids
+
+from ..train import checkpoint as ckpt
+from ..train.config import EvalSetting, config_from_json
+from ..train.trainer import RUN_JSON, build_model, load_trainable_state, select_device
+from ..train.distributed import DistInfo
+from .metrics import metrics_file
+from .predict import eval_dataset, predict
+
+
+def load_run(run_dir: Path, which: str = "best", device: str | None = None):
+    """(config, model in eval mode, checkpoint dict) of a run folder."""
+    run_dir = Path(run_dir)
+    path = run_dir / (ckpt.BEST if which == "best" else ckpt.LATEST)
+    if not path.is_file():
+        path = run_dir / ckpt.LATEST
+    if not path.is_file():
+        raise ConfigError(f"{run_dir}: no checkpoint (best.pt / latest.pt); train it first.")
+    state = ckpt.load(path)
+    cfg = config_from_json(state["config"], str(path))
+    dev = select_device(device or cfg.device, DistInfo())
+    model = build_model(cfg, dev)
+    load_trainable_state(model, state["model"])
+    model.eval()
+    return cfg, model, state, dev
+
+
+def run_data(run_dir: Path) -> str | None:
+    p = Path(run_dir) / RUN_JSON
+    return json.loads(p.read_text())["data"] if p.is_file() else None
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
+                 settings: list[EvalSetting] | None = None, max_samples: int | None = None,
+                 checkpoint: str = "best", progress: bool = True,
+                 search: str | None = None) -> dict:
+    """Evaluate every setting on `split`; returns the metrics document (also written)."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ConfigError(f"{run_dir}: no such run folder.")
+    data = data or run_data(run_dir)
+    if data is None:
+        raise ConfigError(f"{run_dir}: no --data given and run.json names no dataset.")
+    data_root = Path(data)
+    try:
+        doc = read_dataset_json(data_root)
+        if not split_ids(doc, split, data_root):
+            raise ConfigError(f"{data_root}: split '{split}' has no samples.")
+    except DatasetError as e:
+        raise ConfigError(str(e)) from None
+    cfg, model, state, device = load_run(run_dir, checkpoint)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    settings = settings or cfg.eval.settings
+    if search is not None:
+        settings = [s for s in settings if s.search == search]
+        if not settings:
+            raise ConfigError(f"{run_dir}: the config lists no '{search}' evaluation setting.")
+    records = []
+    for s in settings:
+        try:
+            ds = eval_dataset(cfg, data_root, split, s, run_dir if cfg.data.cache else None)
+        except DatasetError as e:
+            raise ConfigError(str(e)) from None
+        records += predict(model, ds, cfg, s, split, device, max_samples, progress)
+    _atomic_text(run_dir / f"predictions-{split}.jsonl",
+                 "".join(json.dumps(r) + "\n" for r in records))
+    out = metrics_file(records, split, extra={
+        "checkpoint_step": int(state["step"]), "dataset_fingerprint": doc.get("fingerprint"),
+        "supervision": cfg.loss.supervision, "device": str(device)})
+    _atomic_text(run_dir / f"metrics-{split}.json", json.dumps(out, indent=2))
+    return out

@@ -1,0 +1,325 @@
+"""`cross train`: the training loop (single process or torchrun DDP).
+
+Files in the run folder RUN:
+- `config.json`     the resolved TrainConfig;  `run.json`: dataset path + fingerprint, device
+- `train_log.jsonl` one object per logged step: {"step", "loss", "rank", "mono", "logit_scale",
+                    "lr", "grad_norm", "epoch", "samples_per_s", "time_s"} (step = optimizer
+                    steps done, 1-based; loss averaged over DDP processes)
+- `val_log.jsonl`   {"step", "val_loc_median_m", "val_ori_median_deg", "n"} per validation
+- `latest.pt`, `best.pt` (best validation median localization error), see `checkpoint`
+
+Determinism: the model is initialised after `torch.manual_seed(seed)`; the batch order is a
+function of (seed, step) (`data.StepBatchSampler`); the hypothesis generator of step s is
+`Generator().manual_seed(seed * 1000003 + s)`. So `--resume` needs no RNG state: it reloads
+weights + optimizer at the checkpoint step, truncates the logs to that step and continues
+the same schedule and batch order. `--max-steps N` stops at step N; the schedule length is
+the config's (optim.max_steps, else epochs x steps per epoch).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from simworld.config import ConfigError
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.reader import read_dataset_json, split_ids
+
+from ..models.cross_model import CrossModel
+from . import checkpoint as ckpt
+from .config import TrainConfig, config_from_json
+from .data import to_device, train_dataset, train_loader
+from .distributed import DistInfo, average_gradients, init_from_env, reduce_scalar, step_loss
+
+LOG, VAL_LOG, RUN_JSON, CONFIG_JSON = "train_log.jsonl", "val_log.jsonl", "run.json", "config.json"
+
+
+class TrainingError(RuntimeError):
+    """Training stopped (e.g. a non-finite loss); the message is one sentence."""
+
+
+@dataclass
+class TrainResult:
+    run_dir: Path
+    step: int
+    best_val: float | None
+    stopped: str            # 'done' | 'max_steps'
+
+
+def select_device(pref: str, info: DistInfo) -> torch.device:
+    if pref == "cpu" or (pref == "auto" and not torch.cuda.is_available()):
+        return torch.device("cpu")
+    if not torch.cuda.is_available():
+        raise ConfigError("device is 'cuda' but no CUDA device is available.")
+    return torch.device("cuda", info.local_rank % torch.cuda.device_count())
+
+
+def check_dataset(cfg: TrainConfig, data_root: Path) -> dict:
+    """dataset.json readable and the train / val splits present (ConfigError otherwise)."""
+    try:
+        doc = read_dataset_json(data_root)
+        for split in (cfg.data.train_split, cfg.data.val_split):
+            if not split_ids(doc, split, data_root):
+                raise ConfigError(f"{data_root}: split '{split}' has no samples.")
+    except DatasetError as e:
+        raise ConfigError(str(e)) from None
+    return doc
+
+
+def trainable_state(model: torch.nn.Module) -> dict:
+    """State dict without frozen parameters (the DINOv2 weights come from their own file)."""
+    frozen = {n for n, p in model.named_parameters() if not p.requires_grad}
+    return {k: v for k, v in model.state_dict().items() if k not in frozen}
+
+
+def load_trainable_state(model: torch.nn.Module, state: dict) -> None:
+    frozen = {n for n, p in model.named_parameters() if not p.requires_grad}
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    bad = [k for k in missing if k not in frozen] + list(unexpected)
+    if bad:
+        raise ConfigError(f"checkpoint does not match the model (e.g. key '{bad[0]}').")
+
+
+def build_model(cfg: TrainConfig, device: torch.device) -> CrossModel:
+    torch.manual_seed(cfg.seed)
+    return CrossModel(cfg.model).to(device)
+
+
+def build_optimizer(cfg: TrainConfig, model: torch.nn.Module) -> torch.optim.Optimizer:
+    o = cfg.optim
+    params = [p for p in model.parameters() if p.requires_grad]
+    return torch.optim.AdamW(params, lr=o.lr, weight_decay=o.weight_decay, betas=o.betas)
+
+
+def schedule_steps(cfg: TrainConfig, n_train: int) -> int:
+    if cfg.optim.max_steps is not None:
+        return cfg.optim.max_steps
+    return cfg.optim.epochs * max(1, n_train // cfg.optim.batch_size)
+
+
+def _write_json_atomic(path: Path, doc: dict) -> None:
+    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
+    tmp.write_text(json.dumps(doc, indent=2))
+    os.replace(tmp, path)
+
+
+def truncate_log(path: Path, step: int) -> None:
+    """Keep the log lines with step <= `step` (resume: no duplicate steps)."""
+    if not path.is_file():
+        return
+    keep = []
+    lines = path.read_text().splitlines()
+    for line in lines:
+        if line.strip():
+            try:
+                if json.loads(line)["step"] <= step:
+                    keep.append(line)
+            except (json.JSONDecodeError, KeyError, TypeError):
+                break  # a torn last line from a crash
+    if len(keep) == len(lines):
+        return
+    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
+    tmp.write_text("".join(l + "\n" for l in keep))
+    os.replace(tmp, path)
+
+
+def _tensorboard(run_dir: Path, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except Exception:  # tensorboard not installed: skip silently
+        return None
+    return SummaryWriter(str(run_dir / "tb"))
+
+
+def validate_model(model, cfg: TrainConfig, data_root: Path, run_dir: Path,
+                   device: torch.device) -> dict:
+    """Median localization error on the validation split (the best-checkpoint criterion)."""
+    from ..evaluation.predict import eval_dataset, predict
+    setting = cfg.eval.validation_setting()
+    ds = eval_dataset(cfg, data_root, cfg.data.val_split, setting, run_dir)
+    recs = predict(model, ds, cfg, setting, cfg.data.val_split, device, cfg.eval.val_max_samples)
+    return {"val_loc_median_m": float(np.median([r["loc_err_m"] for r in recs])),
+            "val_ori_median_deg": float(np.median([r["ori_err_deg"] for r in recs])),
+            "n": len(recs), "setting": setting.name}
+
+
+def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool = False,
+          max_steps: int | None = None, progress: bool = True, loss_fn=step_loss) -> TrainResult:
+    """Train `cfg` on dataset `data` into run folder `out` (see the module docstring)."""
+    data_root, run_dir = Path(data), Path(out)
+    if max_steps is not None and max_steps < 1:
+        raise ConfigError(f"--max-steps must be at least 1, got {max_steps}.")
+    doc = check_dataset(cfg, data_root)
+    latest = run_dir / ckpt.LATEST
+    if latest.is_file() and not resume:
+        raise ConfigError(f"{run_dir} already holds a run; pass --resume to continue it or "
+                          f"choose another --out.")
+    info = init_from_env("cuda" if cfg.device != "cpu" and torch.cuda.is_available() else "cpu")
+    device = select_device(cfg.device, info)
+    if cfg.optim.batch_size % info.world:
+        raise ConfigError(f"optim.batch_size {cfg.optim.batch_size} must be divisible by the "
+                          f"{info.world} processes.")
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    state = None
+    if resume and latest.is_file():
+        state = ckpt.load(latest)
+        stored = config_from_json(state["config"], str(latest))
+        a, b = stored.model_dump(), cfg.model_dump()
+        a["optim"].pop("max_steps"), b["optim"].pop("max_steps")
+        if a != b:
+            raise ConfigError(f"{run_dir}: the config differs from the one this run was "
+                              f"trained with; resume it with the same config.")
+        if state["dataset_fingerprint"] != doc.get("fingerprint"):
+            raise ConfigError(f"{data_root}: not the dataset this run was trained on "
+                              f"(fingerprint differs).")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    try:  # the first process builds the cache, the others then read it
+        if info.main:
+            ds = train_dataset(cfg, data_root, run_dir)
+        if info.enabled:
+            torch.distributed.barrier()
+        if not info.main:
+            ds = train_dataset(cfg, data_root, run_dir)
+    except DatasetError as e:
+        raise ConfigError(str(e)) from None
+    if cfg.optim.batch_size > len(ds):
+        raise ConfigError(f"optim.batch_size {cfg.optim.batch_size} exceeds the {len(ds)} "
+                          f"samples of split '{cfg.data.train_split}'.")
+    total = schedule_steps(cfg, len(ds))
+    stop = total if max_steps is None else min(total, max_steps)
+
+    model = build_model(cfg, device)
+    opt = build_optimizer(cfg, model)
+    start, best_val, best_step = 0, None, None
+    if state is not None:
+        load_trainable_state(model, state["model"])
+        opt.load_state_dict(state["optim"])
+        start, best_val, best_step = int(state["step"]), state["best_val"], state["best_step"]
+    if info.main:
+        if state is None:
+            for name in (LOG, VAL_LOG):
+                (run_dir / name).unlink(missing_ok=True)
+        else:
+            truncate_log(run_dir / LOG, start)
+            truncate_log(run_dir / VAL_LOG, start)
+        (run_dir / CONFIG_JSON).write_text(cfg.to_json())
+        _write_json_atomic(run_dir / RUN_JSON, {
+            "data": str(data_root.resolve()), "dataset_fingerprint": doc.get("fingerprint"),
+            "device": str(device), "world_size": info.world, "schedule_steps": total})
+
+    def save(step: int, best: bool) -> None:
+        if not info.main:
+            return
+        obj = {"step": step, "model": trainable_state(model), "optim": opt.state_dict(),
+               "best_val": best_val, "best_step": best_step, "config": cfg.to_json(),
+               "dataset_fingerprint": doc.get("fingerprint"), "world_size": info.world}
+        ckpt.save_atomic(obj, run_dir / ckpt.LATEST)
+        if best:
+            ckpt.save_atomic(obj, run_dir / ckpt.BEST)
+
+    def validate(step: int) -> None:
+        nonlocal best_val, best_step
+        improved = False
+        if info.main:
+            v = validate_model(model, cfg, data_root, run_dir, device)
+            with open(run_dir / VAL_LOG, "a") as f:
+                f.write(json.dumps({"step": step, **v}) + "\n")
+            if best_val is None or v["val_loc_median_m"] < best_val:
+                best_val, best_step, improved = v["val_loc_median_m"], step, True
+        save(step, improved)
+        if info.enabled:
+            torch.distributed.barrier()
+
+    if start >= stop:
+        if not (run_dir / ckpt.BEST).is_file():
+            validate(start)
+        return TrainResult(run_dir, start, best_val, "done" if start >= total else "max_steps")
+
+    loader = train_loader(ds, cfg, start, stop, info.rank, info.world)
+    params = [p for p in model.parameters() if p.requires_grad]
+    red = "sum" if cfg.loss.reduction == "sum" else "mean"
+    tb = _tensorboard(run_dir, cfg.tensorboard and info.main)
+    bar = None
+    if progress and info.main:
+        from tqdm import tqdm
+        bar = tqdm(total=stop, initial=start, desc="train", unit="step", dynamic_ncols=True)
+    log = open(run_dir / LOG, "a") if info.main else None
+    t_start = time.perf_counter()
+    model.train()
+    step = start
+    try:
+        for batch in loader:
+            t0 = time.perf_counter()
+            lr = ckpt.lr_at(step, cfg.optim.lr, cfg.optim.warmup_steps, total,
+                            cfg.optim.min_lr_ratio)
+            for g in opt.param_groups:
+                g["lr"] = lr
+            batch = to_device(batch, device)
+            gen = torch.Generator().manual_seed(cfg.seed * 1000003 + step)
+            out = loss_fn(model, batch, cfg.loss, gen, info)
+            loss_val = float(reduce_scalar(out["loss"].detach(), info.world, red))
+            if not math.isfinite(loss_val):
+                raise TrainingError(_nonfinite(step + 1, loss_val, "loss", run_dir, latest))
+            opt.zero_grad(set_to_none=True)
+            out["loss"].backward()
+            average_gradients(params, info.world, red)
+            if cfg.optim.grad_clip is not None:
+                gn = float(torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip))
+            else:
+                gn = float(torch.linalg.vector_norm(torch.stack(
+                    [p.grad.norm() for p in params if p.grad is not None])))
+            if not math.isfinite(gn):
+                raise TrainingError(_nonfinite(step + 1, gn, "gradient norm", run_dir, latest))
+            opt.step()
+            step += 1
+            dt = time.perf_counter() - t0
+            rank_val = float(reduce_scalar(out["rank"], info.world, red))   # every process
+            mono_val = float(reduce_scalar(out["mono"], info.world, red))
+            if info.main and (step % cfg.optim.log_every == 0 or step == stop):
+                rec = {"step": step, "loss": loss_val, "rank": rank_val, "mono": mono_val,
+                       "logit_scale": float(out["logit_scale"]), "lr": lr, "grad_norm": gn,
+                       "epoch": step / max(1, len(ds) // cfg.optim.batch_size),
+                       "samples_per_s": cfg.optim.batch_size / dt,
+                       "time_s": time.perf_counter() - t_start}
+                log.write(json.dumps(rec) + "\n")
+                log.flush()
+                if tb is not None:
+                    for k in ("loss", "rank", "mono", "logit_scale", "lr"):
+                        tb.add_scalar(f"train/{k}", rec[k], step)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{loss_val:.3f}", lr=f"{lr:.1e}")
+            ve, ce = cfg.eval.val_every, cfg.checkpoint_every
+            if step < stop and ve and step % ve == 0:
+                validate(step)
+            elif step < stop and ce and step % ce == 0:
+                save(step, False)
+        validate(step)
+        if tb is not None and best_val is not None:
+            tb.add_scalar("val/loc_median_m", best_val, step)
+    finally:
+        if bar is not None:
+            bar.close()
+        if log is not None:
+            log.close()
+        if tb is not None:
+            tb.close()
+    return TrainResult(run_dir, step, best_val, "done" if step >= total else "max_steps")
+
+
+def _nonfinite(step: int, value: float, what: str, run_dir: Path, latest: Path) -> str:
+    if latest.is_file():
+        kept = f"the last good checkpoint {latest} (step {ckpt.load(latest)['step']}) is kept"
+    else:
+        kept = f"no checkpoint was written to {run_dir} yet"
+    return f"non-finite {what} ({value}) at step {step}: training stopped and {kept}."

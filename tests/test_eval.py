@@ -1,0 +1,85 @@
+"""Metrics from a hand-made predictions file equal hand-computed values; `cross eval` writes
+every SPEC section 5 key at the top level and per setting."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from cross.evaluation.metrics import METRIC_KEYS, metrics_file, read_predictions
+
+
+def _rec(sid, setting, pred, true, infer_s=0.5):
+    o, t, s = setting
+    p = lambda v: {"x": v[0], "y": v[1], "yaw_rad": math.radians(v[2])}
+    return {"sample_id": sid, "split": "test", "setting": f"ori{o}_t{t}_{s}",
+            "orientation_noise_deg": o, "translation_noise_m": t, "search": s,
+            "pred": p(pred), "true": p(true), "init": p(true), "infer_s": infer_s}
+
+
+def test_metrics_of_a_hand_made_file(tmp_path):
+    A, B = (180, 20, "c2f"), (0, 20, "exhaustive")
+    # true heading east (yaw 0): longitudinal = dx, lateral = -dy
+    rows = [
+        _rec("a", A, (3.0, 4.0, 10.0), (0.0, 0.0, 0.0)),        # 5 m, 10 deg
+        _rec("b", A, (1.0, 0.0, -179.0), (0.0, 0.0, 179.0)),    # 1 m, 2 deg (wraps)
+        _rec("c", A, (0.0, 0.5, 90.0), (0.0, 0.0, 90.0)),       # 0.5 m, 0 deg; heading north
+        _rec("d", A, (10.0, 10.0, 0.5), (10.0, 7.0, 0.0)),      # 3 m, 0.5 deg
+        _rec("a", B, (0.0, 2.0, 0.0), (0.0, 0.0, 0.0), 0.25),   # 2 m, 0 deg
+    ]
+    path = tmp_path / "predictions-test.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    doc = metrics_file(read_predictions(path), "test")
+    assert doc["setting"] == "ori180_t20_c2f" and doc["n"] == 4
+    assert doc["loc_mean_m"] == pytest.approx((5 + 1 + 0.5 + 3) / 4)
+    assert doc["loc_median_m"] == pytest.approx((1 + 3) / 2)
+    assert doc["ori_mean_deg"] == pytest.approx((10 + 2 + 0 + 0.5) / 4)
+    assert doc["ori_median_deg"] == pytest.approx((0.5 + 2) / 2)
+    # strictly below: 1 m is not < 1, 3 m not < 3, 5 m not < 5
+    assert doc["loc_recall"] == {"1": 0.25, "3": 0.5, "5": 0.75}
+    assert doc["ori_recall"] == {"1": 0.5, "3": 0.75, "5": 0.75}
+    # |lateral|: a 4, b sin 1deg (heading 179deg, error 1 m east), c 0 (north: the 0.5 m error
+    # is forward), d 3 (east heading, error 3 m north = left) -> median (sin 1deg + 3) / 2
+    # |longitudinal|: a 3, b cos 1deg, c 0.5, d 0 -> median (0.5 + cos 1deg) / 2
+    s1, c1 = math.sin(math.radians(1)), math.cos(math.radians(1))
+    assert doc["lateral_median_m"] == pytest.approx((s1 + 3) / 2)
+    assert doc["longitudinal_median_m"] == pytest.approx((0.5 + c1) / 2)
+    assert doc["fps"] == pytest.approx(4 / 2.0)
+    assert [s["setting"] for s in doc["by_setting"]] == ["ori180_t20_c2f", "ori0_t20_exhaustive"]
+    b = doc["by_setting"][1]
+    assert (b["n"], b["loc_median_m"], b["ori_median_deg"], b["fps"]) == (1, 2.0, 0.0, 4.0)
+    assert (b["orientation_noise_deg"], b["translation_noise_m"], b["search"]) == (0, 20,
+                                                                                   "exhaustive")
+
+
+def test_cross_eval_writes_every_spec_key(tiny_run, tiny_dataset):
+    p = subprocess.run([sys.executable, "-m", "cross.cli", "eval", str(tiny_run), "--data",
+                        str(tiny_dataset), "--split", "test_same", "--no-progress"],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    doc = json.loads((tiny_run / "metrics-test_same.json").read_text())
+    for obj in [doc] + doc["by_setting"]:
+        for k in METRIC_KEYS:
+            assert k in obj, k
+        assert set(obj["loc_recall"]) == {"1", "3", "5"} == set(obj["ori_recall"])
+        assert obj["n"] == 2 and obj["fps"] > 0
+        assert obj["search"] in ("exhaustive", "c2f")
+    assert [(s["orientation_noise_deg"], s["search"]) for s in doc["by_setting"]] == \
+        [(180, "c2f"), (180, "exhaustive"), (0, "c2f")]
+    preds = read_predictions(tiny_run / "predictions-test_same.jsonl")
+    assert len(preds) == 6
+    # the file alone reproduces the metrics
+    again = metrics_file(preds, "test_same")
+    assert again["loc_median_m"] == pytest.approx(doc["loc_median_m"])
+    # known orientation: the predicted yaw is the initial one, which is the true one here
+    assert all(r["ori_err_deg"] < 1e-3 for r in preds if r["orientation_noise_deg"] == 0)
+
+
+def test_cross_eval_refuses_a_missing_split(tiny_run, tiny_dataset):
+    p = subprocess.run([sys.executable, "-m", "cross.cli", "eval", str(tiny_run), "--data",
+                        str(tiny_dataset), "--split", "nope"], capture_output=True, text=True)
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
