@@ -107,7 +107,7 @@ class SearchConfig(StrictModel):
     c2f_coarse_yaw: int = Field(33, ge=1)
     c2f_fine_xy: int = Field(5, ge=1)
     c2f_fine_yaw: int = Field(5, ge=1)
-    c2f_levels: int = Field(2, ge=0)
+    c2f_levels: int = Field(3, ge=0)   # 3: c2f ends finer than the 33-step exhaustive grid
     c2f_topk: int = Field(3, ge=1)
     chunk_size: int = Field(4096, ge=1)
 

@@ -53,7 +53,7 @@ eval:
     - {orientation_noise_deg: 45, translation_noise_m: 20, search: exhaustive}
   # the authors' inference grid: 33 x 33 in xy, 129 yaw steps for +-180 deg (1 for 0 deg)
   search: {n_xy: 33, n_yaw: 129, c2f_coarse_xy: 9, c2f_coarse_yaw: 33, c2f_fine_xy: 5,
-           c2f_fine_yaw: 5, c2f_levels: 2, c2f_topk: 3, chunk_size: 4096}
+           c2f_fine_yaw: 5, c2f_levels: 3, c2f_topk: 3, chunk_size: 4096}
   batch_size: 8
   val_every: 2000
   val_max_samples: 300

@@ -41,9 +41,9 @@ eval:
     - {orientation_noise_deg: 0, translation_noise_m: 20, search: exhaustive}
     - {orientation_noise_deg: 45, translation_noise_m: 20, search: c2f}
     - {orientation_noise_deg: 45, translation_noise_m: 20, search: exhaustive}
-  # exhaustive: 33 x 33 x 64 (180 deg) / 33 x 33 (0 deg); c2f: 9 x 9 x 32 then 2 x 5^3 refinements
+  # exhaustive: 33 x 33 x 64 (180 deg) / 33 x 33 (0 deg); c2f: 9 x 9 x 32 then 3 x 5^3 refinements
   search: {n_xy: 33, n_yaw: 64, c2f_coarse_xy: 9, c2f_coarse_yaw: 32, c2f_fine_xy: 5,
-           c2f_fine_yaw: 5, c2f_levels: 2, c2f_topk: 3}
+           c2f_fine_yaw: 5, c2f_levels: 3, c2f_topk: 3}
   batch_size: 8
   val_every: 250
   val_max_samples: 32
