@@ -228,6 +228,12 @@ def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generato
     else:  # pragma: no cover - the config validates the choice
         raise ValueError(f"unknown supervision {cfg.supervision!r}")
 
+    return combine_terms(terms, prep, batch, cfg, red, scale)
+
+
+def combine_terms(terms: list[torch.Tensor], prep, batch: dict, cfg: LossConfig, red: str,
+                  scale: torch.Tensor) -> dict[str, torch.Tensor]:
+    """L = sum of the ranking terms + lambda * L_mono (when the batch has a prior)."""
     rank = torch.stack(terms).sum()
     prior = batch.get("mono_prior")
     if prior is not None and cfg.mono_weight > 0:

@@ -26,7 +26,7 @@ from ..alignment import SatelliteTarget
 from ..batch import hide_unsupervised
 from ..config import LossConfig
 from ..hypotheses import grid_hypotheses, random_hypotheses
-from ..losses import mono_loss_multiscale, training_loss
+from ..losses import combine_terms, training_loss
 from ..models.cross_model import Prepared
 
 
@@ -119,15 +119,7 @@ def weak_3dof_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generat
     terms = [term(m)]
     if cfg.per_scale_terms:
         terms += [term(ml[..., l]) for l in range(ml.shape[-1])]
-    rank = torch.stack(terms).sum()
-    prior = batch.get("mono_prior")
-    if prior is not None and cfg.mono_weight > 0:
-        mono = mono_loss_multiscale(prep.ground.depth, prep.ground.logvar, prior, red)
-    else:
-        mono = rank.new_zeros(())
-    loss = rank + cfg.mono_weight * mono
-    return {"loss": loss, "rank": rank.detach(), "mono": mono.detach(),
-            "logit_scale": scale.detach()}
+    return combine_terms(terms, prep, batch, cfg, red, scale)
 
 
 def step_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None,
