@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job on a fresh machine, a small but real end-to-end run (~12 min on 2 idle cores):
+# The main job on a fresh machine, a small but real end-to-end run (~15 min on 2 idle cores):
 # set up; generate a small vigor-like dataset (300 samples) and verify it; export it in VIGOR's
 # layout; write preview images; train CROSS briefly with the CPU config (full supervision);
 # evaluate it (coarse-to-fine and exhaustive, known and unknown orientation) on test_same; write
