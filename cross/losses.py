@@ -153,6 +153,17 @@ def translation_yaw_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
     return apply_offsets(centre, off.reshape(B, Kt * Ky, 3)).view(B, Kt, Ky, 3)
 
 
+def hypotheses_around(centre: torch.Tensor, h, generator: torch.Generator | None) -> torch.Tensor:
+    """(B, K, 3) hypotheses around centre (B, 3): h's regular grid (centre at centre_index), or
+    the centre itself followed by h.n_random seeded perturbations."""
+    if h.mode == "grid":
+        return grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
+    if generator is None:
+        raise ValueError("random hypotheses need a seeded torch.Generator")
+    return torch.cat([centre[:, None], random_hypotheses(
+        centre, h.n_random, h.max_xy_m, h.max_yaw_rad, generator)], 1)
+
+
 def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
                   prep=None) -> dict[str, torch.Tensor]:
     """The training objective L = L_rank + lambda L_mono for one batch.
@@ -172,13 +183,8 @@ def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generato
             raise ValueError("full supervision needs a finite pose_true for every sample")
         if h.mode == "grid":
             _check_centred(h)
-            poses = grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
-            label = centre_index(h.n_xy, h.n_yaw)
-        else:
-            if generator is None:
-                raise ValueError("random hypotheses need a seeded torch.Generator")
-            neg = random_hypotheses(centre, h.n_random, h.max_xy_m, h.max_yaw_rad, generator)
-            poses, label = torch.cat([centre[:, None], neg], 1), 0
+        poses = hypotheses_around(centre, h, generator)
+        label = centre_index(h.n_xy, h.n_yaw) if h.mode == "grid" else 0
         m, ml = score(prep, poses)
         terms = [rank_full(m, label, scale, red)]
         if cfg.per_scale_terms and cfg.per_scale_sqrt_radius and h.mode == "grid":
@@ -210,13 +216,7 @@ def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generato
 
     elif cfg.supervision == "weak_3dof":
         init = batch["pose_init"]
-        if h.mode == "grid":
-            poses = grid_hypotheses(init, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
-        else:
-            if generator is None:
-                raise ValueError("random hypotheses need a seeded torch.Generator")
-            poses = torch.cat([init[:, None], random_hypotheses(
-                init, h.n_random, h.max_xy_m, h.max_yaw_rad, generator)], 1)
+        poses = hypotheses_around(init, h, generator)
         B, K = poses.shape[:2]
         gi = torch.arange(B, device=init.device).repeat_interleave(B)   # ground i
         tj = torch.arange(B, device=init.device).repeat(B)              # satellite j

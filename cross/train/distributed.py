@@ -25,8 +25,7 @@ import torch.nn.functional as F
 from ..alignment import SatelliteTarget
 from ..batch import hide_unsupervised
 from ..config import LossConfig
-from ..hypotheses import grid_hypotheses, random_hypotheses
-from ..losses import combine_terms, training_loss
+from ..losses import combine_terms, hypotheses_around, training_loss
 from ..models.cross_model import Prepared
 
 
@@ -97,13 +96,7 @@ def weak_3dof_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generat
     target = SatelliteTarget([_gather(e, True) for e in t.emb], [_gather(r, True) for r in t.rel],
                              _gather(t.center, False), _gather(t.mpp, False), t.size)
     init = _gather(batch["pose_init"], False)                      # (Bg, 3)
-    if h.mode == "grid":
-        poses = grid_hypotheses(init, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
-    else:
-        if generator is None:
-            raise ValueError("random hypotheses need a seeded torch.Generator")
-        poses = torch.cat([init[:, None], random_hypotheses(
-            init, h.n_random, h.max_xy_m, h.max_yaw_rad, generator)], 1)
+    poses = hypotheses_around(init, h, generator)
     Bl, Bg, K = batch["pose_init"].shape[0], init.shape[0], poses.shape[1]
     dev = init.device
     gi = torch.arange(Bl, device=dev).repeat_interleave(Bg)
