@@ -12,6 +12,7 @@ Experiment YAML (scenarios/experiments/*.yaml; validated strictly):
     seeds: [0, 1, 2]
     splits: [test_same, test_cross]
     max_eval_samples: null
+    search: null                    # exhaustive | c2f: evaluate only that search (default: all)
 
 A dataset from a scenario lives in DIR/datasets/<name>-<key>, key = sha256 of (scenario
 text, limit, seed) [:12]: an existing complete folder with that key is reused, a partial one
@@ -29,7 +30,7 @@ import itertools
 import json
 import os
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Literal, Optional
 
 from pydantic import Field, model_validator
 
@@ -62,6 +63,7 @@ class ExperimentConfig(StrictModel):
     seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
     splits: list[str] = Field(default_factory=lambda: ["test_same"], min_length=1)
     max_eval_samples: Optional[int] = Field(None, ge=1)
+    search: Optional[Literal["exhaustive", "c2f"]] = None
 
     @model_validator(mode="after")
     def _configs(self) -> "ExperimentConfig":
@@ -165,6 +167,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                           progress=progress)
                     metrics = {sp: evaluate_run(run_dir, root, sp,
                                                 max_samples=exp.max_eval_samples,
+                                                search=exp.search,
                                                 progress=progress) for sp in exp.splits}
                     _atomic_json(done, {"name": name, "metrics": metrics})
                 metrics = json.loads(done.read_text())["metrics"]

@@ -81,15 +81,23 @@ def model_score_fn(model, prep, chunk_size: int = 4096) -> ScoreFn:
     return lambda poses: model.score(prep, poses, chunk_size)[0]
 
 
-@torch.no_grad()
-def localize(model, batch: dict, cfg: SearchConfig = SearchConfig(),
-             centre: torch.Tensor | None = None) -> SearchResult:
-    """Localize every sample of `batch` around `centre` (default: batch['pose_init'])."""
-    prep = model.prepare(batch)
-    centre = batch["pose_init"] if centre is None else centre
-    fn = model_score_fn(model, prep, cfg.chunk_size)
+def search(score_fn: ScoreFn, centre: torch.Tensor, cfg: SearchConfig) -> SearchResult:
+    """The search `cfg.search` names (exhaustive or c2f) around `centre` (B, 3)."""
     if cfg.search == "exhaustive":
-        return search_exhaustive(fn, centre, cfg.n_xy, cfg.n_yaw, cfg.max_xy_m, cfg.max_yaw_rad)
-    return search_c2f(fn, centre, cfg.max_xy_m, cfg.max_yaw_rad, cfg.c2f_coarse_xy,
+        return search_exhaustive(score_fn, centre, cfg.n_xy, cfg.n_yaw, cfg.max_xy_m,
+                                 cfg.max_yaw_rad)
+    return search_c2f(score_fn, centre, cfg.max_xy_m, cfg.max_yaw_rad, cfg.c2f_coarse_xy,
                       cfg.c2f_coarse_yaw, cfg.c2f_fine_xy, cfg.c2f_fine_yaw, cfg.c2f_levels,
                       cfg.c2f_topk)
+
+
+@torch.no_grad()
+def localize(model, batch: dict, cfg: SearchConfig = SearchConfig(),
+             centre: torch.Tensor | None = None, prep=None) -> SearchResult:
+    """Localize every sample of `batch` around `centre` (default: batch['pose_init']).
+
+    `prep`: an already prepared (possibly modified, e.g. oracle-swapped) `model.prepare(batch)`.
+    """
+    prep = model.prepare(batch) if prep is None else prep
+    centre = batch["pose_init"] if centre is None else centre
+    return search(model_score_fn(model, prep, cfg.chunk_size), centre, cfg)
