@@ -11,6 +11,7 @@ For odd n the centre (offset 0, 0, 0) is hypothesis K // 2.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 
@@ -68,15 +69,38 @@ def grid_hypotheses(centre: torch.Tensor, n_xy: int, n_yaw: int, max_xy: float,
                                               centre.dtype))
 
 
+@dataclass(frozen=True)
+class RowSlice:
+    """A seeded generator whose draws cover a global batch of `total` rows, of which this
+    process owns rows [start, start + B). Every process draws the whole (total, ...) block and
+    keeps its slice, so random hypotheses do not depend on how a batch is split over processes."""
+
+    generator: torch.Generator
+    start: int = 0
+    total: int | None = None
+
+
+def uniform_rows(generator: "torch.Generator | RowSlice", B: int, *shape: int) -> torch.Tensor:
+    """(B, *shape) float64 uniform [0, 1) draws: this process's rows of the global draw."""
+    if isinstance(generator, RowSlice):
+        total = generator.total if generator.total is not None else B
+        if generator.start + B > total:
+            raise ValueError(f"rows {generator.start}..{generator.start + B} exceed the global "
+                             f"batch of {total}")
+        u = torch.rand(total, *shape, generator=generator.generator, dtype=torch.float64)
+        return u[generator.start: generator.start + B]
+    return torch.rand(B, *shape, generator=generator, dtype=torch.float64)
+
+
 def random_hypotheses(centre: torch.Tensor, k: int, max_xy: float, max_yaw: float,
-                      generator: torch.Generator) -> torch.Tensor:
+                      generator: "torch.Generator | RowSlice") -> torch.Tensor:
     """(B, 3) -> (B, k, 3): uniform perturbations in [-max_xy, max_xy]^2 x [-max_yaw, max_yaw].
 
     `generator` (a seeded torch.Generator on the CPU) makes the draw reproducible; it is
-    required so no code path depends on the global RNG.
+    required so no code path depends on the global RNG (a `RowSlice` under DDP).
     """
     B = centre.shape[0]
-    u = torch.rand(B, k, 3, generator=generator, dtype=torch.float64)
+    u = uniform_rows(generator, B, k, 3)
     scale = torch.tensor([max_xy, max_xy, max_yaw], dtype=torch.float64)
     offsets = ((2.0 * u - 1.0) * scale).to(device=centre.device, dtype=centre.dtype)
     return apply_offsets(centre, offsets)

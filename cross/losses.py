@@ -35,7 +35,7 @@ from .batch import hide_unsupervised
 from .config import HypothesisConfig, LossConfig
 from .hypotheses import (
     FULL_CIRCLE, apply_offsets, axis_offsets, centre_index, grid_hypotheses, random_hypotheses,
-    yaw_offsets,
+    uniform_rows, yaw_offsets,
 )
 from .models.dpt import OUT_STRIDES as SCALE_STRIDES
 
@@ -144,7 +144,7 @@ def translation_yaw_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
     else:
         if generator is None:
             raise ValueError("random hypotheses need a seeded torch.Generator")
-        u = torch.rand(B, h.n_random, 2, generator=generator, dtype=torch.float64)
+        u = uniform_rows(generator, B, h.n_random, 2)
         t = ((2 * u - 1) * h.max_xy_m).to(dev, dt)
         t[:, 0] = 0.0  # keep the noisy translation itself
     Kt, Ky = t.shape[1], yaw.shape[0]
@@ -169,8 +169,12 @@ def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generato
     """The training objective L = L_rank + lambda L_mono for one batch.
 
     Returns {'loss', 'rank', 'mono', 'logit_scale'} (scalars; 'loss' carries the gradient).
-    `generator` is required for `hypotheses.mode == 'random'`.
+    `generator` is required for `hypotheses.mode == 'random'`. A model with
+    `cfg.regression` is trained by pose regression instead (`cross.regression`, same keys).
     """
+    if getattr(getattr(model, "cfg", None), "regression", False):
+        from .regression import regression_loss   # it builds on this module
+        return regression_loss(model, batch, cfg, generator, prep)
     batch = hide_unsupervised(batch, cfg.supervision)   # weak runs never see true x, y (yaw)
     prep = model.prepare(batch) if prep is None else prep
     scale = model.logit_scale()

@@ -1,5 +1,6 @@
 """DDP: two gloo processes on CPU give the gradients of one process on the same global batch
-(full supervision, and 3-DoF weak whose in-batch negatives are gathered across processes)."""
+(full and 2-DoF weak, grid and random hypotheses, and 3-DoF weak whose in-batch negatives are
+gathered across processes)."""
 
 from __future__ import annotations
 
@@ -19,14 +20,17 @@ def _free_port() -> int:
 
 def _grads(cfg, data, cache_dir, rank, world):
     from cross.train.data import train_dataset, train_loader
-    from cross.train.distributed import DistInfo, average_gradients, reduce_scalar, step_loss
+    from cross.train.distributed import (
+        DistInfo, average_gradients, reduce_scalar, step_generator, step_loss,
+    )
     from cross.train.trainer import build_model
     torch.set_num_threads(1)
     info = DistInfo(rank, world, rank)
     ds = train_dataset(cfg, data, cache_dir)
     batch = next(iter(train_loader(ds, cfg, 0, 1, rank, world)))
     model = build_model(cfg, torch.device("cpu"))
-    out = step_loss(model, batch, cfg.loss, torch.Generator().manual_seed(0), info)
+    gen = step_generator(cfg.seed, 0, info, batch["ground"].shape[0])
+    out = step_loss(model, batch, cfg.loss, gen, info)
     out["loss"].backward()
     params = [p for p in model.parameters() if p.requires_grad]
     average_gradients(params, world)
@@ -47,10 +51,15 @@ def _worker(rank, world, port, cfg_json, data, cache_dir, out_path):
         dist.destroy_process_group()
 
 
-@pytest.mark.parametrize("supervision", ["full", "weak_3dof"])
-def test_two_gloo_processes_match_one(tiny_dataset, tiny_train_config, tmp_path, supervision):
+# random hypotheses: every process draws the global batch's block and keeps its rows
+@pytest.mark.parametrize("supervision,mode", [("full", "grid"), ("full", "random"),
+                                              ("weak_2dof", "random"), ("weak_3dof", "grid")])
+def test_two_gloo_processes_match_one(tiny_dataset, tiny_train_config, tmp_path, supervision,
+                                      mode):
+    loss = tiny_train_config.loss
+    hyp = loss.hypotheses.model_copy(update={"mode": mode, "n_random": 64})
     cfg = tiny_train_config.model_copy(update={
-        "loss": tiny_train_config.loss.model_copy(update={"supervision": supervision}),
+        "loss": loss.model_copy(update={"supervision": supervision, "hypotheses": hyp}),
         "optim": tiny_train_config.optim.model_copy(update={"batch_size": 4})})
     # the built-in CNN normalises with GroupNorm: no batch statistics to synchronise
     from cross.train.trainer import build_model

@@ -26,6 +26,7 @@ from ..alignment import SatelliteTarget
 from ..batch import hide_unsupervised
 from ..config import LossConfig
 from ..losses import combine_terms, hypotheses_around, training_loss
+from ..hypotheses import RowSlice
 from ..models.cross_model import Prepared
 
 
@@ -85,6 +86,13 @@ def _gather(t: torch.Tensor, grad: bool) -> torch.Tensor:
     return torch.cat(out, 0)
 
 
+def step_generator(seed: int, step: int, info: "DistInfo", local_batch: int) -> RowSlice:
+    """The hypothesis generator of training step `step`: one seeded draw over the global batch,
+    of which this process keeps its rows (so 1 and W processes draw the same hypotheses)."""
+    g = torch.Generator().manual_seed(seed * 1000003 + step)
+    return RowSlice(g, info.rank * local_batch, info.world * local_batch)
+
+
 def weak_3dof_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None,
                    info: DistInfo) -> dict[str, torch.Tensor]:
     """3-DoF weak ranking over the global batch (local ground rows x all satellite tiles)."""
@@ -96,6 +104,8 @@ def weak_3dof_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generat
     target = SatelliteTarget([_gather(e, True) for e in t.emb], [_gather(r, True) for r in t.rel],
                              _gather(t.center, False), _gather(t.mpp, False), t.size)
     init = _gather(batch["pose_init"], False)                      # (Bg, 3)
+    if isinstance(generator, RowSlice):   # every process scores the whole gathered batch
+        generator = RowSlice(generator.generator, 0, init.shape[0])
     poses = hypotheses_around(init, h, generator)
     Bl, Bg, K = batch["pose_init"].shape[0], init.shape[0], poses.shape[1]
     dev = init.device

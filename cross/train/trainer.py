@@ -10,7 +10,8 @@ Files in the run folder RUN:
 
 Determinism: the model is initialised after `torch.manual_seed(seed)`; the batch order is a
 function of (seed, step) (`data.StepBatchSampler`); the hypothesis generator of step s is
-`Generator().manual_seed(seed * 1000003 + s)`. So `--resume` needs no RNG state: it reloads
+`Generator().manual_seed(seed * 1000003 + s)`, drawn over the global batch with each process
+keeping its rows (`distributed.step_generator`), so DDP draws what one process draws. So `--resume` needs no RNG state: it reloads
 weights + optimizer at the checkpoint step, truncates the logs to that step and continues
 the same schedule and batch order. `--max-steps N` stops at step N; the schedule length is
 the config's (optim.max_steps, else epochs x steps per epoch).
@@ -36,7 +37,9 @@ from ..models.cross_model import CrossModel
 from . import checkpoint as ckpt
 from .config import TrainConfig, config_from_json
 from .data import to_device, train_dataset, train_loader
-from .distributed import DistInfo, average_gradients, init_from_env, reduce_scalar, step_loss
+from .distributed import (
+    DistInfo, average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
+)
 
 LOG, VAL_LOG, RUN_JSON, CONFIG_JSON = "train_log.jsonl", "val_log.jsonl", "run.json", "config.json"
 
@@ -265,7 +268,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             for g in opt.param_groups:
                 g["lr"] = lr
             batch = to_device(batch, device)
-            gen = torch.Generator().manual_seed(cfg.seed * 1000003 + step)
+            gen = step_generator(cfg.seed, step, info, batch["ground"].shape[0])
             out = loss_fn(model, batch, cfg.loss, gen, info)
             loss_val = float(reduce_scalar(out["loss"].detach(), info.world, red))
             if not math.isfinite(loss_val):
