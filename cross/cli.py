@@ -1,4 +1,4 @@
-"""`cross` command line (SPEC section 4): train, eval, experiment, report.
+"""`cross` command line (SPEC section 4): train, eval, experiment, analyze, summarize, report.
 
 Every subcommand validates its inputs before doing work; bad input prints one sentence and
 exits 2; a training run stopped by a non-finite loss exits 1.
@@ -12,7 +12,12 @@ import sys
 SUBCOMMANDS = {
     "train": "train CROSS: cross train CONFIG --data DATASET --out RUN [--resume] [--max-steps N]",
     "eval": "evaluate a run: cross eval RUN --data DATASET --split SPLIT",
-    "experiment": "run a grid of train/eval runs: cross experiment EXPERIMENT --out DIR",
+    "experiment": "run a grid of train/eval runs: cross experiment EXPERIMENT --out DIR "
+                  "[--dry-run]",
+    "analyze": "run analyses on a run: cross analyze RUN --data DATASET --split SPLIT "
+               "--what semantics,depth,... [--max-samples N] [--out DIR]",
+    "summarize": "one markdown document from experiment folders: cross summarize EXP_DIR "
+                 "[EXP_DIR ...] --out docs/results.md",
     "report": "write an HTML report: cross report RUN|DIR --out FILE.html",
 }
 
@@ -43,6 +48,26 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--out", required=True, help="experiment folder")
     x.add_argument("--workers", type=int, default=1, help="dataset generation workers")
     x.add_argument("--no-progress", action="store_true")
+    x.add_argument("--datasets", default=None,
+                   help="folder of the generated datasets (default DIR/datasets); experiments "
+                        "run one after another may share one")
+    x.add_argument("--dry-run", action="store_true",
+                   help="validate every run's config and list the runs; train nothing")
+    a = sub.add_parser("analyze", help=SUBCOMMANDS["analyze"], description=SUBCOMMANDS["analyze"])
+    a.add_argument("run", help="run folder")
+    a.add_argument("--data", default=None, help="dataset folder (default: the run's)")
+    a.add_argument("--split", required=True)
+    a.add_argument("--what", required=True,
+                   help="comma-separated analyses (cross/analysis/registry.py: semantics, "
+                        "depth, geometry, oracle)")
+    a.add_argument("--max-samples", type=int, default=None, help="analyse the first N only")
+    a.add_argument("--out", default=None,
+                   help="folder of NAME-SPLIT.json and NAME-SPLIT/ figures (default: RUN/analysis)")
+    a.add_argument("--no-progress", action="store_true")
+    m = sub.add_parser("summarize", help=SUBCOMMANDS["summarize"],
+                       description=SUBCOMMANDS["summarize"])
+    m.add_argument("experiments", nargs="+", metavar="EXP_DIR", help="finished experiment folders")
+    m.add_argument("--out", required=True, help="markdown file (figures go to a folder beside it)")
     r = sub.add_parser("report", help=SUBCOMMANDS["report"], description=SUBCOMMANDS["report"])
     r.add_argument("target", help="run folder or experiment folder")
     r.add_argument("--out", required=True, help="FILE.html (self-contained)")
@@ -78,11 +103,22 @@ def _run(args) -> int:
                   f"{s['fps']:.1f} fps")
         print(f"wrote {args.run}/metrics-{args.split}.json")
         return 0
+    if args.command == "experiment" and args.dry_run:
+        from .experiment import describe_plan, plan_experiment
+        print(describe_plan(plan_experiment(args.experiment, args.out, args.datasets)))
+        return 0
     if args.command == "experiment":
         from .experiment import run_experiment
         out = run_experiment(args.experiment, args.out, workers=args.workers,
-                             progress=not args.no_progress)
+                             progress=not args.no_progress, datasets_dir=args.datasets)
         print(f"wrote {out}/results.json and {out}/results.md")
+        return 0
+    if args.command == "analyze":
+        return _analyze(args)
+    if args.command == "summarize":
+        from .summary import summarize
+        path = summarize(args.experiments, args.out)
+        print(f"wrote {path}")
         return 0
     if args.command == "report":
         from .report import write_report
@@ -90,6 +126,39 @@ def _run(args) -> int:
         print(f"wrote {path}")
         return 0
     return 2
+
+
+def _analyze(args) -> int:
+    from pathlib import Path
+
+    from simworld.config import ConfigError
+
+    from .analysis.registry import analyze, check_names, doc_path
+    from .evaluation.runner import run_data
+    names = [n.strip() for n in args.what.split(",") if n.strip()]
+    if not names:
+        raise ConfigError("--what names no analysis.")
+    check_names(names, "--what")
+    if args.max_samples is not None and args.max_samples < 1:
+        raise ConfigError(f"--max-samples must be at least 1, got {args.max_samples}.")
+    run = Path(args.run)
+    if not run.is_dir():
+        raise ConfigError(f"{run}: no such run folder.")
+    data = args.data or run_data(run)
+    if data is None:
+        raise ConfigError(f"{run}: no --data given and run.json names no dataset.")
+    if not (Path(data) / "dataset.json").is_file():
+        raise ConfigError(f"{data}: not a finished simworld dataset (no dataset.json).")
+    out = Path(args.out) if args.out else run / "analysis"
+    for n in names:
+        doc = analyze(n, run, data, args.split, out, max_samples=args.max_samples,
+                      progress=not args.no_progress)
+        for row, metrics in doc["rows"].items():
+            cells = ", ".join(f"{k} {v:.3f}" if v is not None else f"{k} n/a"
+                              for k, v in metrics.items())
+            print(f"{n} {row}: {cells}")
+        print(f"wrote {doc_path(out, n, args.split)} ({len(doc['figures'])} figures)")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

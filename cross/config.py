@@ -45,9 +45,20 @@ class ModelConfig(StrictModel):
     node_border: Optional[int] = Field(None, ge=0)  # excluded border (map px); None: = radius
     temperature_init: float = Field(0.07, gt=0)
     learn_temperature: bool = True
+    # Localization ablations (docs/ablations.md). structure: structure-aware matching;
+    # pointwise: exclusive point-wise matching (softmax over all satellite pixels).
+    matching: Literal["structure", "pointwise"] = "structure"
+    # True: no hypothesis ranking - the pose is regressed (soft-argmax / Procrustes), L1 loss.
+    regression: bool = False
+    # 3d: 3D-grounded alignment; 2d: the baseline - 2D soft matches + weighted Procrustes.
+    alignment: Literal["3d", "2d"] = "3d"
 
     @model_validator(mode="after")
     def _check(self) -> "ModelConfig":
+        if self.alignment == "2d" and (self.matching != "pointwise" or not self.regression):
+            raise ValueError("alignment '2d' (the 2D-2D baseline) needs matching 'pointwise' "
+                             f"and regression true, got matching {self.matching!r} and "
+                             f"regression {self.regression}")
         if self.depth_max_m <= self.depth_min_m:
             raise ValueError("depth_max_m must be larger than depth_min_m")
         if self.num_nodes % 4:
@@ -88,6 +99,8 @@ class LossConfig(StrictModel):
     # loss does not grow with the image size or the batch.
     reduction: Literal["mean", "sum"] = "mean"
     mono_weight: float = Field(0.1, ge=0)   # lambda
+    # model.regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
+    regression_yaw_weight: float = Field(10.0, ge=0)
     chunk_size: int = Field(2048, ge=1)     # hypotheses scored at once
     checkpoint_chunks: bool = False         # recompute chunks in backward (bounded memory)
 

@@ -97,7 +97,11 @@ def localize(model, batch: dict, cfg: SearchConfig = SearchConfig(),
     """Localize every sample of `batch` around `centre` (default: batch['pose_init']).
 
     `prep`: an already prepared (possibly modified, e.g. oracle-swapped) `model.prepare(batch)`.
+    A model with `cfg.regression` regresses the pose instead (`cross.regression`).
     """
     prep = model.prepare(batch) if prep is None else prep
     centre = batch["pose_init"] if centre is None else centre
+    if getattr(getattr(model, "cfg", None), "regression", False):
+        from .regression import localize_regression   # it builds on this module
+        return localize_regression(model, prep, centre, cfg)
     return search(model_score_fn(model, prep, cfg.chunk_size), centre, cfg)

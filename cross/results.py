@@ -1,7 +1,12 @@
-"""Experiment summaries: results.md (mean ± std over seeds) and error-CDF plots (PNG, Agg).
+"""Experiment summaries: results.md (mean ± std over seeds), error-CDF and knob plots (PNG, Agg).
 
-Rows are results.json rows: {name, dataset, settings, seed, dataset_fingerprint, run_dir,
-metrics: {split: metrics-SPLIT.json document}}.
+Input: the results.json document of cross/experiment.py; its rows are {name, dataset, settings
+(the setting's overrides), label, group, x, seed, dataset_fingerprint, run_dir, run_rel, time
+{train_s, eval_s, analysis_s}, metrics: {split: metrics-SPLIT.json document}, analyses:
+{name: {split: {rows: {row: {metric: float | null}}, figures, notes, time_s}}}}.
+
+"Exceeds the spread": |difference of the two means| > the sum of the two standard deviations
+(sample std over seeds, ddof 1; 0 with one seed, so then any difference exceeds it).
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ COLUMNS = (("loc_mean_m", "loc mean m"), ("loc_median_m", "loc median m"),
            ("ori_recall.1", "R@1°"), ("ori_recall.3", "R@3°"), ("ori_recall.5", "R@5°"),
            ("lateral_median_m", "lat med m"), ("longitudinal_median_m", "lon med m"),
            ("fps", "fps"), ("init_loc_median_m", "init loc med m"))
+KNOB_METRICS = (("loc_median_m", "median localization error (m)"),
+                ("ori_median_deg", "median orientation error (°)"))
 
 
 def _get(m: dict, key: str):
@@ -33,6 +40,10 @@ def _label(settings: dict) -> str:
     return ", ".join(f"{k.split('.')[-1]}={v}" for k, v in settings.items()) or "default"
 
 
+def row_label(r: dict) -> str:
+    return r.get("label") or _label(r["settings"])
+
+
 def mean_std(values) -> tuple[float, float, int]:
     v = np.array([x for x in values if x is not None], float)
     if len(v) == 0:
@@ -40,24 +51,56 @@ def mean_std(values) -> tuple[float, float, int]:
     return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0, len(v)
 
 
+def exceeds(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float, bool]:
+    """(difference b - a of the means, spread = sum of the stds, whether |difference| > spread)."""
+    d, spread = b[0] - a[0], a[1] + b[1]
+    return d, spread, bool(abs(d) > spread)
+
+
+def _decimals(x: float) -> int:
+    return 1 if abs(x) >= 100 else 2 if abs(x) >= 10 else 3
+
+
+def _fmt(x: float, decimals: int | None = None) -> str:
+    if x is None or not np.isfinite(x):
+        return "n/a"
+    return f"{x:.{_decimals(x) if decimals is None else decimals}f}"
+
+
 def grouped(rows: list[dict]):
-    """{(dataset, split, eval setting): {grid label: [per-seed setting metrics]}}"""
+    """{(dataset, split, eval setting): {setting label: [per-seed setting metrics]}}"""
     out: "OrderedDict" = OrderedDict()
     for r in rows:
         for split, doc in r["metrics"].items():
             for s in doc["by_setting"]:
                 key = (r["dataset"], split, s["setting"])
-                out.setdefault(key, OrderedDict()).setdefault(_label(r["settings"]), []).append(s)
+                out.setdefault(key, OrderedDict()).setdefault(row_label(r), []).append(s)
     return out
 
 
-def write_results_md(name: str, rows: list[dict], path: Path) -> None:
-    lines = [f"# Experiment {name}", "",
-             f"{len(rows)} runs. Cells: mean ± std over seeds (n). Localization / orientation "
-             "errors per SPEC section 5; recall = fraction strictly below the threshold; "
-             "`init loc med` is the median error of the initial pose.", ""]
+def grouped_analyses(rows: list[dict]):
+    """{(dataset, analysis, split): {setting label: {analysis row: {metric: [per seed]}}}}"""
+    out: "OrderedDict" = OrderedDict()
+    for r in rows:
+        for name, per_split in (r.get("analyses") or {}).items():
+            for split, doc in per_split.items():
+                by = out.setdefault((r["dataset"], name, split), OrderedDict())
+                by_row = by.setdefault(row_label(r), OrderedDict())
+                for arow, metrics in (doc.get("rows") or {}).items():
+                    cell = by_row.setdefault(arow, OrderedDict())
+                    for k, v in metrics.items():
+                        cell.setdefault(k, []).append(v)
+    return out
+
+
+def _heading(level: int, text: str) -> str:
+    return "#" * min(level, 6) + " " + text
+
+
+def _metric_tables(rows: list[dict], level: int) -> list[str]:
+    lines = []
     for (ds, split, setting), by_label in grouped(rows).items():
-        lines += [f"## {ds} · {split} · {setting}", ""]
+        lines += [_heading(level, f"{ds} · {split} · {setting}"), ""]
         lines.append("| setting | " + " | ".join(c for _, c in COLUMNS) + " |")
         lines.append("|---" * (len(COLUMNS) + 1) + "|")
         stats = {}
@@ -74,12 +117,155 @@ def write_results_md(name: str, rows: list[dict], path: Path) -> None:
                       "spread (sum of the two stds):", ""]
             for i, a in enumerate(labels):
                 for b in labels[i + 1:]:
-                    (ma, sa), (mb, sb) = stats[(a, "loc_median_m")], stats[(b, "loc_median_m")]
-                    d, spread = mb - ma, sa + sb
-                    verdict = "exceeds the spread" if abs(d) > spread else "within the spread"
+                    d, spread, big = exceeds(stats[(a, "loc_median_m")],
+                                             stats[(b, "loc_median_m")])
+                    verdict = "exceeds the spread" if big else "within the spread"
                     lines.append(f"- {b} − {a}: {d:+.2f} m (spread {spread:.2f} m): {verdict}")
         lines.append("")
-    path.write_text("\n".join(lines))
+    return lines
+
+
+def _analysis_tables(rows: list[dict], level: int) -> list[str]:
+    lines = []
+    notes = OrderedDict()
+    for r in rows:
+        for name, per_split in (r.get("analyses") or {}).items():
+            for split, doc in per_split.items():
+                notes.setdefault((name, split), doc.get("notes") or "")
+    for (ds, name, split), by_label in grouped_analyses(rows).items():
+        metrics: list[str] = []
+        for by_row in by_label.values():
+            for cell in by_row.values():
+                metrics += [k for k in cell if k not in metrics]
+        lines += [_heading(level, f"analysis {name} · {ds} · {split}"), ""]
+        if notes.get((name, split)):
+            lines += [notes[(name, split)], ""]
+        lines.append("| setting | row | " + " | ".join(metrics) + " |")
+        lines.append("|---" * (len(metrics) + 2) + "|")
+        stats = {}
+        for label, by_row in by_label.items():
+            for arow, cell in by_row.items():
+                cells = []
+                for k in metrics:
+                    mu, sd, n = mean_std(cell.get(k, []))
+                    stats[(label, arow, k)] = (mu, sd)
+                    dec = _decimals(mu)     # the std with the mean's decimals
+                    cells.append(f"{_fmt(mu, dec)} ± {_fmt(sd, dec)} ({n})" if n else "n/a")
+                lines.append(f"| {label} | {arow} | " + " | ".join(cells) + " |")
+        pairs = []
+        labels = list(by_label)
+        arows = list(OrderedDict.fromkeys(a for br in by_label.values() for a in br))
+        for arow in arows:                      # one analysis row across settings
+            have = [l for l in labels if arow in by_label[l]]
+            for i, a in enumerate(have):
+                for b in have[i + 1:]:
+                    pairs.append((f"{b} − {a}", arow, (a, arow), (b, arow)))
+        for label in labels:                    # within a setting: each row vs the first
+            rs = list(by_label[label])
+            for arow in rs[1:]:
+                pairs.append((label, f"{arow} − {rs[0]}", (label, rs[0]), (label, arow)))
+        if pairs:
+            lines += ["", "Differences of means (bold: exceeds the spread, the sum of the two "
+                      "stds):", "", "| setting | row | " + " | ".join(metrics) + " |",
+                      "|---" * (len(metrics) + 2) + "|"]
+            for what, arow, ka, kb in pairs:
+                cells = []
+                for k in metrics:
+                    a, b = stats.get((*ka, k)), stats.get((*kb, k))
+                    if a is None or b is None or not (np.isfinite(a[0]) and np.isfinite(b[0])):
+                        cells.append("n/a")
+                        continue
+                    d, _, big = exceeds(a, b)
+                    txt = ("+" if d >= 0 else "−") + _fmt(abs(d))
+                    cells.append(f"**{txt}**" if big else txt)
+                lines.append(f"| {what} | {arow} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
+def _hours(s: float) -> str:
+    if s < 60:
+        return f"{s:.1f} s"
+    return f"{s / 3600:.2f} h" if s >= 3600 else f"{s / 60:.1f} min"
+
+
+def results_markdown(doc: dict, *, level: int = 1,
+                     figures: list[tuple[str, str]] | None = None) -> str:
+    """The markdown of one results.json document; headings start at `level`; `figures`
+    ((caption, link) pairs) are embedded at the end."""
+    rows = doc["rows"]
+    name = doc.get("experiment", "?")
+    lines = [_heading(level, f"Experiment {name}"), "",
+             f"{len(rows)} runs. Cells: mean ± std over seeds (n). Localization / orientation "
+             "errors per SPEC section 5; recall = fraction strictly below the threshold; "
+             "`init loc med` is the median error of the initial pose.", ""]
+    if doc.get("command"):
+        lines += [f"Reproduce: `{doc['command']}`"
+                  + (f" (experiment file `{doc['experiment_file']}`)."
+                     if doc.get("experiment_file") else "."), ""]
+    meta = []
+    if doc.get("seeds") is not None:
+        meta.append(f"seeds {', '.join(str(s) for s in doc['seeds'])}")
+    if doc.get("splits"):
+        meta.append(f"evaluated on {', '.join(doc['splits'])}"
+                    + (f" ({doc['search']} search only)" if doc.get("search") else ""))
+    if doc.get("analyses"):
+        meta.append(f"analyses {', '.join(doc['analyses'])} on "
+                    f"{', '.join(doc.get('analysis_splits') or [])}")
+    if "n_planned" in doc:
+        meta.append(f"{len(rows)} of {doc['n_planned']} planned runs"
+                    + ("" if doc.get("complete") else " (INCOMPLETE)"))
+    times = [r.get("time") or {} for r in rows]
+    tot = {k: sum(float(t.get(k) or 0.0) for t in times) for k in ("train_s", "eval_s",
+                                                                    "analysis_s")}
+    if any(tot.values()):
+        meta.append(f"run time {_hours(sum(tot.values()))} in all (train "
+                    f"{_hours(tot['train_s'])}, eval {_hours(tot['eval_s'])}, analyses "
+                    f"{_hours(tot['analysis_s'])})")
+    if meta:
+        text = "; ".join(meta)
+        lines += [text[0].upper() + text[1:] + ".", ""]
+    if doc.get("settings"):
+        lines += [_heading(level + 1, "Settings"), "",
+                  "| setting | overrides | x | runs | mean train | mean eval | mean analyses |",
+                  "|---|---|---|---|---|---|---|"]
+        for s in doc["settings"]:
+            rs = [r for r in rows if r.get("setting") == s["name"]]
+            ov = ", ".join(f"`{k}: {v}`" for k, v in s["overrides"].items()) or "—"
+            x = "" if s.get("x") is None else _fmt(s["x"])
+            mt = {k: mean_std((r.get("time") or {}).get(k) for r in rs)[0]
+                  for k in ("train_s", "eval_s", "analysis_s")}
+            cells = [_hours(mt[k]) if np.isfinite(mt[k]) else "n/a"
+                     for k in ("train_s", "eval_s", "analysis_s")]
+            lines.append(f"| {s['label']} | {ov} | {x} | {len(rs)} | " + " | ".join(cells) + " |")
+        lines.append("")
+    if doc.get("datasets"):
+        lines += [_heading(level + 1, "Datasets"), "",
+                  "| dataset | source | limit | seed | scenario overrides | fingerprint |",
+                  "|---|---|---|---|---|---|"]
+        for d in doc["datasets"]:
+            src = d.get("scenario") or d.get("path") or "?"
+            ov = ", ".join(f"`{k}: {v}`" for k, v in (d.get("scenario_overrides") or {}).items())
+            lim = "all" if d.get("limit") is None else d["limit"]
+            seed = "scenario's" if d.get("seed") is None else d["seed"]
+            lines.append(f"| {d['name']} | `{src}` | {lim} | {seed} | {ov or '—'} | "
+                         f"`{d.get('fingerprint')}` |")
+        lines.append("")
+    lines += _metric_tables(rows, level + 1)
+    lines += _analysis_tables(rows, level + 1)
+    if figures:
+        lines += [_heading(level + 1, "Figures"), ""]
+        for caption, link in figures:
+            lines += [f"![{caption}]({link})", ""]
+    elif figures is None:
+        lines += ["Figures: `plots/*.png` (error CDFs pooled over seeds"
+                  + ("; median errors vs the knob" if doc.get("x_key") else "")
+                  + ") and each run's `analysis/<name>-<split>/`.", ""]
+    return "\n".join(lines)
+
+
+def write_results_md(doc: dict, path: Path) -> None:
+    Path(path).write_text(results_markdown(doc))
 
 
 def cdf_plot(curves: "OrderedDict[str, np.ndarray]", title: str, xlabel: str, path: Path,
@@ -130,12 +316,65 @@ def write_plots(rows: list[dict], folder: Path) -> list[Path]:
             if r["dataset"] != ds or split not in r["metrics"]:
                 continue
             err, init = prediction_errors(Path(r["run_dir"]), split, setting)
-            curves.setdefault(_label(r["settings"]), []).extend(err)
+            curves.setdefault(row_label(r), []).extend(err)
             if not init_all:
                 init_all = init
         curves["initial pose"] = init_all
         path = folder / f"cdf-{ds}-{split}-{setting}.png"
         cdf_plot(curves, f"{ds} · {split} · {setting} (pooled over seeds)",
                  "localization error (m)", path)
+        paths.append(path)
+    return paths
+
+
+def knob_series(rows: list[dict], metric: str):
+    """{(dataset, split, eval setting, group): [(x, mean, std, n)] sorted by x} of one metric."""
+    acc: "OrderedDict" = OrderedDict()
+    for r in rows:
+        if r.get("x") is None:
+            continue
+        for split, doc in r["metrics"].items():
+            for s in doc["by_setting"]:
+                key = (r["dataset"], split, s["setting"], r.get("group") or "all")
+                acc.setdefault(key, OrderedDict()).setdefault(float(r["x"]), []).append(
+                    _get(s, metric))
+    return OrderedDict((k, [(x, *mean_std(v)) for x, v in sorted(by_x.items())])
+                       for k, by_x in acc.items())
+
+
+def knob_name(x_key: str) -> str:
+    import re
+    return re.sub(r"[^A-Za-z0-9._-]", "-", x_key.split(".")[-1])
+
+
+def write_knob_plots(rows: list[dict], folder: Path, x_key: str) -> list[Path]:
+    """plots/<metric>-vs-<knob>.png: mean ± std over seeds vs the knob, one line per
+    (dataset, split, eval setting, other settings)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    folder.mkdir(parents=True, exist_ok=True)
+    knob, paths = knob_name(x_key), []
+    for metric, ylabel in KNOB_METRICS:
+        series = knob_series(rows, metric)
+        if not series:
+            continue
+        fig, ax = plt.subplots(figsize=(6.5, 4.2), dpi=100)
+        for (ds, split, setting, group), pts in series.items():
+            xs = [p[0] for p in pts]
+            ax.errorbar(xs, [p[1] for p in pts], yerr=[p[2] for p in pts], marker="o",
+                        capsize=3, label=" · ".join(
+                            x for x in (ds if len({k[0] for k in series}) > 1 else "", split,
+                                        setting, "" if group == "all" else group) if x))
+        ax.set_xlabel(x_key)
+        ax.set_ylabel(ylabel)
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax.set_title(f"{ylabel} vs {knob} (mean ± std over seeds)", fontsize=10)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = folder / f"{metric}-vs-{knob}.png"
+        fig.savefig(path)
+        plt.close(fig)
         paths.append(path)
     return paths

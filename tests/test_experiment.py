@@ -46,3 +46,379 @@ def test_tiny_experiment_resumes(tiny_dataset, tmp_path):
     run_experiment(exp, out, progress=False)
     assert {p: p.stat().st_mtime_ns for p in logs} == logs
     assert len(json.loads((out / "results.json").read_text())["rows"]) == 4
+
+
+# ---------------------------------------------------------------------------------------------
+# every shipped experiment validates (no training), and what the paper tables need is in them
+
+import math
+import subprocess
+import sys
+
+import pytest
+
+from cross.experiment import (dataset_key, describe_plan, plan_experiment, settings_of,
+                              value_token)
+from simworld.config import ConfigError
+
+EXPERIMENTS = ROOT / "scenarios" / "experiments"
+SHIPPED = sorted(p.stem for p in EXPERIMENTS.glob("*.yaml"))
+PAPER = ("semantics", "structure", "geometry", "ablation", "robustness", "efficiency", "oracle",
+         "sweep-appearance", "sweep-transients", "sweep-mono-prior", "sweep-label-noise")
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_experiment_plans(name, tmp_path):
+    plan = plan_experiment(EXPERIMENTS / f"{name}.yaml", tmp_path / "out")
+    exp = plan.exp
+    assert len(plan.runs) == len(plan.settings) * len(exp.seeds) * len(exp.datasets)
+    assert len({r.run_dir for r in plan.runs}) == len(plan.runs)
+    for r in plan.runs:   # the run's own overrides reached its TrainConfig
+        assert r.config.seed == r.seed
+        assert r.config.data.cache_dir == str(tmp_path / "out" / "cache")
+    text = (EXPERIMENTS / f"{name}.yaml").read_text()
+    assert text.startswith("#") and ("Estimated CPU time" in text or name in ("tiny",
+                                     "supervision", "supervision-short"))
+    assert describe_plan(plan).splitlines()[0].startswith(f"experiment {exp.name} ")
+    assert not (tmp_path / "out").exists()       # planning writes nothing
+
+
+def test_paper_experiments_have_their_rows(tmp_path):
+    assert set(PAPER) <= set(SHIPPED)
+    plans = {n: plan_experiment(EXPERIMENTS / f"{n}.yaml", tmp_path / n) for n in PAPER}
+    for n in ("semantics", "structure", "geometry", "ablation", "robustness"):
+        assert len(plans[n].exp.seeds) == 3, n     # headline comparisons: 3 seeds
+    for n in PAPER:
+        if n.startswith("sweep-"):
+            assert plans[n].exp.x_key and all(s.x is not None for s in plans[n].settings)
+    cfgs = lambda n: {r.setting.name: r.config for r in plans[n].runs if r.seed == 0}
+    ab = cfgs("ablation")
+    assert [(c.model.alignment, c.model.matching, c.model.regression) for c in ab.values()] == [
+        ("2d", "pointwise", True), ("3d", "pointwise", True), ("3d", "structure", True),
+        ("3d", "structure", False)]
+    st = cfgs("structure")
+    assert st["full"].loss.supervision == "full" and st["weak_2dof"].loss.supervision == "weak_2dof"
+    assert st["wo-mono"].loss.mono_weight == 0 and st["full"].loss.mono_weight > 0
+    assert st["wo-3dga"].model.alignment == "2d" and st["wo-3dga"].model.regression
+    assert plans["structure"].exp.analyses == ["depth"]
+    geo = cfgs("geometry")
+    assert not geo["cross"].model.regression and geo["wo-hr"].model.regression
+    rob = next(iter(cfgs("robustness").values()))
+    assert sorted({s.translation_noise_m for s in rob.eval.settings}) == [10, 20, 30, 40]
+    # exhaustive robustness settings keep one grid step (1.25 m) at every noise level
+    for s in rob.eval.settings:
+        if s.search == "exhaustive":
+            assert 2 * s.translation_noise_m / (s.n_xy - 1) == pytest.approx(1.25)
+    eff = cfgs("efficiency")
+    assert sorted(tuple(c.data.ground_size) for c in eff.values()) == [(64, 32), (96, 48),
+                                                                        (128, 64)]
+    noise = cfgs("sweep-label-noise")
+    assert sorted(c.data.yaw_label_noise_deg for c in noise.values()) == [0, 5, 10, 20]
+    assert {c.loss.supervision for c in noise.values()} == {"weak_2dof"}
+    mono = {s.x: r.config.data.mono_prior for s, r in
+            ((r.setting, r) for r in plans["sweep-mono-prior"].runs if r.seed == 0)}
+    from simworld.dataset.derive import MonoPriorConfig
+    assert mono[1.0] == MonoPriorConfig()        # corruption 1 is the default prior
+    assert mono[0.0].noise_std == 0 and mono[4.0].noise_std == pytest.approx(0.12)
+
+
+def test_transient_and_appearance_sweeps_change_only_their_scenario_key(tmp_path):
+    from simworld.scenario import load_scenario
+    from cross.experiment import _override
+    from simworld.config import load_yaml, validate
+    from simworld.scenario import Scenario
+    base = load_scenario(ROOT / "scenarios" / "vigor-like.yaml").resolved()
+    tr = plan_experiment(EXPERIMENTS / "sweep-transients.yaml", tmp_path / "t")
+    assert [d.scenario_overrides for d in tr.datasets] == [
+        {"transients.probability": p} for p in (0.0, 0.5, 1.0)]
+    assert len({d.root for d in tr.datasets}) == 3
+    ap = plan_experiment(EXPERIMENTS / "sweep-appearance.yaml", tmp_path / "a")
+    assert [s.x for s in ap.settings] == [0.0, 1.0, 2.0, 3.0]
+    raw = load_yaml(ROOT / "scenarios" / "vigor-like.yaml")
+    for d, s in zip(ap.datasets, ap.settings):
+        scen = validate(Scenario, _override(raw, d.scenario_overrides), "x").resolved()
+        sat, ref = scen["appearance"]["satellite"], base["appearance"]["satellite"]
+        assert {k: v for k, v in scen.items() if k != "appearance"} == \
+            {k: v for k, v in base.items() if k != "appearance"}
+        assert {k: v for k, v in sat.items() if k not in ("rgb_gain", "rgb_offset")} == \
+            {k: v for k, v in ref.items() if k not in ("rgb_gain", "rgb_offset")}
+        g = s.x   # gain = 1 + g (default - 1), offset = g x default, per bound
+        for got, want in zip(sat["rgb_gain"], ref["rgb_gain"]):
+            assert got == pytest.approx([1 + g * (w - 1) for w in want])
+        for got, want in zip(sat["rgb_offset"], ref["rgb_offset"]):
+            assert got == pytest.approx([g * w for w in want])
+
+
+def test_settings_names_labels_and_knob():
+    from cross.experiment import ExperimentConfig
+    exp = ExperimentConfig.model_validate({
+        "name": "t", "datasets": [{"name": "d", "scenario": "scenarios/tiny.yaml"}],
+        "train_config": "scenarios/train/tiny.yaml",
+        "variants": [{"name": "a", "overrides": {"loss.mono_weight": 0.0}},
+                     {"name": "b", "overrides": {"loss.mono_weight": 0.2}}],
+        "grid": {"data.ground_size": [[64, 32], [32, 16]], "optim.lr": [0.001]},
+        "x_key": "optim.lr"})
+    ss = settings_of(exp)
+    assert [s.name for s in ss] == ["a_ground_size=64x32_lr=0.001", "a_ground_size=32x16_lr=0.001",
+                                    "b_ground_size=64x32_lr=0.001", "b_ground_size=32x16_lr=0.001"]
+    assert ss[1].label == "a, ground_size=32x16, lr=0.001" and ss[1].group == "a, ground_size=32x16"
+    assert ss[1].x == 0.001
+    assert ss[2].overrides == {"loss.mono_weight": 0.2, "data.ground_size": [64, 32],
+                               "optim.lr": 0.001}
+    assert value_token({"a": 1}).startswith("h") and value_token("x/y z") == "x-y-z"
+
+
+def _write(tmp_path, doc, name="exp.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+TINY_DOC = {"name": "bad", "datasets": [{"name": "tiny", "scenario": "scenarios/tiny.yaml"}],
+            "train_config": "scenarios/train/tiny.yaml", "seeds": [0]}
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"varients": []}, ["unknown key 'varients'"]),
+    ({"variants": [{"name": "v", "overrides": {"loss.bogus": 1}}]}, ["setting 'v'", "loss.bogus"]),
+    ({"grid": {"scenario.transients.probability": [1.5]}}, ["transients.probability", "1.5"]),
+    ({"grid": {"scenario.transients.bogus": [1]}}, ["transients.bogus"]),
+    ({"analyses": ["bogus"]}, ["bogus", "semantics", "depth", "geometry", "oracle"]),
+    ({"grid": {"loss.supervision": ["full"]}, "x_key": "loss.supervision"}, ["x_key"]),
+    ({"x_key": "knob", "variants": [{"name": "v"}]}, ["x_key 'knob'", "'x'"]),
+    ({"variants": [{"name": "a/b"}]}, ["variants.0.name"]),
+    ({"variants": [{"name": "v", "overrides": {"seed": 3}}]}, ["'seed'"]),
+    ({"variants": [{"name": "v", "overrides": {"loss.supervision": "full"}}],
+      "grid": {"loss.supervision": ["full"]}}, ["loss.supervision", "variant 'v'"]),
+    ({"train_config": "scenarios/train/tiny-{supervision}.yaml"}, ["{supervision}"]),
+    ({"search": "exhaustive", "overrides": {"eval.settings": [{"search": "c2f"}]}},
+     ["search 'exhaustive'"]),
+    ({"splits": ["test_sideways"]}, ["test_sideways"]),
+    ({"splits": ["test_cross"], "grid": {"scenario.splits.test_cross": [0]}},
+     ["'test_cross' has no samples"]),
+])
+def test_bad_experiment_keys_one_sentence(change, words, tmp_path):
+    p = _write(tmp_path, dict(TINY_DOC, **change))
+    with pytest.raises(ConfigError) as e:
+        plan_experiment(p, tmp_path / "out")
+    msg = str(e.value)
+    assert msg.startswith(str(p)) and msg.endswith(".") and "\n" not in msg, msg
+    for w in words:
+        assert w in msg, (w, msg)
+    assert not (tmp_path / "out").exists()
+
+
+def test_scenario_override_of_existing_dataset_is_refused(tiny_dataset, tmp_path):
+    doc = dict(TINY_DOC, datasets=[{"name": "tiny", "path": str(tiny_dataset)}],
+               grid={"scenario.transients.probability": [0.0]})
+    with pytest.raises(ConfigError, match="existing folder"):
+        plan_experiment(_write(tmp_path, doc), tmp_path / "out")
+
+
+def test_dataset_key_unchanged_without_overrides():
+    from cross.experiment import DatasetEntry
+    import hashlib
+    e = DatasetEntry(name="t", scenario="scenarios/tiny.yaml", limit=8)
+    text = (ROOT / "scenarios" / "tiny.yaml").read_text()
+    old = hashlib.sha256(json.dumps({"scenario": text, "limit": 8, "seed": None})
+                         .encode()).hexdigest()[:12]
+    assert dataset_key(e) == dataset_key(e, {}) == old    # older experiment folders still match
+    assert dataset_key(e, {"transients.probability": 0.0}) not in (old, dataset_key(
+        e, {"transients.probability": 1.0}))
+
+
+def test_dry_run_cli_lists_runs_and_writes_nothing(tmp_path, capsys):
+    from cross.cli import main
+    out = tmp_path / "out"
+    assert main(["experiment", str(EXPERIMENTS / "structure.yaml"), "--out", str(out),
+                 "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    assert "12 runs = 4 settings x 3 seeds x 1 datasets; 0 done, 12 to run" in text
+    assert text.count("  todo  kitti-like/") == 12 and "wo-3dga-seed2" in text
+    assert not out.exists()
+
+
+def test_registry_imports_analyses_lazily():
+    code = ("import sys; from cross.experiment import plan_experiment; "
+            f"plan_experiment({str(EXPERIMENTS / 'structure.yaml')!r}, '/nonexistent/out'); "
+            "from cross.analysis import registry; registry.check_names(['depth'], 'x'); "
+            "print(sorted(m for m in sys.modules if m.startswith('cross.analysis.')))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "['cross.analysis.registry']"
+
+
+# ---------------------------------------------------------------------------------------------
+# variants + a scenario override + an analysis + the knob, on the tiny scenario (one short run each)
+
+
+def _depth_available() -> bool:
+    from cross.analysis.registry import available
+    return available("depth")
+
+
+RICH = {
+    "name": "tiny-rich",
+    "datasets": [{"name": "tiny", "scenario": "scenarios/tiny.yaml", "limit": 8}],
+    "train_config": "scenarios/train/tiny.yaml",
+    "overrides": {"optim.max_steps": 3, "eval.val_every": 0, "eval.val_max_samples": 2,
+                  "eval.settings": [{"orientation_noise_deg": 180, "translation_noise_m": 10,
+                                     "search": "c2f"}]},
+    "variants": [{"name": "mono", "x": 0.1, "overrides": {"loss.mono_weight": 0.1}},
+                 {"name": "nomono", "x": 0.0, "overrides": {"loss.mono_weight": 0.0}}],
+    "grid": {"scenario.transients.probability": [0.0]},
+    "x_key": "mono_weight",
+    "seeds": [0],
+    "splits": ["test_same"],
+    "max_analysis_samples": 1,
+}
+
+
+@pytest.fixture(scope="module")
+def rich(tmp_path_factory):
+    from cross.experiment import run_experiment
+    base = tmp_path_factory.mktemp("rich")
+    doc = dict(RICH, analyses=["depth"] if _depth_available() else [])
+    path = _write(base, doc)
+    out = base / "out"
+    run_experiment(path, out, progress=False)
+    return path, out, doc
+
+
+def test_rich_experiment_datasets_runs_and_rows(rich):
+    path, out, doc = rich
+    folders = [p for p in (out / "datasets").iterdir() if p.is_dir()]
+    assert len(folders) == 1                                # one override -> one dataset
+    ds = json.loads((folders[0] / "dataset.json").read_text())
+    assert ds["scenario"]["transients"]["probability"] == 0.0   # the override took effect
+    from cross.experiment import DatasetEntry
+    entry = DatasetEntry(**RICH["datasets"][0])
+    assert folders[0].name == f"tiny-{dataset_key(entry, {'transients.probability': 0.0})}"
+    res = json.loads((out / "results.json").read_text())
+    assert res["complete"] and res["n_planned"] == 2
+    assert [r["setting"] for r in res["rows"]] == ["mono_probability=0.0", "nomono_probability=0.0"]
+    for r, mono_w, x in zip(res["rows"], (0.1, 0.0), (0.1, 0.0)):
+        cfg = json.loads((out / r["run_rel"] / "config.json").read_text())
+        assert cfg["loss"]["mono_weight"] == mono_w and r["x"] == x
+        assert r["group"] == "probability=0.0" and r["variant"] in ("mono", "nomono")
+        assert r["dataset_fingerprint"] == ds["fingerprint"]
+        # the experiment's eval.settings override is what the run evaluated
+        assert [s["setting"] for s in r["metrics"]["test_same"]["by_setting"]] == [
+            "ori180_t10_c2f"]
+        done = json.loads((out / r["run_rel"] / "done.json").read_text())
+        assert done["time"]["train_s"] > 0 and done["time"]["eval_s"] > 0
+        assert r["time"] == {k: done["time"][k] for k in ("train_s", "eval_s", "analysis_s")}
+    assert res["time"]["runs_s"] == pytest.approx(sum(sum(r["time"].values())
+                                                      for r in res["rows"]))
+    assert {d["fingerprint"] for d in res["datasets"]} == {ds["fingerprint"]}
+    md = (out / "results.md").read_text()
+    assert "Reproduce: `cross experiment" in md and ds["fingerprint"] in md
+    assert "| mono, probability=0.0 |" in md and "`loss.mono_weight: 0.0`" in md
+    for metric in ("loc_median_m", "ori_median_deg"):
+        assert (out / "plots" / f"{metric}-vs-mono_weight.png").is_file()
+
+
+def test_rich_experiment_analyses_saved_and_resumed(rich):
+    path, out, doc = rich
+    if not doc["analyses"]:
+        pytest.skip("cross/analysis/depth.py is not there yet")
+    from cross.experiment import run_experiment
+    res = json.loads((out / "results.json").read_text())
+    saved = {}
+    for r in res["rows"]:
+        p = out / r["run_rel"] / "analysis" / "depth-test_same.json"
+        a = json.loads(p.read_text())
+        assert a["max_samples"] == 1 and a["analysis"] == "depth"
+        assert r["analyses"]["depth"]["test_same"]["rows"] == a["rows"]
+        assert set(a["rows"]) >= {"model", "mono_prior"}
+        assert r["time"]["analysis_s"] == pytest.approx(a["time_s"])
+        for f in a["figures"]:
+            assert (p.parent / "depth-test_same" / f).is_file()
+        saved[p] = p.stat().st_mtime_ns
+    md = (out / "results.md").read_text()
+    assert "analysis depth · tiny · test_same" in md and "abs_rel" in md
+    assert "| nomono, probability=0.0 − mono, probability=0.0 | model |" in md
+    logs = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/train_log.jsonl")}
+    run_experiment(path, out, progress=False)        # everything done: nothing recomputed
+    assert {p: p.stat().st_mtime_ns for p in saved} == saved
+    assert {p: p.stat().st_mtime_ns for p in logs} == logs
+
+
+def test_summarize_builds_one_document(rich, tmp_path):
+    from cross.summary import summarize
+    _, out, doc = rich
+    target = tmp_path / "docs" / "results.md"
+    summarize([out], target)
+    text = target.read_text()
+    assert text.startswith("# Results of the experiments")
+    assert "cross summarize" in text and "## Experiment tiny-rich" in text
+    assert "### Settings" in text and "### Datasets" in text and "±" in text
+    links = [l[l.index("](") + 2:-1] for l in text.splitlines() if l.startswith("![")]
+    assert any(l.endswith("loc_median_m-vs-mono_weight.png") for l in links)
+    if doc["analyses"]:
+        assert any("-depth-test_same-" in l for l in links)
+    for l in links:   # relative, next to the document, copied
+        assert l.startswith("results/tiny-rich/") and (target.parent / l).is_file()
+
+
+def test_summarize_refuses_missing_and_unfinished(rich, tmp_path):
+    from cross.summary import summarize
+    _, out, _ = rich
+    with pytest.raises(ConfigError, match="no such experiment folder"):
+        summarize([tmp_path / "nope"], tmp_path / "r.md")
+    (tmp_path / "half").mkdir()
+    with pytest.raises(ConfigError, match="no results.json"):
+        summarize([out, tmp_path / "half"], tmp_path / "r.md")
+    doc = json.loads((out / "results.json").read_text())
+    (tmp_path / "partial").mkdir()
+    (tmp_path / "partial" / "results.json").write_text(json.dumps(dict(doc, complete=False)))
+    with pytest.raises(ConfigError, match="unfinished experiment"):
+        summarize([tmp_path / "partial"], tmp_path / "r.md")
+    assert not (tmp_path / "r.md").exists()
+
+
+def test_knob_series_mean_std_over_seeds():
+    from cross.results import knob_series
+    def row(x, seed, med, group="g"):
+        m = {"by_setting": [{"setting": "s", "loc_median_m": med}]}
+        return {"dataset": "d", "x": x, "seed": seed, "group": group, "metrics": {"te": m}}
+    rows = [row(1.0, 0, 2.0), row(1.0, 1, 4.0), row(0.0, 0, 1.0), row(0.0, 1, 1.0),
+            row(0.0, 0, 7.0, "h")]
+    s = knob_series(rows, "loc_median_m")
+    assert s[("d", "te", "s", "g")] == [(0.0, 1.0, 0.0, 2), (1.0, 3.0, math.sqrt(2.0), 2)]
+    assert s[("d", "te", "s", "h")] == [(0.0, 7.0, 0.0, 1)]
+
+
+def test_analysis_table_flags_differences_beyond_the_spread():
+    from cross.results import results_markdown
+    def row(label, seed, v):
+        return {"name": f"{label}{seed}", "dataset": "d", "settings": {}, "label": label,
+                "seed": seed, "metrics": {},
+                "analyses": {"a": {"sp": {"rows": {"trained": {"m": v}, "untrained": {"m": 0.0}},
+                                           "notes": "n", "figures": []}}}}
+    rows = [row("A", 0, 1.0), row("A", 1, 1.2), row("B", 0, 2.0), row("B", 1, 2.2)]
+    md = results_markdown({"experiment": "e", "rows": rows})
+    assert "| A | trained | 1.100 ± 0.141 (2) |" in md
+    assert "| B − A | trained | **+1.000** |" in md       # 1.0 > 0.141 + 0.141
+    assert "| B − A | untrained | +0.000 |" in md        # 0 is within a spread of 0
+    assert "| A | untrained − trained | **−1.100** |" in md
+
+
+def test_analyze_cli(tiny_run, tiny_dataset, tmp_path, capsys):
+    from cross.cli import main
+    assert main(["analyze", str(tiny_run), "--data", str(tiny_dataset), "--split", "test_same",
+                 "--what", "bogus"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown analysis 'bogus'" in err and "semantics, depth, geometry, oracle" in err
+    if not _depth_available():
+        pytest.skip("cross/analysis/depth.py is not there yet")
+    out = tmp_path / "an"
+    assert main(["analyze", str(tiny_run), "--data", str(tiny_dataset), "--split", "test_same",
+                 "--what", "depth", "--max-samples", "1", "--out", str(out),
+                 "--no-progress"]) == 0
+    doc = json.loads((out / "depth-test_same.json").read_text())
+    assert doc["analysis"] == "depth" and doc["split"] == "test_same" and doc["max_samples"] == 1
+    assert doc["checkpoint_step"] == 12 and doc["time_s"] > 0
+    assert all((out / "depth-test_same" / f).is_file() for f in doc["figures"])
+    assert f"depth model: abs_rel {doc['rows']['model']['abs_rel']:.3f}" in capsys.readouterr().out

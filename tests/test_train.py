@@ -125,13 +125,16 @@ def test_weak_step_never_reads_hidden_labels(tiny_dataset, tiny_train_config, tm
 def test_shipped_train_configs_validate():
     from cross.train.config import config_from_json
     names = sorted(p.stem for p in (TRAIN_TINY.parent).glob("*.yaml"))
-    assert names == sorted(["tiny", "paper-vigor", "paper-kitti"] +
+    assert names == sorted(["tiny", "paper-vigor", "paper-kitti", "vigor-ablation"] +
                            [f"{d}-{s}" for d in ("vigor", "kitti")
                             for s in ("full", "weak_2dof", "weak_3dof")])
     for name in names:
         cfg = load_train_config(TRAIN_TINY.parent / f"{name}.yaml")
         assert config_from_json(cfg.to_json(), name) == cfg
-        if name.startswith(("vigor-", "kitti-")):
+        if name == "vigor-ablation":   # vigor-full with the ablation keys at their defaults
+            full = load_train_config(TRAIN_TINY.parent / "vigor-full.yaml")
+            assert cfg.model_copy(update={"name": full.name}) == full
+        elif name.startswith(("vigor-", "kitti-")):
             assert cfg.loss.supervision == name.split("-", 1)[1]
             orient = {s.orientation_noise_deg for s in cfg.eval.settings}
             want = {0, 180} if name.startswith("vigor") else {10, 180}

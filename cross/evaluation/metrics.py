@@ -60,6 +60,19 @@ def localization_metrics(pred: np.ndarray, true: np.ndarray,
     }
 
 
+def flat_metrics(pred: np.ndarray, true: np.ndarray,
+                 infer_seconds: float | None = None) -> dict[str, float]:
+    """`localization_metrics` flattened to floats for tables (loc_recall_1, ...); fps only when
+    `infer_seconds` is given."""
+    out = {}
+    for k, v in localization_metrics(pred, true, infer_seconds).items():
+        if isinstance(v, dict):
+            out.update({f"{k}_{t}": float(x) for t, x in v.items()})
+        elif v is not None:
+            out[k] = float(v)
+    return out
+
+
 def read_predictions(path: str | Path) -> list[dict]:
     with open(path) as f:
         return [json.loads(line) for line in f if line.strip()]

@@ -20,7 +20,7 @@ from torch import nn
 from ..alignment import GroundTarget, SatelliteTarget, backproject
 from ..batch import check_batch
 from ..config import ModelConfig
-from ..matching import score_hypotheses
+from ..matching import score_hypotheses, score_hypotheses_pointwise
 from ..nodes import Nodes, select_nodes
 from .dpt import DPTDecoder
 from .encoders import build_encoder
@@ -121,6 +121,13 @@ class CrossModel(nn.Module):
 
     def score(self, prep: Prepared, poses: torch.Tensor, chunk_size: int = 2048,
               use_checkpoint: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
-        """Matching scores m (B, K) and per-scale m^l (B, K, 4) of hypotheses (B, K, 3)."""
+        """Matching scores m (B, K) and per-scale m^l (B, K, 4) of hypotheses (B, K, 3).
+
+        `cfg.matching` picks structure-aware (cosines) or point-wise (log-probabilities) scores.
+        """
+        if self.cfg.matching == "pointwise":
+            return score_hypotheses_pointwise(prep.nodes, prep.points_cam, prep.cam_z,
+                                              prep.target, poses, self.logit_scale(),
+                                              chunk_size, use_checkpoint)
         return score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, prep.target, poses,
                                 chunk_size, use_checkpoint)

@@ -96,16 +96,23 @@ class DinoV2Encoder(nn.Module):
         self.vit.eval()  # frozen: always in inference mode
         return self
 
-    def forward(self, image: torch.Tensor) -> list[torch.Tensor]:
-        B, _, H, W = image.shape
+    @torch.no_grad()
+    def vit_maps(self, image: torch.Tensor, layers: list[int]) -> tuple[torch.Tensor, ...]:
+        """Frozen ViT patch maps (B, D, H'/14, W'/14) of blocks `layers`; the image (B, 3, H, W)
+        in [0, 1] is normalised and resized to H', W' = the nearest multiples of the patch size."""
+        H, W = image.shape[-2:]
         p = self.vit.patch_size
         Hp, Wp = max(p, round(H / p) * p), max(p, round(W / p) * p)
         x = (image - self.mean) / self.std
         if (Hp, Wp) != (H, W):
             x = F.interpolate(x, size=(Hp, Wp), mode="bilinear", align_corners=False,
                               antialias=True)
-        with torch.no_grad(), torch.autocast("cuda", torch.float16, enabled=self.fp16 and x.is_cuda):
-            feats = self.vit.get_intermediate_layers(x, n=self.layers, reshape=True)
+        with torch.autocast("cuda", torch.float16, enabled=self.fp16 and x.is_cuda):
+            return tuple(self.vit.get_intermediate_layers(x, n=layers, reshape=True))
+
+    def forward(self, image: torch.Tensor) -> list[torch.Tensor]:
+        H, W = image.shape[-2:]
+        feats = self.vit_maps(image, self.layers)
         out = []
         for f, proj, refine, size in zip(feats, self.proj, self.refine, pyramid_sizes(H, W)):
             f = F.interpolate(proj(f.float()), size=size, mode="bilinear", align_corners=False)

@@ -37,6 +37,9 @@ class DataConfig(StrictModel):
     # Noise of the initial pose given with every training sample (the weak labels).
     translation_noise_m: float = Field(20.0, ge=0)
     orientation_noise_deg: float = Field(180.0, ge=0, le=180)
+    # weak_2dof only: Gaussian noise (sigma, degrees) on the yaw label, one fixed draw per
+    # (seed, sample id) (cross/train/label_noise.py); 0: the true yaw.
+    yaw_label_noise_deg: float = Field(0.0, ge=0)
     mono_prior: Optional[MonoPriorConfig] = MonoPriorConfig()   # null: no monocular guidance
     cache: bool = True                  # HDF5 cache of the resized splits
     cache_dir: Optional[str] = None     # default: the run folder
@@ -140,6 +143,21 @@ class TrainConfig(StrictModel):
     threads: Optional[int] = Field(None, ge=1)   # torch intra-op threads; null: torch default
     checkpoint_every: int = Field(0, ge=0)       # steps; 0: at every validation and the end
     tensorboard: bool = True                     # only if tensorboard is installed
+
+    @model_validator(mode="after")
+    def _regression_needs_full(self) -> "TrainConfig":
+        if self.model.regression and self.loss.supervision != "full":
+            raise ValueError("model.regression (pose regression) needs loss.supervision "
+                             f"'full', got {self.loss.supervision!r}")
+        return self
+
+    @model_validator(mode="after")
+    def _label_noise(self) -> "TrainConfig":
+        if self.data.yaw_label_noise_deg > 0 and self.loss.supervision != "weak_2dof":
+            raise ValueError(f"data.yaw_label_noise_deg perturbs the yaw label of "
+                             f"loss.supervision 'weak_2dof' only, got supervision "
+                             f"'{self.loss.supervision}'")
+        return self
 
     @property
     def supervision(self) -> str:

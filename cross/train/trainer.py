@@ -14,7 +14,9 @@ function of (seed, step) (`data.StepBatchSampler`); the hypothesis generator of 
 keeping its rows (`distributed.step_generator`), so DDP draws what one process draws. So `--resume` needs no RNG state: it reloads
 weights + optimizer at the checkpoint step, truncates the logs to that step and continues
 the same schedule and batch order. `--max-steps N` stops at step N; the schedule length is
-the config's (optim.max_steps, else epochs x steps per epoch).
+the config's (optim.max_steps, else epochs x steps per epoch). `data.yaw_label_noise_deg`
+(weak_2dof) offsets each sample's yaw label by a fixed draw of (seed, sample id) before the
+loss (`label_noise.noisy_yaw_labels`), so it too survives `--resume` unchanged.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from ..models.cross_model import CrossModel
 from . import checkpoint as ckpt
 from .config import TrainConfig, config_from_json
 from .data import to_device, train_dataset, train_loader
+from .label_noise import noisy_yaw_labels
 from .distributed import (
     DistInfo, average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
 )
@@ -268,6 +271,8 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             for g in opt.param_groups:
                 g["lr"] = lr
             batch = to_device(batch, device)
+            if cfg.data.yaw_label_noise_deg > 0:   # weak_2dof only (TrainConfig checks)
+                batch = noisy_yaw_labels(batch, cfg.seed, cfg.data.yaw_label_noise_deg)
             gen = step_generator(cfg.seed, step, info, batch["ground"].shape[0])
             out = loss_fn(model, batch, cfg.loss, gen, info)
             loss_val = float(reduce_scalar(out["loss"].detach(), info.world, red))

@@ -1,0 +1,118 @@
+"""The analyses `cross analyze` and experiments can run: name -> module, imported only when run.
+
+Every module `cross/analysis/<name>.py` exposes (the shared interface)
+
+    run(run_dir, data_root, split, *, out_dir, max_samples=None, progress=False) -> dict
+
+returning {"rows": {row: {metric: float}}, "figures": [file names in out_dir], "notes": str}.
+`analyze` runs one and saves OUT/<name>-<split>.json (the returned document plus "analysis",
+"split", "max_samples", "checkpoint_step" and "time_s") with its figures in
+OUT/<name>-<split>/; with `skip_existing` a saved document of the same max_samples and
+checkpoint step is reused instead (experiments resume this way).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+from simworld.config import ConfigError
+
+ANALYSES: dict[str, str] = {
+    "semantics": "cross.analysis.semantics",   # cross-view segmentation / prototype consistency
+    "depth": "cross.analysis.depth",           # metric depth of the structure head vs the prior
+    "geometry": "cross.analysis.geometry",     # ground-to-satellite vs zero-shot ground-to-ground
+    "oracle": "cross.analysis.oracle",         # components replaced by their ground truth
+}
+
+
+def known() -> list[str]:
+    return list(ANALYSES)
+
+
+def check_names(names, source: str) -> None:
+    """ConfigError naming `source` unless every name is a known analysis (nothing imported)."""
+    for n in names:
+        if n not in ANALYSES:
+            raise ConfigError(f"{source}: unknown analysis '{n}', expected one of "
+                              f"{', '.join(known())}.")
+
+
+def available(name: str) -> bool:
+    """True when the analysis module is installed (found without importing it)."""
+    check_names([name], "analysis")
+    return importlib.util.find_spec(ANALYSES[name]) is not None
+
+
+def load(name: str):
+    """The `run` function of analysis `name` (its module imported now)."""
+    check_names([name], "analysis")
+    if not available(name):
+        raise ConfigError(f"analysis '{name}' is not available: module {ANALYSES[name]} "
+                          f"is missing.")
+    return importlib.import_module(ANALYSES[name]).run
+
+
+def doc_path(out_dir: Path, name: str, split: str) -> Path:
+    return Path(out_dir) / f"{name}-{split}.json"
+
+
+def figure_dir(out_dir: Path, name: str, split: str) -> Path:
+    return Path(out_dir) / f"{name}-{split}"
+
+
+def check_result(doc, name: str) -> dict:
+    """The analysis result in its documented shape (ValueError naming what is wrong)."""
+    if not isinstance(doc, dict) or not isinstance(doc.get("rows"), dict):
+        raise ValueError(f"analysis '{name}' returned no 'rows' mapping")
+    rows = {}
+    for row, metrics in doc["rows"].items():
+        if not isinstance(metrics, dict):
+            raise ValueError(f"analysis '{name}' row '{row}' is not a mapping of metrics")
+        rows[str(row)] = {}
+        for k, v in metrics.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"analysis '{name}' row '{row}' metric '{k}' is not a number")
+            # JSON has no NaN: a metric without data is stored as null
+            rows[str(row)][str(k)] = float(v) if math.isfinite(float(v)) else None
+    figures = [str(f) for f in doc.get("figures", [])]
+    return {"rows": rows, "figures": figures, "notes": str(doc.get("notes", ""))}
+
+
+def _checkpoint_step(run_dir: Path) -> int | None:
+    from ..train import checkpoint as ckpt
+    for name in (ckpt.BEST, ckpt.LATEST):
+        p = Path(run_dir) / name
+        if p.is_file():
+            return int(ckpt.load(p)["step"])
+    return None
+
+
+def analyze(name: str, run_dir: str | Path, data_root: str | Path, split: str,
+            out_dir: str | Path, *, max_samples: int | None = None, progress: bool = False,
+            skip_existing: bool = False) -> dict:
+    """Run analysis `name` on one run and split; returns (and saves) its document."""
+    run_dir, out_dir = Path(run_dir), Path(out_dir)
+    path = doc_path(out_dir, name, split)
+    if skip_existing and path.is_file():
+        old = json.loads(path.read_text())
+        if old.get("max_samples") == max_samples and \
+                old.get("checkpoint_step") == _checkpoint_step(run_dir):
+            return old
+    fn = load(name)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    res = check_result(fn(run_dir, Path(data_root), split, out_dir=figure_dir(out_dir, name, split),
+                          max_samples=max_samples, progress=progress), name)
+    doc = {"analysis": name, "split": split, "max_samples": max_samples,
+           "checkpoint_step": _checkpoint_step(run_dir), **res,
+           "time_s": time.perf_counter() - t0}
+    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
+    tmp.write_text(json.dumps(doc, indent=2))
+    os.replace(tmp, path)
+    return doc

@@ -1,0 +1,162 @@
+"""Localization ablations without hypothesis ranking: the pose is regressed (docs/ablations.md).
+
+`ModelConfig.regression = True` trains an absolute pose with an L1 loss instead of ranking:
+
+- alignment '3d' (3D-grounded alignment kept): the matching scores m_k of a hypothesis grid
+  centred at the NOISY initial pose give p = softmax_k(m_k / tau) and the soft-argmax pose
+      x = sum_k p_k x_k,  y = sum_k p_k y_k,  yaw = atan2(sum_k p_k sin yaw_k, sum_k p_k cos yaw_k).
+- alignment '2d' (the baseline, no hypotheses): every node i is soft-matched on each scale l,
+      q_i^l = sum_u P_i^l(u) xy(u)     (P: the point-wise softmax of cross.matching, xy(u) the
+                                        world position of satellite pixel centre u),
+  a_i = the node's camera point placed at pose (0, 0, 0) (world x, y), and the pose is the
+  weighted 2D Procrustes fit of a to q (weights softmax over nodes x scales of r_i):
+      yaw = atan2(sum w (a' x q'), sum w (a' . q')),  t = qbar - R(yaw) abar   (a', q' centred).
+- loss (both): |x - x*| + |y - y*| + yaw_weight |wrap(yaw - yaw*)|, mean or sum over the batch
+  (LossConfig.reduction), plus lambda L_mono exactly as in ranking (`combine_terms`).
+
+Everything here is differentiable: in '2d' the depth head is trained through a_i.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from simworld.geometry import ortho_unproject, pixel_centers, wrap_rad
+
+from .alignment import SatelliteTarget, to_world
+from .config import LossConfig, SearchConfig
+from .hypotheses import grid_hypotheses
+from .inference import SearchResult, model_score_fn
+from .losses import combine_terms, hypotheses_around
+from .matching import pointwise_probs
+
+
+def soft_argmax_pose(m: torch.Tensor, poses: torch.Tensor, scale) -> torch.Tensor:
+    """Scores m (B, K) of hypotheses poses (B, K, 3) -> (B, 3) expected pose under
+    p = softmax(m * scale); yaw as the angle of the expected unit vector (wraps at +-pi)."""
+    p = (m * scale).softmax(-1)
+    x = (p * poses[..., 0]).sum(-1)
+    y = (p * poses[..., 1]).sum(-1)
+    yaw = torch.atan2((p * torch.sin(poses[..., 2])).sum(-1), (p * torch.cos(poses[..., 2])).sum(-1))
+    return torch.stack([x, y, yaw], -1)
+
+
+def pose_l1(pred: torch.Tensor, true: torch.Tensor, yaw_weight: float,
+            reduction: str = "mean") -> torch.Tensor:
+    """|dx| + |dy| + yaw_weight |wrap(dyaw)| per sample (B, 3) pairs; mean or sum over B."""
+    per = (pred[:, 0] - true[:, 0]).abs() + (pred[:, 1] - true[:, 1]).abs() \
+        + yaw_weight * wrap_rad(pred[:, 2] - true[:, 2]).abs()
+    return per.sum() if reduction == "sum" else per.mean()
+
+
+def weighted_procrustes(a: torch.Tensor, b: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    """Closed-form (x, y, yaw) minimising sum w |R(yaw) a + t - b|^2.
+
+    a, b: (B, M, 2); w: (B, M) non-negative (normalised here). Returns (B, 3) = (t_x, t_y, yaw).
+    """
+    w = w / w.sum(-1, keepdim=True).clamp_min(1e-12)
+    abar = (w[..., None] * a).sum(1)
+    bbar = (w[..., None] * b).sum(1)
+    ac, bc = a - abar[:, None], b - bbar[:, None]
+    sin = (w * (ac[..., 0] * bc[..., 1] - ac[..., 1] * bc[..., 0])).sum(-1)
+    cos = (w * (ac * bc).sum(-1)).sum(-1)
+    yaw = torch.atan2(sin, cos)
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    tx = bbar[:, 0] - (c * abar[:, 0] - s * abar[:, 1])
+    ty = bbar[:, 1] - (s * abar[:, 0] + c * abar[:, 1])
+    return torch.stack([tx, ty, yaw], -1)
+
+
+def satellite_pixel_xy(target: SatelliteTarget, h: int, w: int) -> torch.Tensor:
+    """World (x, y) of the pixel centres of an h x w map over the tile: (B, h w, 2), row-major.
+
+    Map pixel (i, j) covers the full-resolution pixels around ((j + 0.5) S / w, (i + 0.5) S / h)
+    (the convention `sample_maps` reads with), mapped by the tile's ortho camera.
+    """
+    S = target.size
+    c = target.center
+    uv = torch.as_tensor(pixel_centers(w, h), dtype=c.dtype, device=c.device).reshape(-1, 2)
+    uv = uv * torch.tensor([S / w, S / h], dtype=c.dtype, device=c.device)
+    return ortho_unproject(uv[None], c[:, None], S, target.mpp[:, None])
+
+
+def soft_matches(s_g: torch.Tensor, target: SatelliteTarget, scale) -> torch.Tensor:
+    """q_i^l = sum_u P_i^l(u) xy(u): s_g (B, N, E) -> (B, L, N, 2) world (x, y)."""
+    out = []
+    for P in pointwise_probs(s_g, target.emb, scale):
+        B, N, h, w = P.shape
+        xy = satellite_pixel_xy(target, h, w)                            # (B, h w, 2)
+        out.append(torch.einsum("bnp,bpc->bnc", P.reshape(B, N, h * w), xy))
+    return torch.stack(out, 1)
+
+
+def procrustes_pose(model, prep) -> tuple[torch.Tensor, torch.Tensor]:
+    """The 2D-2D baseline's pose (B, 3) and its score (B,): minus the weighted mean squared
+    residual (m^2) of the Procrustes fit."""
+    if not isinstance(prep.target, SatelliteTarget):
+        raise NotImplementedError("alignment '2d' needs a satellite target")
+    scale = model.logit_scale()
+    q = soft_matches(prep.nodes.emb, prep.target, scale)                 # (B, L, N, 2)
+    B, L, N, _ = q.shape
+    origin = prep.points_cam.new_zeros(B, 1, 3)
+    a = to_world(prep.points_cam, origin, prep.cam_z)[:, 0, :, :2]       # (B, N, 2)
+    a = a[:, None].expand(B, L, N, 2).reshape(B, L * N, 2)
+    q = q.reshape(B, L * N, 2)
+    w = prep.nodes.rel[:, None].expand(B, L, N).reshape(B, L * N).softmax(-1)
+    pose = weighted_procrustes(a, q, w)
+    c, s = torch.cos(pose[:, 2:]), torch.sin(pose[:, 2:])
+    fit = torch.stack([c * a[..., 0] - s * a[..., 1], s * a[..., 0] + c * a[..., 1]], -1) \
+        + pose[:, None, :2]
+    return pose, -(w * ((fit - q) ** 2).sum(-1)).sum(-1)
+
+
+def regression_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
+                    prep=None) -> dict[str, torch.Tensor]:
+    """L1 pose regression + lambda L_mono; keys as `training_loss` ('rank' holds the L1 term).
+
+    '3d': soft-argmax over `cfg.hypotheses` centred at batch['pose_init'] (grid, or the centre
+    plus random perturbations in random mode); '2d': the Procrustes pose.
+    `per_scale_terms` does not apply (there is one pose).
+    """
+    if cfg.supervision != "full":
+        raise ValueError(f"model.regression needs loss.supervision 'full', got "
+                         f"{cfg.supervision!r}")
+    true = batch["pose_true"]
+    if not torch.isfinite(true).all():
+        raise ValueError("pose regression needs a finite pose_true for every sample")
+    prep = model.prepare(batch) if prep is None else prep
+    scale = model.logit_scale()
+    if model.cfg.alignment == "2d":
+        pred, _ = procrustes_pose(model, prep)
+    else:
+        poses = hypotheses_around(batch["pose_init"], cfg.hypotheses, generator)
+        m, _ = model.score(prep, poses, cfg.chunk_size, cfg.checkpoint_chunks)
+        pred = soft_argmax_pose(m, poses, scale)
+    term = pose_l1(pred, true, cfg.regression_yaw_weight, cfg.reduction)
+    return combine_terms([term], prep, batch, cfg, cfg.reduction, scale)
+
+
+@torch.no_grad()
+def localize_regression(model, prep, centre: torch.Tensor, cfg: SearchConfig) -> SearchResult:
+    """Inference of the regression variants (called by `cross.inference.localize`).
+
+    '3d': soft-argmax over the grid `cfg` names around `centre` - exhaustive: (n_xy, n_yaw);
+    c2f: its coarse grid (c2f_coarse_xy, c2f_coarse_yaw) only, no refinement levels. The
+    result's score is m at the regressed pose; hypotheses / scores / score_map are the grid's.
+    '2d': the Procrustes pose (centre unused), as a single hypothesis.
+    """
+    if model.cfg.alignment == "2d":
+        pose, s = procrustes_pose(model, prep)
+        hyps, scores = pose[:, None], s[:, None]
+        return SearchResult(pose, s, hyps, scores, scores.view(-1, 1, 1, 1), [(hyps, scores)])
+    if cfg.search == "exhaustive":
+        n_xy, n_yaw = cfg.n_xy, cfg.n_yaw
+    else:
+        n_xy, n_yaw = cfg.c2f_coarse_xy, cfg.c2f_coarse_yaw
+    score_fn = model_score_fn(model, prep, cfg.chunk_size)
+    hyps = grid_hypotheses(centre, n_xy, n_yaw, cfg.max_xy_m, cfg.max_yaw_rad)
+    scores = score_fn(hyps)
+    pose = soft_argmax_pose(scores, hyps, model.logit_scale())
+    s = score_fn(pose[:, None])[:, 0]
+    return SearchResult(pose, s, hyps, scores, scores.view(-1, n_xy, n_xy, n_yaw),
+                        [(hyps, scores)])

@@ -1,0 +1,31 @@
+# structure: reliable structure (paper tab:kitti-depth and the ablation tab:ablation-structure)
+# on kitti-like: CROSS full, CROSS 2-DoF weak, "w/o mono" (full, loss.mono_weight 0: no
+# monocular-guided loss) and "w/o 3DGA" (full, model.alignment 2d + model.matching pointwise +
+# model.regression true: the 2D-2D matching + pose-regression baseline). The depth analysis
+# compares the structure head's metric depth with the true depth (rows model /
+# model_median_scaled / mono_prior: AbsRel, delta1..3); the simulated mono prior row plays
+# the paper's DA3 row.
+# Datasets: kitti-like, 600 samples (400 train / 40 val / 80 test_same / 80 test_cross).
+# Runs: 4 variants x 3 seeds = 12, 1000 steps each (scenarios/train/kitti-{full,weak_2dof}.yaml).
+# Estimated CPU time on 2 idle cores: ~2 min generation + 12 x ~18 min = ~3.6 h.
+name: structure
+datasets:
+  - name: kitti-like
+    scenario: scenarios/kitti-like.yaml
+    limit: 600
+    train_config: "scenarios/train/kitti-{supervision}.yaml"
+variants:
+  - name: full
+    overrides: {loss.supervision: full}
+  - name: weak_2dof
+    overrides: {loss.supervision: weak_2dof}
+  - name: wo-mono
+    overrides: {loss.supervision: full, loss.mono_weight: 0.0}
+  - name: wo-3dga
+    overrides: {loss.supervision: full, model.alignment: 2d, model.matching: pointwise,
+                model.regression: true}
+seeds: [0, 1, 2]
+splits: [test_same, test_cross]
+search: c2f
+analyses: [depth]
+analysis_splits: [test_same, test_cross]

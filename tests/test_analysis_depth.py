@@ -1,0 +1,82 @@
+"""cross/analysis/depth.py: SPEC depth metrics by hand, median alignment, the run end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cross.analysis import depth as D
+
+
+def test_depth_metrics_by_hand_with_out_of_range_pixels_left_out():
+    true = np.array([[2.0, 4.0, 0.0],
+                     [10.0, 150.0, 0.5]])          # 0, 150 m and 0.5 m are not evaluated
+    pred = np.array([[2.2, 7.0, 7.0],
+                     [7.0, 1.0, 9.0]])
+    m = D.depth_metrics(pred, true)
+    # valid: (2.2 vs 2), (7 vs 4), (7 vs 10): rel errors 0.1, 0.75, 0.3; ratios 1.1, 1.75, 1.4286
+    assert m["n"] == 3.0
+    assert m["abs_rel"] == pytest.approx((0.1 + 0.75 + 0.3) / 3)
+    assert m["delta1"] == pytest.approx(1 / 3)          # only 1.1 < 1.25
+    assert m["delta2"] == pytest.approx(2 / 3)          # 1.1, 1.4286 < 1.5625
+    assert m["delta3"] == pytest.approx(1.0)            # all < 1.953
+
+
+def test_depth_metrics_delta2_boundary_and_nonpositive_prediction():
+    true = np.array([[1.0, 100.0]])
+    pred = np.array([[1.25 ** 2, 0.0]])   # exactly 1.25^2: not strictly below -> fails delta2
+    m = D.depth_metrics(pred, true)
+    assert m["n"] == 2.0
+    assert m["delta2"] == 0.0 and m["delta3"] == 0.5
+    assert m["abs_rel"] == pytest.approx((0.5625 + 1.0) / 2)
+
+
+def test_pooling_weights_images_by_their_pixel_count():
+    a = D.depth_metrics(np.array([[2.0]]), np.array([[1.0]]))            # abs_rel 1, 1 px
+    b = D.depth_metrics(np.full((1, 3), 5.0), np.full((1, 3), 5.0))      # abs_rel 0, 3 px
+    pooled = D.pool_depth_metrics([a, b])
+    both = D.depth_metrics(np.array([[2.0, 5, 5, 5]]), np.array([[1.0, 5, 5, 5]]))
+    assert pooled == pytest.approx(both)
+    assert pooled["abs_rel"] == pytest.approx(0.25)
+
+
+def test_median_alignment_makes_a_scaled_copy_exact():
+    rng = np.random.default_rng(0)
+    true = rng.uniform(1.0, 90.0, size=(6, 8))
+    true[0, :3] = 0.0                         # no depth there: ignored by the alignment
+    prior = true * 0.37
+    aligned = D.median_align(prior, true)
+    assert D.median_scale(prior, true) == pytest.approx(1 / 0.37)
+    m = D.depth_metrics(aligned, true)
+    assert m["abs_rel"] == pytest.approx(0.0, abs=1e-12)
+    assert m["delta1"] == 1.0
+
+
+def test_run_end_to_end(tiny_run, tiny_dataset, tmp_path):
+    out = D.run(tiny_run, tiny_dataset, "test_same", out_dir=tmp_path / "depth")
+    json.dumps(out)
+    assert set(out["rows"]) == {"model", "model_median_scaled", "mono_prior"}
+    for row in out["rows"].values():
+        assert set(row) == {"abs_rel", "delta1", "delta2", "delta3"}
+        assert row["abs_rel"] >= 0
+        assert 0 <= row["delta1"] <= row["delta2"] <= row["delta3"] <= 1
+    # the simulated prior is the truth up to scale, gamma in [0.9, 1.1], soft edges and 3 %
+    # noise: median-aligned it must be far better than a 12-step model
+    prior = out["rows"]["mono_prior"]
+    assert prior["abs_rel"] < 0.3 and prior["delta1"] > 0.6
+    assert out["figures"] == ["depth_maps.png"]
+    assert (tmp_path / "depth" / "depth_maps.png").stat().st_size > 1000
+    assert "median" in out["notes"]
+
+
+def test_model_row_matches_a_recomputation_from_the_features(tiny_run, tiny_dataset, tmp_path):
+    from cross.analysis.features import iter_pairs, run_sources
+    cfg, dev, sources = run_sources(tiny_run, with_backbone=False, with_untrained=False)
+    pairs = list(iter_pairs(cfg, tiny_dataset, "test_same", sources, dev, run_dir=tiny_run))
+    want = D.pool_depth_metrics([D.depth_metrics(p.sources["trained"].depth, p.ground_depth)
+                                 for p in pairs])
+    out = D.run(tiny_run, tiny_dataset, "test_same", out_dir=tmp_path)
+    want.pop("n")
+    assert out["rows"]["model"] == pytest.approx(want)
