@@ -37,8 +37,8 @@ train_config path is filled from the setting's (or the experiment's) override wh
 key ends in `leaf`. Every run is DIR/runs/<dataset>/<setting>-seed<k>; it is done when
 `done.json` is there (then not trained or evaluated again), otherwise trained (resumed from
 its latest.pt) and evaluated on every split; then each analysis runs on each analysis split
-unless RUN/analysis/<name>-<split>.json is there (same max_samples and checkpoint). Wall times (train_s summed over resumed sessions, eval_s, analysis_s) go to
-RUN/timing.json and done.json. Outputs: DIR/results.json (one row per run + the plan),
+unless RUN/analysis/<name>-<split>.json is there (same max_samples and checkpoint). Wall
+times (train_s summed over resumed sessions, eval_s, analysis_s) go to RUN/timing.json and done.json. Outputs: DIR/results.json (one row per run + the plan),
 DIR/results.md (cross/results.py) and DIR/plots/*.png.
 """
 

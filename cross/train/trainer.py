@@ -11,8 +11,8 @@ Files in the run folder RUN:
 Determinism: the model is initialised after `torch.manual_seed(seed)`; the batch order is a
 function of (seed, step) (`data.StepBatchSampler`); the hypothesis generator of step s is
 `Generator().manual_seed(seed * 1000003 + s)`, drawn over the global batch with each process
-keeping its rows (`distributed.step_generator`), so DDP draws what one process draws. So `--resume` needs no RNG state: it reloads
-weights + optimizer at the checkpoint step, truncates the logs to that step and continues
+keeping its rows (`distributed.step_generator`), so DDP draws what one process draws.
+So `--resume` needs no RNG state: it reloads weights + optimizer at the checkpoint step, truncates the logs to that step and continues
 the same schedule and batch order. `--max-steps N` stops at step N; the schedule length is
 the config's (optim.max_steps, else epochs x steps per epoch). `data.yaw_label_noise_deg`
 (weak_2dof) offsets each sample's yaw label by a fixed draw of (seed, sample id) before the

@@ -2,7 +2,8 @@
 # same datasets, settings, seeds and splits, but 400 training steps per run (not 1000), one
 # torch thread per run (so it can share the machine), coarse-to-fine search only and the
 # first 40 samples of each test split. Numbers from it are a brief-training snapshot; the
-# full-length comparison is supervision.yaml.
+# full-length comparison is supervision.yaml. It also runs the semantics and depth analyses
+# on test_same (first 40 samples): the paper's semantics and structure tables, full vs weak.
 name: supervision-short
 datasets:
   - name: vigor-like
@@ -24,3 +25,6 @@ seeds: [0, 1, 2]
 splits: [test_same, test_cross]
 max_eval_samples: 40
 search: c2f
+analyses: [semantics, depth]
+analysis_splits: [test_same]
+max_analysis_samples: 40
