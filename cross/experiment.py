@@ -507,6 +507,29 @@ def _rel(p: Path, base: Path) -> str:
         return str(p)
 
 
+def _eval_spec(exp: ExperimentConfig) -> dict:
+    """What a finished run's metrics depend on beyond its training (re-evaluated on change)."""
+    return {"search": exp.search, "max_eval_samples": exp.max_eval_samples}
+
+
+def _check_finished(r: RunPlan, root: Path, state: dict) -> None:
+    """A finished run is reused only if it was trained with this config on this dataset."""
+    from .train.config import config_from_json
+    cfg_path = r.run_dir / "config.json"
+    if cfg_path.is_file():
+        a = config_from_json(cfg_path.read_text(), str(cfg_path)).model_dump()
+        b = r.config.model_dump()
+        a["optim"].pop("max_steps"), b["optim"].pop("max_steps")
+        if a != b:
+            raise ConfigError(f"{r.run_dir}: finished with another training config than the "
+                              "experiment now gives; remove the run folder to retrain it.")
+    fp = json.loads((root / "dataset.json").read_text()).get("fingerprint")
+    for sp, m in state["metrics"].items():
+        if m.get("dataset_fingerprint") not in (None, fp):
+            raise ConfigError(f"{r.run_dir}: evaluated on another dataset than {root} "
+                              f"(split {sp}: fingerprint differs); remove the run folder.")
+
+
 def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, progress: bool) -> dict:
     """Train + evaluate (unless done) + analyses (unless saved) of one run; its results row."""
     from .analysis.registry import analyze
@@ -527,8 +550,21 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, progress: bool) -> di
                                     search=exp.search, progress=progress) for sp in exp.splits}
         timing["eval_s"] = time.perf_counter() - t0
         _atomic_json(timing_path, timing)
-        _atomic_json(done, {"name": r.name, "metrics": metrics, "time": timing})
+        _atomic_json(done, {"name": r.name, "metrics": metrics, "time": timing,
+                            "eval": _eval_spec(exp)})
     state = json.loads(done.read_text())
+    _check_finished(r, root, state)
+    stale = state.get("eval", _eval_spec(exp)) != _eval_spec(exp)   # older done.json: no record
+    missing = [sp for sp in exp.splits if stale or sp not in state["metrics"]]
+    if missing:   # a split added (or the evaluation changed) after the run finished
+        t0 = time.perf_counter()
+        for sp in missing:
+            state["metrics"][sp] = evaluate_run(r.run_dir, root, sp,
+                                                max_samples=exp.max_eval_samples,
+                                                search=exp.search, progress=progress)
+        timing["eval_s"] = timing.get("eval_s", 0.0) + time.perf_counter() - t0
+        state.update(eval=_eval_spec(exp), time=timing)
+        _atomic_json(done, state)
     analyses: dict = {}
     for name in exp.analyses:
         for sp in plan.analysis_splits:
@@ -572,6 +608,9 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
             raise ConfigError(f"{path}: analysis '{a}' is not installed "
                               f"(cross/analysis/{a}.py is missing).")
     out.mkdir(parents=True, exist_ok=True)
+    prev = out / "results.json"
+    if prev.is_file():   # until this invocation finishes, the folder holds an unfinished result
+        _atomic_json(prev, dict(_read_json(prev, {}), complete=False, n_planned=len(plan.runs)))
     rows, datasets = [], []
     for d in plan.datasets:
         t0 = time.perf_counter()

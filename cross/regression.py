@@ -31,13 +31,21 @@ from .losses import combine_terms, hypotheses_around
 from .matching import pointwise_probs
 
 
+def _angle(sin: torch.Tensor, cos: torch.Tensor) -> torch.Tensor:
+    """atan2 with a finite gradient at an exactly zero resultant (a uniform softmax over a
+    full-circle yaw grid, or coincident points): there cos is replaced by a tiny positive value
+    (angle 0), elsewhere the result is atan2's to the last bit."""
+    zero = (sin == 0) & (cos == 0)
+    return torch.atan2(sin, torch.where(zero, torch.full_like(cos, 1e-12), cos))
+
+
 def soft_argmax_pose(m: torch.Tensor, poses: torch.Tensor, scale) -> torch.Tensor:
     """Scores m (B, K) of hypotheses poses (B, K, 3) -> (B, 3) expected pose under
     p = softmax(m * scale); yaw as the angle of the expected unit vector (wraps at +-pi)."""
     p = (m * scale).softmax(-1)
     x = (p * poses[..., 0]).sum(-1)
     y = (p * poses[..., 1]).sum(-1)
-    yaw = torch.atan2((p * torch.sin(poses[..., 2])).sum(-1), (p * torch.cos(poses[..., 2])).sum(-1))
+    yaw = _angle((p * torch.sin(poses[..., 2])).sum(-1), (p * torch.cos(poses[..., 2])).sum(-1))
     return torch.stack([x, y, yaw], -1)
 
 
@@ -60,7 +68,7 @@ def weighted_procrustes(a: torch.Tensor, b: torch.Tensor, w: torch.Tensor) -> to
     ac, bc = a - abar[:, None], b - bbar[:, None]
     sin = (w * (ac[..., 0] * bc[..., 1] - ac[..., 1] * bc[..., 0])).sum(-1)
     cos = (w * (ac * bc).sum(-1)).sum(-1)
-    yaw = torch.atan2(sin, cos)
+    yaw = _angle(sin, cos)
     c, s = torch.cos(yaw), torch.sin(yaw)
     tx = bbar[:, 0] - (c * abar[:, 0] - s * abar[:, 1])
     ty = bbar[:, 1] - (s * abar[:, 0] + c * abar[:, 1])

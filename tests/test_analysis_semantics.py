@@ -158,8 +158,9 @@ def test_run_end_to_end(tiny_run, tiny_dataset, tmp_path):
     assert set(out["rows"]) == {"trained", "untrained"}
     for row in out["rows"].values():
         assert set(row) == {"seg_miou", "seg_acc", "seg_miou_ground", "seg_miou_sat",
-                            "r1_g2s", "r1_s2g", "css"}
-        for k in ("seg_miou", "seg_acc", "seg_miou_ground", "seg_miou_sat", "r1_g2s", "r1_s2g"):
+                            "seg_acc_ground", "seg_acc_sat", "r1_g2s", "r1_s2g", "css"}
+        for k in ("seg_miou", "seg_acc", "seg_miou_ground", "seg_miou_sat", "seg_acc_ground",
+                  "seg_acc_sat", "r1_g2s", "r1_s2g"):
             assert 0.0 <= row[k] <= 1.0, k
         assert -2.0 <= row["css"] <= 2.0
         # the best of the 4! one-to-one mappings beats their average, n / 4 correct

@@ -23,6 +23,8 @@ def test_shipped_experiments_validate():
 
 
 def test_tiny_experiment_resumes(tiny_dataset, tmp_path):
+    import pytest
+    from simworld.config import ConfigError
     doc = yaml.safe_load((ROOT / "scenarios" / "experiments" / "tiny.yaml").read_text())
     doc["datasets"] = [{"name": "tiny", "path": str(tiny_dataset)}]  # reuse the session dataset
     exp = tmp_path / "exp.yaml"
@@ -46,6 +48,21 @@ def test_tiny_experiment_resumes(tiny_dataset, tmp_path):
     run_experiment(exp, out, progress=False)
     assert {p: p.stat().st_mtime_ns for p in logs} == logs
     assert len(json.loads((out / "results.json").read_text())["rows"]) == 4
+    # a split added later is evaluated on the finished runs (not retrained); the old one kept
+    metrics = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/metrics-test_same.json")}
+    doc["splits"] = ["test_same", "val"]
+    exp.write_text(yaml.safe_dump(doc))
+    run_experiment(exp, out, progress=False)
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    assert all(set(r["metrics"]) == {"test_same", "val"} for r in rows)
+    assert {p: p.stat().st_mtime_ns for p in metrics} == metrics
+    assert {p: p.stat().st_mtime_ns for p in logs} == logs
+    # a finished run trained with another config is refused, not silently reused
+    doc["overrides"]["optim.weight_decay"] = 0.5
+    exp.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match="another training config"):
+        run_experiment(exp, out, progress=False)
+    assert json.loads((out / "results.json").read_text())["complete"] is False
 
 
 # ---------------------------------------------------------------------------------------------
@@ -101,6 +118,10 @@ def test_paper_experiments_have_their_rows(tmp_path):
     assert st["wo-mono"].loss.mono_weight == 0 and st["full"].loss.mono_weight > 0
     assert st["wo-3dga"].model.alignment == "2d" and st["wo-3dga"].model.regression
     assert plans["structure"].exp.analyses == ["depth"]
+    sem = cfgs("semantics")
+    assert sem["wo-sam"].model.matching == "pointwise" and not sem["wo-sam"].model.regression
+    assert sem["full"].model.matching == "structure" and plans["semantics"].exp.analyses == [
+        "semantics"]
     geo = cfgs("geometry")
     assert not geo["cross"].model.regression and geo["wo-hr"].model.regression
     rob = next(iter(cfgs("robustness").values()))

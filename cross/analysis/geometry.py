@@ -4,7 +4,7 @@ ground-to-ground localization.
 A model trained only for ground-to-satellite localization localizes a query frame with the
 satellite tile replaced by an EARLIER ground frame of the same driving sequence: the reference
 frame, at its true pose, becomes a `GroundTarget` (`CrossModel.reference_target`), and the same
-hypothesis scoring (`score_hypotheses`) and search (`cross.inference.search`) around the
+hypothesis scoring and search (`cross.inference.localize` with the reference as target) around the
 query's noisy initial pose give the query's world pose.
 
 - `ground_pairs(data_root, split, gap)`: (query id, reference id) with reference index =
@@ -17,6 +17,7 @@ query's noisy initial pose give the query's world pose.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -30,10 +31,9 @@ from simworld.dataset.reader import read_dataset_json, read_meta, split_ids
 from ..alignment import GroundTarget, to_world
 from ..config import SearchConfig
 from ..evaluation.metrics import flat_metrics
-from ..evaluation.predict import eval_dataset
+from ..evaluation.predict import eval_dataset, sync_device
 from ..evaluation.runner import load_run
-from ..inference import SearchResult, localize, search
-from ..matching import score_hypotheses
+from ..inference import SearchResult, localize
 from ..train.config import EvalSetting, search_config
 from ..train.data import to_device
 
@@ -109,13 +109,10 @@ def localize_ground_to_ground(model, query_batch: dict, reference_batch: dict,
         raise ValueError(f"query frames are {query_batch['ground_model']} but reference frames "
                          f"are {reference_batch['ground_model']}; pair frames of one camera.")
     prep = model.prepare(query_batch) if prep is None else prep
-    target = reference_target(model, reference_batch)
-
-    def score_fn(poses: torch.Tensor) -> torch.Tensor:
-        return score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, target, poses,
-                                scfg.chunk_size)[0]
-
-    return search(score_fn, centre, scfg)
+    # the same inference as ground-to-satellite (`localize`: argmax search, or the regression
+    # variants' soft-argmax), only the target differs
+    prep = dataclasses.replace(prep, target=reference_target(model, reference_batch))
+    return localize(model, query_batch, scfg, centre=centre, prep=prep)
 
 
 @torch.no_grad()
@@ -139,11 +136,6 @@ def eval_setting(base: EvalSetting, translation_noise_m: float | None,
     over = {k: v for k, v in (("translation_noise_m", translation_noise_m),
                               ("orientation_noise_deg", orientation_noise_deg)) if v is not None}
     return EvalSetting.model_validate({**base.model_dump(), **over})
-
-
-def _sync(device: torch.device) -> None:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
 
 
 def _figure(path: Path, seq_xy: np.ndarray, seq_rows: dict[str, np.ndarray], seq_id: str,
@@ -220,10 +212,10 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
         rb = to_device(collate([ds[index[r]] for _, r in chunk]), device)
         with torch.no_grad():
             # one prepare for both rows; its time counts for each
-            _sync(device)
+            sync_device(device)
             t0 = time.perf_counter()
             prep = model.prepare(qb)
-            _sync(device)
+            sync_device(device)
             t_prep = time.perf_counter() - t0
             res = {}
             for row in ROWS:
@@ -233,7 +225,7 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
                 else:
                     res[row] = localize_ground_to_ground(model, qb, rb, scfg, qb["pose_init"],
                                                          prep=prep)
-                _sync(device)
+                sync_device(device)
                 secs[row] += t_prep + time.perf_counter() - t0
                 preds[row].append(res[row].pose.double().cpu().numpy())
         true.append(qb["pose_true"].double().cpu().numpy())

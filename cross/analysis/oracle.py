@@ -33,17 +33,16 @@ import torch
 from torch.utils.data import DataLoader, Subset
 
 from simworld.classes import CLASSES, TRANSIENT_CLASSES, VOID
-from simworld.dataset.derive import NoiseSetting
 from simworld.dataset.loader import collate, nearest_index
 
 from ..alignment import backproject
 from ..evaluation.metrics import flat_metrics, pose_errors
-from ..evaluation.predict import EVAL_KEYS
+from ..evaluation.predict import EVAL_KEYS, eval_dataset
 from ..evaluation.runner import load_run
 from ..inference import localize
 from ..models.cross_model import GroundMaps, Prepared
 from ..train.config import EvalSetting, search_config
-from ..train.data import cache_path, make_dataset, to_device
+from ..train.data import to_device
 
 SWAPS = ("depth", "semantics", "reliability")
 ROWS = {"none": set(), "depth": {"depth"}, "semantics": {"semantics"},
@@ -216,10 +215,7 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
         torch.set_num_threads(cfg.threads)
     setting = setting or cfg.eval.settings[0]
     scfg = search_config(cfg.eval.search, setting)
-    noise = NoiseSetting(translation_m=setting.translation_noise_m,
-                         orientation_deg=setting.orientation_noise_deg)
-    ds = make_dataset(cfg, data_root, split, noise=noise, experiment_seed=cfg.eval.noise_seed,
-                      cache=cache_path(cfg, run_dir, split, data_root), mono=False,
+    ds = eval_dataset(cfg, data_root, split, setting, run_dir if cfg.data.cache else None,
                       keys=ORACLE_KEYS)
     if max_samples is not None and max_samples < len(ds):
         ds = Subset(ds, range(max_samples))
@@ -248,7 +244,9 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
     rows = {}
     for name in ROWS:
         rows[name] = flat_metrics(np.concatenate(preds[name]), true)
-        rows[name]["search_miss_rate"] = float(np.mean(np.concatenate(misses[name])))
+        # regression variants return a soft-argmax (or Procrustes) pose, not a search argmax
+        rows[name]["search_miss_rate"] = (float("nan") if model.cfg.regression else
+                                          float(np.mean(np.concatenate(misses[name]))))
     init_median = float(np.median(pose_errors(np.concatenate(inits), true)["loc_err_m"]))
     out_dir.mkdir(parents=True, exist_ok=True)
     _figure(rows, init_median, f"oracle swaps: {split}, {setting.name}", out_dir / FIGURE)

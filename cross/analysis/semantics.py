@@ -273,7 +273,8 @@ def cluster_segmentation(feats: np.ndarray, labels: np.ndarray, views: np.ndarra
     """Joint PCA (3) + k-means (k) + one Hungarian mapping over pixels of both views.
 
     feats (n, D), labels (n,) class ids in `classes`, views (n,) 0 ground / 1 satellite.
-    Returns seg_miou, seg_acc (pooled) and seg_miou_ground, seg_miou_sat (same mapping)."""
+    Returns seg_miou, seg_acc (pooled) and per view seg_miou_ground, seg_miou_sat, seg_acc_ground,
+    seg_acc_sat (same mapping; SPEC section 5: mIoU and pixel accuracy per view)."""
     x = l2_normalize(feats)
     mean, comps = pca(x, N_COMPONENTS)
     z = (x - mean) @ comps.T
@@ -283,7 +284,8 @@ def cluster_segmentation(feats: np.ndarray, labels: np.ndarray, views: np.ndarra
     g = segmentation_scores(labels[views == 0], clusters[views == 0], classes, mapping)
     s = segmentation_scores(labels[views == 1], clusters[views == 1], classes, mapping)
     return {"seg_miou": pooled["miou"], "seg_acc": pooled["acc"],
-            "seg_miou_ground": g["miou"], "seg_miou_sat": s["miou"]}
+            "seg_miou_ground": g["miou"], "seg_miou_sat": s["miou"],
+            "seg_acc_ground": g["acc"], "seg_acc_sat": s["acc"]}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -452,8 +454,8 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
     """Semantic consistency and unsupervised segmentation of each feature source on `split`.
 
     Rows "trained", "untrained" (and "backbone" for a pretrained encoder); metrics seg_miou,
-    seg_acc, seg_miou_ground, seg_miou_sat, r1_g2s, r1_s2g, css. `seed` drives the pixel
-    sample, k-means and the figures' PCA fit."""
+    seg_acc, seg_miou_ground, seg_miou_sat, seg_acc_ground, seg_acc_sat, r1_g2s, r1_s2g, css.
+    `seed` drives the pixel sample, k-means and the figures' PCA fit."""
     run_dir, data_root, out_dir = Path(run_dir), Path(data_root), Path(out_dir)
     cfg, device, sources = run_sources(run_dir)
     names = list(sources)
@@ -498,8 +500,8 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
             row = cluster_segmentation(pix[f"feat:{name}"], pix["label"].astype(np.int64),
                                        pix["view"], np.random.default_rng(seed))
         else:
-            row = dict.fromkeys(("seg_miou", "seg_acc", "seg_miou_ground", "seg_miou_sat"),
-                                math.nan)
+            row = dict.fromkeys(("seg_miou", "seg_acc", "seg_miou_ground", "seg_miou_sat",
+                                 "seg_acc_ground", "seg_acc_sat"), math.nan)
         pm = acc[name].pair_metrics
         for key in ("r1_g2s", "r1_s2g", "css"):
             row[key] = float(np.mean([m[key] for m in pm])) if pm else math.nan

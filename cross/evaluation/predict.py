@@ -29,15 +29,18 @@ EVAL_KEYS = ("ground", "K", "cam_height", "sat", "sat_center", "sat_mpp", "pose_
 
 
 def eval_dataset(cfg: TrainConfig, data_root: Path, split: str, setting: EvalSetting,
-                 cache_dir: Path | None):
+                 cache_dir: Path | None, keys: tuple[str, ...] = EVAL_KEYS):
+    """`split` with the setting's initial-pose noise (seeded by cfg.eval.noise_seed); the HDF5
+    cache lives in `cache_dir` (None: no cache)."""
     noise = NoiseSetting(translation_m=setting.translation_noise_m,
                          orientation_deg=setting.orientation_noise_deg)
     cache = cache_path(cfg, cache_dir, split, data_root) if cache_dir is not None else None
     return make_dataset(cfg, data_root, split, noise=noise, experiment_seed=cfg.eval.noise_seed,
-                        cache=cache, mono=False, keys=EVAL_KEYS)
+                        cache=cache, mono=False, keys=keys)
 
 
-def _sync(device: torch.device) -> None:
+def sync_device(device: torch.device) -> None:
+    """Wait for queued CUDA work (so timings measure it); a no-op on the CPU."""
     if device.type == "cuda":
         torch.cuda.synchronize(device)
 
@@ -65,10 +68,10 @@ def predict(model, ds, cfg: TrainConfig, setting: EvalSetting, split: str,
         it = tqdm(loader, desc=f"eval {split} {setting.name}", unit="batch", leave=False)
     for batch in it:
         batch = to_device(batch, device)
-        _sync(device)
+        sync_device(device)
         t0 = time.perf_counter()
         res = localize(model, batch, scfg)
-        _sync(device)
+        sync_device(device)
         dt = time.perf_counter() - t0
         pred = res.pose.double().cpu().numpy()
         true = batch["pose_true"].double().cpu().numpy()
