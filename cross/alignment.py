@@ -14,7 +14,9 @@ Sampling is bilinear `grid_sample(align_corners=False)` with g = 2 u / W - 1 (SP
 maps are padded circularly so sampling across the seam u = 0 = W is continuous.
 A node the target cannot see (outside the tile / image, behind the camera) reads a zero
 embedding and a zero reliability logit, so its cosine is 0 (grid_sample's zero padding, made
-explicit).
+explicit) while it keeps a softmax weight, as the authors' code does. With a target's
+`outside_logit` set (ModelConfig.outside_nodes: drop) its reliability logit is that value
+instead (-1e4: no weight), so a hypothesis is scored on the nodes the target sees.
 """
 
 from __future__ import annotations
@@ -83,6 +85,7 @@ class SatelliteTarget:
     center: torch.Tensor      # (B, 2) world (x, y) of the tile centre
     mpp: torch.Tensor         # (B,) metres per pixel at full resolution S
     size: int                 # S
+    outside_logit: float | None = None   # reliability logit of unseen nodes (None: 0)
 
     wrap = False
 
@@ -103,7 +106,7 @@ class SatelliteTarget:
 
     def index(self, idx: torch.Tensor) -> "SatelliteTarget":
         return SatelliteTarget([e[idx] for e in self.emb], [r[idx] for r in self.rel],
-                               self.center[idx], self.mpp[idx], self.size)
+                               self.center[idx], self.mpp[idx], self.size, self.outside_logit)
 
 
 @dataclass
@@ -118,6 +121,7 @@ class GroundTarget:
     K: torch.Tensor | None    # (B, 3, 3) for pinhole
     width: int
     height: int
+    outside_logit: float | None = None   # reliability logit of unseen nodes (None: 0)
 
     @property
     def wrap(self) -> bool:
@@ -139,7 +143,8 @@ class GroundTarget:
     def index(self, idx: torch.Tensor) -> "GroundTarget":
         return GroundTarget([e[idx] for e in self.emb], [r[idx] for r in self.rel],
                             self.pose[idx], self.cam_z[idx], self.model,
-                            None if self.K is None else self.K[idx], self.width, self.height)
+                            None if self.K is None else self.K[idx], self.width, self.height,
+                            self.outside_logit)
 
 
 def align(target, world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -155,4 +160,7 @@ def align(target, world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
                           target.wrap)
     s = torch.stack(samples, 1).view(B, len(maps), K, N, -1).transpose(1, 2)  # (B, K, L, N, E+1)
     s = s * inside[:, :, None, :, None].to(s.dtype)
-    return s[..., :-1], s[..., -1]
+    rel = s[..., -1]
+    if target.outside_logit is not None:
+        rel = torch.where(inside[:, :, None, :], rel, torch.full_like(rel, target.outside_logit))
+    return s[..., :-1], rel

@@ -43,6 +43,10 @@ class ModelConfig(StrictModel):
     num_nodes: int = Field(256, ge=4)         # N over the 4 scales (N/4 per scale)
     nms_radius: Optional[int] = Field(None, ge=0)   # None: max(1, h // 64) of each map
     node_border: Optional[int] = Field(None, ge=0)  # excluded border (map px); None: = radius
+    # A node projected outside the target (tile / reference image): "zero" = cosine 0 with its
+    # softmax weight kept (the authors' zero padding); "drop" = no weight (scored on the nodes
+    # the target sees). Structure-aware matching only; point-wise matching floors its log P.
+    outside_nodes: Literal["zero", "drop"] = "zero"
     temperature_init: float = Field(0.07, gt=0)
     learn_temperature: bool = True
     # Localization ablations (docs/ablations.md). structure: structure-aware matching;

@@ -55,6 +55,9 @@ class Prepared:
                         self.target.index(tj))
 
 
+OUTSIDE_DROP_LOGIT = -1.0e4   # exp(-1e4) = 0: an unseen node gets no softmax weight
+
+
 class CrossModel(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
@@ -104,7 +107,7 @@ class CrossModel(nn.Module):
         points = backproject(nodes.uv, nodes.depth, model, batch.get("K"), W, H)
         sat_emb, sat_rel = self.satellite_maps(batch["sat"])
         target = SatelliteTarget(sat_emb, sat_rel, batch["sat_center"], batch["sat_mpp"],
-                                 batch["sat"].shape[-1])
+                                 batch["sat"].shape[-1], self.outside_logit())
         return Prepared(ground, nodes, points, batch["cam_height"], target)
 
     def reference_target(self, image: torch.Tensor, pose: torch.Tensor, cam_height: torch.Tensor,
@@ -117,7 +120,12 @@ class CrossModel(nn.Module):
         """
         maps = self.ground_maps(image)
         H, W = image.shape[-2:]
-        return GroundTarget(maps.emb, maps.rel, pose, cam_height, ground_model, K, W, H)
+        return GroundTarget(maps.emb, maps.rel, pose, cam_height, ground_model, K, W, H,
+                            self.outside_logit())
+
+    def outside_logit(self) -> float | None:
+        """Reliability logit of nodes the target cannot see (ModelConfig.outside_nodes)."""
+        return OUTSIDE_DROP_LOGIT if self.cfg.outside_nodes == "drop" else None
 
     def score(self, prep: Prepared, poses: torch.Tensor, chunk_size: int = 2048,
               use_checkpoint: bool = False) -> tuple[torch.Tensor, torch.Tensor]:

@@ -102,7 +102,8 @@ def weak_3dof_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generat
     h, red = cfg.hypotheses, cfg.reduction
     t = prep.target
     target = SatelliteTarget([_gather(e, True) for e in t.emb], [_gather(r, True) for r in t.rel],
-                             _gather(t.center, False), _gather(t.mpp, False), t.size)
+                             _gather(t.center, False), _gather(t.mpp, False), t.size,
+                             t.outside_logit)
     init = _gather(batch["pose_init"], False)                      # (Bg, 3)
     if isinstance(generator, RowSlice):   # every process scores the whole gathered batch
         generator = RowSlice(generator.generator, 0, init.shape[0])
