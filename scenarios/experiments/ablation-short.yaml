@@ -1,0 +1,29 @@
+# ablation-short: ablation.yaml cut to fit a session on 2 CPU cores (~30 min with two
+# processes): the same four rows (baseline, 3dga, 3dga+sam, cross) on the same vigor-like
+# dataset, but one seed, 400 training steps per run (not 1000), one torch thread per run, c2f
+# search only and the first 40 test_same samples. A first look, not the 3-seed table.
+# Estimated CPU time on 2 idle cores: ~4 x 7 min.
+name: ablation-short
+datasets:
+  - name: vigor-like
+    scenario: scenarios/vigor-like.yaml
+    limit: 600
+train_config: scenarios/train/vigor-ablation.yaml
+variants:
+  - name: baseline
+    overrides: {model.alignment: 2d, model.matching: pointwise, model.regression: true}
+  - name: 3dga
+    overrides: {model.alignment: 3d, model.matching: pointwise, model.regression: true}
+  - name: 3dga+sam
+    overrides: {model.alignment: 3d, model.matching: structure, model.regression: true}
+  - name: cross
+    overrides: {model.alignment: 3d, model.matching: structure, model.regression: false}
+seeds: [0]
+splits: [test_same]
+overrides:
+  threads: 1
+  optim.max_steps: 400
+  eval.val_every: 200
+  eval.val_max_samples: 24
+search: c2f
+max_eval_samples: 40
