@@ -58,7 +58,7 @@ from typing import Any, Literal, Optional
 
 from pydantic import Field, model_validator
 
-from simworld.config import ConfigError, StrictModel, load_config, load_yaml
+from simworld.config import ConfigError, StrictModel, apply_overrides, load_config, load_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 SAFE_NAME = r"^[A-Za-z0-9][A-Za-z0-9._=+-]*$"
@@ -254,20 +254,12 @@ def dataset_key(entry: DatasetEntry, scenario_overrides: dict | None = None) -> 
                           .encode()).hexdigest()[:12]
 
 
-def _override(data: dict, overrides: dict) -> dict:
-    """`data` (a YAML mapping) with dotted overrides applied, as simworld.config.load_config."""
-    import copy
-    data = copy.deepcopy(data)
-    for dotted, value in overrides.items():
-        node = data
-        *parents, leaf = dotted.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-            if not isinstance(node, dict):
-                raise ConfigError(f"scenario key '{dotted}' goes through '{p}', which is not "
-                                  f"a mapping.")
-        node[leaf] = value
-    return data
+def _load_in_context(model, path: Path, overrides: dict | None, context: str):
+    """load_config with the experiment's context (file, dataset, setting) before its sentence."""
+    try:
+        return load_config(model, path, overrides)
+    except ConfigError as e:
+        raise ConfigError(f"{context}: {str(e).rstrip('.')}.") from None
 
 
 @dataclass
@@ -290,14 +282,8 @@ def validate_scenario(entry: DatasetEntry, overrides: dict, source: str):
         raise ConfigError(f"{source}: scenario '{entry.scenario}' of dataset '{entry.name}' "
                           f"not found.")
     if overrides:
-        try:
-            return load_config(Scenario, scen, {k: v for k, v in overrides.items()})
-        except ConfigError as e:
-            raise ConfigError(f"{source}: scenario override of dataset '{entry.name}': "
-                              f"{str(e).rstrip('.')}.") from None
-        except (TypeError, AttributeError):
-            raise ConfigError(f"{source}: scenario overrides {sorted(overrides)} of dataset "
-                              f"'{entry.name}' do not fit {scen}'s keys.") from None
+        return _load_in_context(Scenario, scen, overrides,
+                                f"{source}: scenario override of dataset '{entry.name}'")
     return load_config(Scenario, scen)
 
 
@@ -317,7 +303,7 @@ def prepare_dataset(plan: DatasetPlan, workers: int, progress: bool) -> Path:
         import yaml
         root.parent.mkdir(parents=True, exist_ok=True)
         scen_out = root.parent / f"{root.name}.scenario.yaml"
-        doc = _override(load_yaml(scen), plan.scenario_overrides)
+        doc = apply_overrides(load_yaml(scen), plan.scenario_overrides, str(scen))
         scen_out.write_text(f"# {entry.scenario} with the experiment's scenario overrides "
                             f"{json.dumps(plan.scenario_overrides, sort_keys=True)}\n"
                             + yaml.safe_dump(doc, sort_keys=False))
@@ -356,14 +342,8 @@ def run_config(exp: ExperimentConfig, entry: DatasetEntry, setting, seed: int,
     merged.update(overrides)
     merged["seed"] = seed
     merged["data.cache_dir"] = str(cache_dir)
-    try:
-        return load_config(TrainConfig, path, merged), path
-    except ConfigError as e:
-        raise ConfigError(f"{source}: setting '{name}' of dataset '{entry.name}': "
-                          f"{str(e).rstrip('.')}.") from None
-    except (TypeError, AttributeError):
-        raise ConfigError(f"{source}: setting '{name}' of dataset '{entry.name}': the overrides "
-                          f"{sorted(merged)} do not fit {path}'s keys.") from None
+    return _load_in_context(TrainConfig, path, merged,
+                            f"{source}: setting '{name}' of dataset '{entry.name}'"), path
 
 
 @dataclass

@@ -8,6 +8,7 @@ what was expected. Command-line entry points print that sentence and exit 2, no 
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -80,14 +81,25 @@ def load_yaml(path: str | Path) -> Any:
         raise ConfigError(f"{path}: not valid YAML{where}.") from None
 
 
+def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
+    """A copy of the mapping `data` with {dotted.key: value} overrides set (missing parents are
+    created); a key that runs through a non-mapping value is a ConfigError naming it."""
+    data = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        node = data
+        *parents, leaf = dotted.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{source}: override '{dotted}' goes through '{p}', which is "
+                                  f"not a mapping.")
+        node[leaf] = value
+    return data
+
+
 def load_config(model: type[M], path: str | Path, overrides: dict | None = None) -> M:
     """Read a YAML file into `model`; `overrides` ({dotted.key: value}) are applied first."""
     data = load_yaml(path)
     if isinstance(data, dict) and overrides:
-        for dotted, value in overrides.items():
-            node = data
-            *parents, leaf = dotted.split(".")
-            for p in parents:
-                node = node.setdefault(p, {})
-            node[leaf] = value
+        data = apply_overrides(data, overrides, str(path))
     return validate(model, data, str(path))

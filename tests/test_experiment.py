@@ -145,8 +145,7 @@ def test_paper_experiments_have_their_rows(tmp_path):
 
 def test_transient_and_appearance_sweeps_change_only_their_scenario_key(tmp_path):
     from simworld.scenario import load_scenario
-    from cross.experiment import _override
-    from simworld.config import load_yaml, validate
+    from simworld.config import apply_overrides, load_yaml, validate
     from simworld.scenario import Scenario
     base = load_scenario(ROOT / "scenarios" / "vigor-like.yaml").resolved()
     tr = plan_experiment(EXPERIMENTS / "sweep-transients.yaml", tmp_path / "t")
@@ -157,7 +156,7 @@ def test_transient_and_appearance_sweeps_change_only_their_scenario_key(tmp_path
     assert [s.x for s in ap.settings] == [0.0, 1.0, 2.0, 3.0]
     raw = load_yaml(ROOT / "scenarios" / "vigor-like.yaml")
     for d, s in zip(ap.datasets, ap.settings):
-        scen = validate(Scenario, _override(raw, d.scenario_overrides), "x").resolved()
+        scen = validate(Scenario, apply_overrides(raw, d.scenario_overrides, "x"), "x").resolved()
         sat, ref = scen["appearance"]["satellite"], base["appearance"]["satellite"]
         assert {k: v for k, v in scen.items() if k != "appearance"} == \
             {k: v for k, v in base.items() if k != "appearance"}
@@ -443,3 +442,11 @@ def test_analyze_cli(tiny_run, tiny_dataset, tmp_path, capsys):
     assert doc["checkpoint_step"] == 12 and doc["time_s"] > 0
     assert all((out / "depth-test_same" / f).is_file() for f in doc["figures"])
     assert f"depth model: abs_rel {doc['rows']['model']['abs_rel']:.3f}" in capsys.readouterr().out
+
+
+def test_override_through_a_non_mapping_is_one_sentence(tmp_path):
+    from cross.train.config import TrainConfig
+    from simworld.config import load_config
+    with pytest.raises(ConfigError, match="override 'seed.x' goes through 'seed', which is not "
+                                          "a mapping"):
+        load_config(TrainConfig, ROOT / "scenarios" / "train" / "tiny.yaml", {"seed.x": 1})
