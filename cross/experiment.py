@@ -492,25 +492,22 @@ def _eval_spec(exp: ExperimentConfig) -> dict:
     return {"search": exp.search, "max_eval_samples": exp.max_eval_samples}
 
 
-def _check_finished(r: RunPlan, root: Path, state: dict) -> None:
+def _check_finished(r: RunPlan, root: Path, fp: str | None, state: dict) -> None:
     """A finished run is reused only if it was trained with this config on this dataset."""
-    from .train.config import config_from_json
+    from .train.config import config_from_json, same_training
     cfg_path = r.run_dir / "config.json"
     if cfg_path.is_file():
-        a = config_from_json(cfg_path.read_text(), str(cfg_path)).model_dump()
-        b = r.config.model_dump()
-        a["optim"].pop("max_steps"), b["optim"].pop("max_steps")
-        if a != b:
+        if not same_training(config_from_json(cfg_path.read_text(), str(cfg_path)), r.config):
             raise ConfigError(f"{r.run_dir}: finished with another training config than the "
                               "experiment now gives; remove the run folder to retrain it.")
-    fp = json.loads((root / "dataset.json").read_text()).get("fingerprint")
     for sp, m in state["metrics"].items():
         if m.get("dataset_fingerprint") not in (None, fp):
             raise ConfigError(f"{r.run_dir}: evaluated on another dataset than {root} "
                               f"(split {sp}: fingerprint differs); remove the run folder.")
 
 
-def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, progress: bool) -> dict:
+def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
+             progress: bool) -> dict:
     """Train + evaluate (unless done) + analyses (unless saved) of one run; its results row."""
     from .analysis.registry import analyze
     from .evaluation.runner import evaluate_run
@@ -533,7 +530,7 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, progress: bool) -> di
         _atomic_json(done, {"name": r.name, "metrics": metrics, "time": timing,
                             "eval": _eval_spec(exp)})
     state = json.loads(done.read_text())
-    _check_finished(r, root, state)
+    _check_finished(r, root, fp, state)
     stale = state.get("eval", _eval_spec(exp)) != _eval_spec(exp)   # older done.json: no record
     missing = [sp for sp in exp.splits if stale or sp not in state["metrics"]]
     if missing:   # a split added (or the evaluation changed) after the run finished
@@ -564,7 +561,7 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, progress: bool) -> di
             "variant": s.variant, "label": s.label, "setting": s.name, "group": s.group,
             "x": s.x, "seed": r.seed, "dataset_key": r.dataset.key,
             "scenario_overrides": r.dataset.scenario_overrides,
-            "dataset_fingerprint": None, "run_dir": str(r.run_dir),
+            "dataset_fingerprint": fp, "run_dir": str(r.run_dir),
             "run_rel": _rel(r.run_dir, plan.out), "metrics": state["metrics"],
             "time": {k: float(t.get(k) or 0.0) for k in ("train_s", "eval_s", "analysis_s")},
             "analyses": analyses}
@@ -603,9 +600,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                          "prepare_s": time.perf_counter() - t0})
         for r in plan.runs:
             if r.dataset is d:
-                row = _execute(plan, r, root, progress)
-                row["dataset_fingerprint"] = fp
-                rows.append(row)
+                rows.append(_execute(plan, r, root, fp, progress))
     runs_s = sum(sum(r["time"].values()) for r in rows)
     doc = {"experiment": exp.name, "experiment_file": _rel(plan.source, ROOT),
            "command": _command(plan), "seeds": list(exp.seeds), "splits": list(exp.splits),

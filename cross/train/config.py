@@ -178,3 +178,11 @@ def config_from_json(text: str, source: str) -> TrainConfig:
     except json.JSONDecodeError:
         raise ConfigError(f"{source}: not valid JSON.") from None
     return validate(TrainConfig, data, source)
+
+
+def same_training(a: "TrainConfig", b: "TrainConfig") -> bool:
+    """Whether a run trained with `a` may continue (or be reused) under `b`: equal but for
+    optim.max_steps (`--max-steps` and longer schedules extend a run)."""
+    da, db = a.model_dump(), b.model_dump()
+    da["optim"].pop("max_steps"), db["optim"].pop("max_steps")
+    return da == db

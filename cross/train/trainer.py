@@ -37,7 +37,7 @@ from simworld.dataset.reader import read_dataset_json, split_ids
 
 from ..models.cross_model import CrossModel
 from . import checkpoint as ckpt
-from .config import TrainConfig, config_from_json
+from .config import TrainConfig, config_from_json, same_training
 from .data import to_device, train_dataset, train_loader
 from .label_noise import noisy_yaw_labels
 from .distributed import (
@@ -179,10 +179,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
     state = None
     if resume and latest.is_file():
         state = ckpt.load(latest)
-        stored = config_from_json(state["config"], str(latest))
-        a, b = stored.model_dump(), cfg.model_dump()
-        a["optim"].pop("max_steps"), b["optim"].pop("max_steps")
-        if a != b:
+        if not same_training(config_from_json(state["config"], str(latest)), cfg):
             raise ConfigError(f"{run_dir}: the config differs from the one this run was "
                               f"trained with; resume it with the same config.")
         if state["dataset_fingerprint"] != doc.get("fingerprint"):
