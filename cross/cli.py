@@ -51,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--datasets", default=None,
                    help="folder of the generated datasets (default DIR/datasets); experiments "
                         "run one after another may share one")
+    x.add_argument("--reuse-runs", nargs="+", default=[], metavar="EXP_DIR",
+                   help="experiment folders whose finished runs are copied instead of trained "
+                        "again where a run here has the same training config and dataset")
     x.add_argument("--dry-run", action="store_true",
                    help="validate every run's config and list the runs; train nothing")
     a = sub.add_parser("analyze", help=SUBCOMMANDS["analyze"], description=SUBCOMMANDS["analyze"])
@@ -105,12 +108,15 @@ def _run(args) -> int:
         return 0
     if args.command == "experiment" and args.dry_run:
         from .experiment import describe_plan, plan_experiment
-        print(describe_plan(plan_experiment(args.experiment, args.out, args.datasets)))
+        from .reuse import index_finished_runs
+        print(describe_plan(plan_experiment(args.experiment, args.out, args.datasets),
+                            index_finished_runs(args.reuse_runs)))
         return 0
     if args.command == "experiment":
         from .experiment import run_experiment
         out = run_experiment(args.experiment, args.out, workers=args.workers,
-                             progress=not args.no_progress, datasets_dir=args.datasets)
+                             progress=not args.no_progress, datasets_dir=args.datasets,
+                             reuse_runs=args.reuse_runs)
         print(f"wrote {out}/results.json and {out}/results.md")
         return 0
     if args.command == "analyze":

@@ -37,7 +37,10 @@ train_config path is filled from the setting's (or the experiment's) override wh
 key ends in `leaf`. Every run is DIR/runs/<dataset>/<setting>-seed<k>; it is done when
 `done.json` is there (then not trained or evaluated again), otherwise trained (resumed from
 its latest.pt) and evaluated on every split; then each analysis runs on each analysis split
-unless RUN/analysis/<name>-<split>.json is there (same max_samples and checkpoint). Wall
+unless RUN/analysis/<name>-<split>.json is there (same max_samples and checkpoint). With
+`--reuse-runs OTHER_DIR...`, a run that would train exactly as a finished run there (same
+training config and dataset, cross/reuse.py) adopts that run's checkpoints instead of
+training; it is then evaluated and analysed here. Wall
 times (train_s summed over resumed sessions, eval_s, analysis_s) go to RUN/timing.json and done.json. Outputs: DIR/results.json (one row per run + the plan),
 DIR/results.md (cross/results.py) and DIR/plots/*.png.
 """
@@ -440,14 +443,23 @@ def _schedule(cfg) -> str:
     return f"{cfg.optim.max_steps} steps" if cfg.optim.max_steps else f"{cfg.optim.epochs} epochs"
 
 
-def describe_plan(plan: ExperimentPlan) -> str:
-    """The run list of `cross experiment --dry-run` (which runs exist, which are done)."""
+def describe_plan(plan: ExperimentPlan, finished: list = ()) -> str:
+    """The run list of `cross experiment --dry-run` (which runs exist, which are done, which
+    would be adopted from `finished`, see cross/reuse.py)."""
+    from .reuse import find_same_training
     exp = plan.exp
+    fps = {id(d): json.loads((d.root / "dataset.json").read_text()).get("fingerprint")
+           for d in plan.datasets if (d.root / "dataset.json").is_file()}
+    donors = {id(r): None if r.done else find_same_training(r.config, fps.get(id(r.dataset)),
+                                                            list(finished))
+              for r in plan.runs}
     done = sum(r.done for r in plan.runs)
-    steps = sum(r.config.optim.max_steps or 0 for r in plan.runs if not r.done)
+    todo = [r for r in plan.runs if not r.done and donors[id(r)] is None]
+    steps = sum(r.config.optim.max_steps or 0 for r in todo)
     lines = [f"experiment {exp.name} ({plan.source}): {len(plan.runs)} runs = "
              f"{len(plan.settings)} settings x {len(exp.seeds)} seeds x {len(exp.datasets)} "
-             f"datasets; {done} done, {len(plan.runs) - done} to run ({steps} training steps)"]
+             f"datasets; {done} done, {len(plan.runs) - done - len(todo)} to reuse, "
+             f"{len(todo)} to train ({steps} training steps)"]
     for d in plan.datasets:
         state = "ready" if (d.root / "dataset.json").is_file() else "to generate"
         src = d.entry.path or f"{d.entry.scenario} limit {d.entry.limit}"
@@ -455,8 +467,10 @@ def describe_plan(plan: ExperimentPlan) -> str:
         ov = f" scenario {ov}" if ov else ""
         lines.append(f"  dataset {d.root} ({src}{ov}): {state}")
     for r in plan.runs:
+        donor = donors[id(r)]
+        reuse = f", reuses {donor.run_dir}" if donor is not None else ""
         lines.append(f"  {'done' if r.done else 'todo'}  {r.name}  ({r.config_path.name}, "
-                     f"{r.config.loss.supervision}, {_schedule(r.config)})")
+                     f"{r.config.loss.supervision}, {_schedule(r.config)}{reuse})")
     extra = []
     if exp.analyses:
         extra.append(f"analyses {', '.join(exp.analyses)} on {', '.join(plan.analysis_splits)}")
@@ -487,9 +501,21 @@ def _rel(p: Path, base: Path) -> str:
         return str(p)
 
 
-def _eval_spec(exp: ExperimentConfig) -> dict:
+def _eval_spec(exp: ExperimentConfig, cfg) -> dict:
     """What a finished run's metrics depend on beyond its training (re-evaluated on change)."""
-    return {"search": exp.search, "max_eval_samples": exp.max_eval_samples}
+    return {"search": exp.search, "max_eval_samples": exp.max_eval_samples,
+            "settings": [s.model_dump(mode="json") for s in cfg.eval.settings]}
+
+
+def _recorded_eval(state: dict, run_dir: Path) -> dict | None:
+    """done.json's evaluation record; records written before they held the settings get the
+    ones of the config the run was evaluated with."""
+    rec = state.get("eval")
+    if rec is not None and "settings" not in rec and (run_dir / "config.json").is_file():
+        from .train.config import config_from_json
+        cfg = config_from_json((run_dir / "config.json").read_text(), str(run_dir))
+        rec = dict(rec, settings=[s.model_dump(mode="json") for s in cfg.eval.settings])
+    return rec
 
 
 def _check_finished(r: RunPlan, root: Path, fp: str | None, state: dict) -> None:
@@ -507,40 +533,51 @@ def _check_finished(r: RunPlan, root: Path, fp: str | None, state: dict) -> None
 
 
 def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
-             progress: bool) -> dict:
-    """Train + evaluate (unless done) + analyses (unless saved) of one run; its results row."""
+             progress: bool, finished: list) -> dict:
+    """Train (or adopt an equal finished run from `finished`) + evaluate (unless done) +
+    analyses (unless saved) of one run; its results row."""
     from .analysis.registry import analyze
     from .evaluation.runner import evaluate_run
+    from .reuse import adopt_run, find_same_training
     from .train.trainer import train
     exp = plan.exp
     done, timing_path = r.run_dir / "done.json", r.run_dir / "timing.json"
     r.run_dir.mkdir(parents=True, exist_ok=True)
     timing = _read_json(timing_path, {"train_s": 0.0, "eval_s": 0.0, "analysis_s": 0.0})
+    spec = _eval_spec(exp, r.config)
+
+    def evaluate(sp: str) -> dict:   # the experiment's settings, also for an adopted run
+        return evaluate_run(r.run_dir, root, sp, settings=r.config.eval.settings,
+                            max_samples=exp.max_eval_samples, search=exp.search,
+                            progress=progress)
+
     if not done.is_file():
+        donor = (None if (r.run_dir / "latest.pt").is_file()
+                 else find_same_training(r.config, fp, finished))
         t0 = time.perf_counter()
-        train(r.config, root, r.run_dir, resume=(r.run_dir / "latest.pt").is_file(),
-              progress=progress)
-        timing["train_s"] = timing.get("train_s", 0.0) + time.perf_counter() - t0
+        if donor is not None:
+            adopt_run(donor, r.config, r.run_dir, root)
+            timing["reused_from"] = str(donor.run_dir)
+        else:
+            train(r.config, root, r.run_dir, resume=(r.run_dir / "latest.pt").is_file(),
+                  progress=progress)
+            timing["train_s"] = timing.get("train_s", 0.0) + time.perf_counter() - t0
         _atomic_json(timing_path, timing)
         t0 = time.perf_counter()
-        metrics = {sp: evaluate_run(r.run_dir, root, sp, max_samples=exp.max_eval_samples,
-                                    search=exp.search, progress=progress) for sp in exp.splits}
+        metrics = {sp: evaluate(sp) for sp in exp.splits}
         timing["eval_s"] = time.perf_counter() - t0
         _atomic_json(timing_path, timing)
-        _atomic_json(done, {"name": r.name, "metrics": metrics, "time": timing,
-                            "eval": _eval_spec(exp)})
+        _atomic_json(done, {"name": r.name, "metrics": metrics, "time": timing, "eval": spec})
     state = json.loads(done.read_text())
     _check_finished(r, root, fp, state)
-    stale = state.get("eval", _eval_spec(exp)) != _eval_spec(exp)   # older done.json: no record
+    stale = _recorded_eval(state, r.run_dir) not in (None, spec)   # None: no record yet
     missing = [sp for sp in exp.splits if stale or sp not in state["metrics"]]
     if missing:   # a split added (or the evaluation changed) after the run finished
         t0 = time.perf_counter()
         for sp in missing:
-            state["metrics"][sp] = evaluate_run(r.run_dir, root, sp,
-                                                max_samples=exp.max_eval_samples,
-                                                search=exp.search, progress=progress)
+            state["metrics"][sp] = evaluate(sp)
         timing["eval_s"] = timing.get("eval_s", 0.0) + time.perf_counter() - t0
-        state.update(eval=_eval_spec(exp), time=timing)
+        state.update(eval=spec, time=timing)
         _atomic_json(done, state)
     analyses: dict = {}
     for name in exp.analyses:
@@ -563,6 +600,7 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
             "scenario_overrides": r.dataset.scenario_overrides,
             "dataset_fingerprint": fp, "run_dir": str(r.run_dir),
             "run_rel": _rel(r.run_dir, plan.out), "metrics": state["metrics"],
+            "reused_from": timing.get("reused_from"),
             "time": {k: float(t.get(k) or 0.0) for k in ("train_s", "eval_s", "analysis_s")},
             "analyses": analyses}
 
@@ -575,10 +613,15 @@ def _command(plan: ExperimentPlan) -> str:
 
 
 def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
-                   progress: bool = True, datasets_dir: str | Path | None = None) -> Path:
+                   progress: bool = True, datasets_dir: str | Path | None = None,
+                   reuse_runs: list[str | Path] = ()) -> Path:
+    """Run (or resume) experiment `path` into `out`; `reuse_runs`: experiment folders whose
+    finished runs are adopted where a run here would train identically (cross/reuse.py)."""
     from .analysis.registry import available
+    from .reuse import index_finished_runs
     t_start = time.perf_counter()
     plan = plan_experiment(path, out, datasets_dir)   # every run's config validated first
+    finished = index_finished_runs(list(reuse_runs))
     exp, out = plan.exp, plan.out
     for a in exp.analyses:
         if not available(a):
@@ -600,7 +643,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                          "prepare_s": time.perf_counter() - t0})
         for r in plan.runs:
             if r.dataset is d:
-                rows.append(_execute(plan, r, root, fp, progress))
+                rows.append(_execute(plan, r, root, fp, progress, finished))
     runs_s = sum(sum(r["time"].values()) for r in rows)
     doc = {"experiment": exp.name, "experiment_file": _rel(plan.source, ROOT),
            "command": _command(plan), "seeds": list(exp.seeds), "splits": list(exp.splits),

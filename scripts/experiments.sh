@@ -4,17 +4,29 @@
 # one dataset folder (a dataset is generated once for all experiments that use it). Rerunning
 # resumes: finished runs are skipped, a killed run continues from its latest checkpoint.
 # EXPERIMENTS="semantics structure" picks a subset; OUT (default exp) is the output root.
+# SHORT=1 runs the session-sized cuts instead (supervision-short first, then every *-short.yaml;
+# ~5 h). Each experiment adopts the finished runs of the ones before it that train identically
+# (--reuse-runs, cross/reuse.py), so e.g. the full-supervision runs train once.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . .venv/bin/activate
 OUT=${OUT:-exp}
 WORKERS=${WORKERS:-2}
-EXPERIMENTS=${EXPERIMENTS:-"semantics structure geometry ablation robustness efficiency oracle
-  sweep-appearance sweep-transients sweep-mono-prior sweep-label-noise"}
+if [ "${SHORT:-0}" = 1 ]; then
+  DEFAULT="supervision-short semantics-short structure-short sweep-mono-weight-short geometry-short
+    ablation-short robustness-short efficiency-short oracle-short sweep-appearance-short
+    sweep-transients-short sweep-mono-prior-short sweep-label-noise-short"
+else
+  DEFAULT="semantics structure geometry ablation robustness efficiency oracle sweep-appearance
+    sweep-transients sweep-mono-prior sweep-label-noise"
+fi
+EXPERIMENTS=${EXPERIMENTS:-$DEFAULT}
 dirs=()
 for e in $EXPERIMENTS; do
+  reuse=()
+  if [ ${#dirs[@]} -gt 0 ]; then reuse=(--reuse-runs "${dirs[@]}"); fi
   cross experiment "scenarios/experiments/$e.yaml" --out "$OUT/$e" --datasets "$OUT/datasets" \
-    --workers "$WORKERS" --no-progress
+    --workers "$WORKERS" --no-progress "${reuse[@]}"
   dirs+=("$OUT/$e")
 done
 cross summarize "${dirs[@]}" --out docs/results.md

@@ -253,7 +253,8 @@ def test_dry_run_cli_lists_runs_and_writes_nothing(tmp_path, capsys):
     assert main(["experiment", str(EXPERIMENTS / "structure.yaml"), "--out", str(out),
                  "--dry-run"]) == 0
     text = capsys.readouterr().out
-    assert "12 runs = 4 settings x 3 seeds x 1 datasets; 0 done, 12 to run" in text
+    assert ("12 runs = 4 settings x 3 seeds x 1 datasets; 0 done, 0 to reuse, 12 to train"
+            in text)
     assert text.count("  todo  kitti-like/") == 12 and "wo-3dga-seed2" in text
     assert not out.exists()
 
@@ -363,6 +364,67 @@ def test_rich_experiment_analyses_saved_and_resumed(rich):
     run_experiment(path, out, progress=False)        # everything done: nothing recomputed
     assert {p: p.stat().st_mtime_ns for p in saved} == saved
     assert {p: p.stat().st_mtime_ns for p in logs} == logs
+
+
+def test_reuse_runs_adopts_identical_training_and_evaluates_it_anew(rich, tmp_path):
+    """--reuse-runs: a run that would train exactly as a finished one elsewhere copies its
+    weights and logs (no training) and is evaluated under this experiment's settings; a run
+    with another training config trains."""
+    import torch
+    from cross.experiment import run_experiment
+    from cross.reuse import index_finished_runs
+    _, src_out, doc = rich
+    src_mono = src_out / "runs" / "tiny" / "mono_probability=0.0-seed0"
+    setting = {"orientation_noise_deg": 180, "translation_noise_m": 10, "search": "c2f"}
+    doc2 = dict(doc, name="reuse", analyses=[], variants=[
+        doc["variants"][0], {"name": "mono2", "x": 0.2, "overrides": {"loss.mono_weight": 0.2}}],
+        overrides=dict(doc["overrides"], **{
+            # new test settings; the validation setting (it picks best.pt) stays the same
+            "eval.settings": [dict(setting, translation_noise_m=5)],
+            "eval.val_setting": setting}))
+    path, out = _write(tmp_path, doc2), tmp_path / "out"
+    run_experiment(path, out, progress=False, datasets_dir=src_out / "datasets",
+                   reuse_runs=[src_out])
+    rows = {r["variant"]: r for r in json.loads((out / "results.json").read_text())["rows"]}
+    reused, trained = out / rows["mono"]["run_rel"], out / rows["mono2"]["run_rel"]
+    assert rows["mono"]["reused_from"] == str(src_mono) and rows["mono2"]["reused_from"] is None
+    assert rows["mono"]["time"]["train_s"] == 0 and rows["mono2"]["time"]["train_s"] > 0
+    assert (reused / "train_log.jsonl").read_bytes() == (src_mono / "train_log.jsonl").read_bytes()
+    a, b = torch.load(reused / "best.pt"), torch.load(src_mono / "best.pt")
+    assert a["step"] == b["step"] and all(torch.equal(a["model"][k], b["model"][k])
+                                          for k in b["model"])
+    cfg = json.loads(a["config"])   # the checkpoint carries this experiment's config
+    assert cfg["data"]["cache_dir"] == str(out / "cache")
+    assert json.loads((reused / "run.json").read_text())["reused_from"] == str(src_mono.resolve())
+    assert [s["setting"] for s in rows["mono"]["metrics"]["test_same"]["by_setting"]] == [
+        "ori180_t5_c2f"]
+    # changed test settings re-evaluate finished runs; nothing is retrained
+    logs = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/train_log.jsonl")}
+    doc2["overrides"]["eval.settings"] = [dict(setting, translation_noise_m=7)]
+    run_experiment(_write(tmp_path, doc2), out, progress=False,
+                   datasets_dir=src_out / "datasets")
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    assert all([s["setting"] for s in r["metrics"]["test_same"]["by_setting"]] == [
+        "ori180_t7_c2f"] for r in rows)
+    assert {p: p.stat().st_mtime_ns for p in logs} == logs
+    with pytest.raises(ConfigError, match="not an experiment folder"):
+        index_finished_runs([tmp_path / "nope"])
+
+
+def test_same_training_ignores_cache_and_test_settings_not_validation():
+    from cross.train.config import TrainConfig, same_training
+    from cross.train.config import EvalSetting
+    base = TrainConfig()
+    a = base.model_copy(update={"data": base.data.model_copy(update={"cache_dir": "/x"})})
+    assert same_training(base, a)
+    first = base.eval.settings[0]
+    more = base.eval.model_copy(update={"settings": [first, EvalSetting(
+        orientation_noise_deg=0, search="exhaustive")]})
+    assert same_training(base, base.model_copy(update={"eval": more}))
+    other_first = base.eval.model_copy(update={"settings": [EvalSetting(
+        orientation_noise_deg=0, search="c2f")]})
+    assert not same_training(base, base.model_copy(update={"eval": other_first}))
+    assert not same_training(base, base.model_copy(update={"seed": 1}))
 
 
 def test_summarize_builds_one_document(rich, tmp_path):

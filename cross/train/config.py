@@ -180,9 +180,18 @@ def config_from_json(text: str, source: str) -> TrainConfig:
     return validate(TrainConfig, data, source)
 
 
+def training_identity(cfg: "TrainConfig") -> dict:
+    """What a run's weights depend on: the config without optim.max_steps (`--max-steps` and
+    longer schedules extend a run), data.cache_dir (where decoded images are kept) and the
+    test evaluation settings; the validation setting stays, since it picks best.pt."""
+    d = cfg.model_dump(mode="json")
+    d["optim"].pop("max_steps")
+    d["data"].pop("cache_dir")
+    d["eval"]["settings"] = None
+    d["eval"]["val_setting"] = cfg.eval.validation_setting().model_dump(mode="json")
+    return d
+
+
 def same_training(a: "TrainConfig", b: "TrainConfig") -> bool:
-    """Whether a run trained with `a` may continue (or be reused) under `b`: equal but for
-    optim.max_steps (`--max-steps` and longer schedules extend a run)."""
-    da, db = a.model_dump(), b.model_dump()
-    da["optim"].pop("max_steps"), db["optim"].pop("max_steps")
-    return da == db
+    """Whether a run trained with `a` may continue (or be reused) under `b`."""
+    return training_identity(a) == training_identity(b)

@@ -1,0 +1,83 @@
+"""`cross experiment --reuse-runs DIR`: adopt finished runs of other experiments.
+
+Training is deterministic (cross/train/trainer.py), so a run whose training config equals one
+already trained elsewhere, on the same dataset, would come out bit-identical. Instead of
+training it again, its checkpoints and logs are copied into the new run folder, with the new
+config written into them (its cache folder and test evaluation settings), and the run is
+then evaluated and analysed there like any other. "Equal" is `same_training` (the config
+without where caches live and which test settings it is evaluated under) plus the same
+optim.max_steps, and the donor must be finished (done.json) on a dataset with the same
+fingerprint. The adopted run's run.json names its donor (`reused_from`).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from simworld.config import ConfigError
+
+from .train import checkpoint as ckpt
+from .train.config import TrainConfig, config_from_json, same_training
+
+LOGS = ("train_log.jsonl", "val_log.jsonl")
+
+
+@dataclass(frozen=True)
+class FinishedRun:
+    run_dir: Path
+    config: TrainConfig
+    dataset_fingerprint: str | None
+
+
+def index_finished_runs(experiment_dirs: list[str | Path]) -> list[FinishedRun]:
+    """Every finished run (done.json + latest.pt) under DIR/runs/<dataset>/<run> of each DIR."""
+    runs = []
+    for d in map(Path, experiment_dirs):
+        if not (d / "runs").is_dir():
+            raise ConfigError(f"--reuse-runs {d}: not an experiment folder (no runs/ in it).")
+        for cfg_path in sorted((d / "runs").glob("*/*/config.json")):
+            run = cfg_path.parent
+            if not ((run / "done.json").is_file() and (run / ckpt.LATEST).is_file()
+                    and (run / "run.json").is_file()):
+                continue
+            fp = json.loads((run / "run.json").read_text()).get("dataset_fingerprint")
+            runs.append(FinishedRun(run, config_from_json(cfg_path.read_text(), str(cfg_path)),
+                                    fp))
+    return runs
+
+
+def find_same_training(cfg: TrainConfig, fingerprint: str | None,
+                       runs: list[FinishedRun]) -> FinishedRun | None:
+    """The first finished run trained exactly as `cfg` would be, on that dataset."""
+    for r in runs:
+        if (fingerprint is not None and r.dataset_fingerprint == fingerprint
+                and r.config.optim.max_steps == cfg.optim.max_steps
+                and same_training(r.config, cfg)):
+            return r
+    return None
+
+
+def adopt_run(donor: FinishedRun, cfg: TrainConfig, run_dir: Path, data_root: Path) -> None:
+    """Copy `donor`'s training into `run_dir` as if `cfg` had trained it there. latest.pt is
+    written last, so an interrupted copy is simply redone (the run has no latest.pt yet)."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for name in (ckpt.BEST, ckpt.LATEST):
+        src = donor.run_dir / name
+        if src.is_file():
+            state = ckpt.load(src)
+            state["config"] = cfg.to_json()
+            if name == ckpt.LATEST:
+                for log in LOGS:
+                    if (donor.run_dir / log).is_file():
+                        shutil.copy2(donor.run_dir / log, run_dir / log)
+                if (donor.run_dir / "tb").is_dir():
+                    shutil.copytree(donor.run_dir / "tb", run_dir / "tb", dirs_exist_ok=True)
+                (run_dir / "config.json").write_text(cfg.to_json())
+                run = json.loads((donor.run_dir / "run.json").read_text())
+                run.update(data=str(data_root.resolve()),
+                           reused_from=str(donor.run_dir.resolve()))
+                (run_dir / "run.json").write_text(json.dumps(run, indent=2))
+            ckpt.save_atomic(state, run_dir / name)

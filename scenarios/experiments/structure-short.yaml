@@ -1,0 +1,35 @@
+# structure-short: structure.yaml cut to fit a session on 2 CPU cores: the same four rows
+# (full, weak_2dof, wo-mono, wo-3dga) on the same kitti-like dataset and 3 seeds, but with
+# supervision-short's budget: 400 training steps per run (not 1000), one torch thread, c2f
+# search only and the first 40 samples of each test split (and of the depth analysis). The full
+# and weak_2dof runs have supervision-short's exact training configs, so
+# `--reuse-runs exp/supervision-short` copies them instead of training them again.
+# Estimated CPU time on 2 idle cores: 6 new runs x ~7 min = ~45 min.
+name: structure-short
+datasets:
+  - name: kitti-like
+    scenario: scenarios/kitti-like.yaml
+    limit: 600
+    train_config: "scenarios/train/kitti-{supervision}.yaml"
+variants:
+  - name: full
+    overrides: {loss.supervision: full}
+  - name: weak_2dof
+    overrides: {loss.supervision: weak_2dof}
+  - name: wo-mono
+    overrides: {loss.supervision: full, loss.mono_weight: 0.0}
+  - name: wo-3dga
+    overrides: {loss.supervision: full, model.alignment: 2d, model.matching: pointwise,
+                model.regression: true}
+overrides:
+  threads: 1
+  optim.max_steps: 400
+  eval.val_every: 200
+  eval.val_max_samples: 24
+seeds: [0, 1, 2]
+splits: [test_same, test_cross]
+max_eval_samples: 40
+search: c2f
+analyses: [depth]
+analysis_splits: [test_same, test_cross]
+max_analysis_samples: 40
