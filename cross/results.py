@@ -222,6 +222,12 @@ def results_markdown(doc: dict, *, level: int = 1,
         meta.append(f"run time {_hours(sum(tot.values()))} in all (train "
                     f"{_hours(tot['train_s'])}, eval {_hours(tot['eval_s'])}, analyses "
                     f"{_hours(tot['analysis_s'])})")
+    donors = sorted({str(Path(r["reused_from"]).parent.parent.parent)
+                     for r in rows if r.get("reused_from")})
+    if donors:   # adopted runs trained elsewhere (cross/reuse.py): no train time here
+        n = sum(bool(r.get("reused_from")) for r in rows)
+        meta.append(f"{n} run{'s' if n != 1 else ''} adopted, not retrained, from identical runs of "
+                    f"{', '.join(f'`{d}`' for d in donors)} (their train time is counted there)")
     if meta:
         text = "; ".join(meta)
         lines += [text[0].upper() + text[1:] + ".", ""]
@@ -233,10 +239,15 @@ def results_markdown(doc: dict, *, level: int = 1,
             rs = [r for r in rows if r.get("setting") == s["name"]]
             ov = ", ".join(f"`{k}: {v}`" for k, v in s["overrides"].items()) or "—"
             x = "" if s.get("x") is None else _fmt(s["x"])
-            mt = {k: mean_std((r.get("time") or {}).get(k) for r in rs)[0]
+            trained = [r for r in rs if not r.get("reused_from")]
+            mt = {k: mean_std((r.get("time") or {}).get(k)
+                              for r in (trained if k == "train_s" else rs))[0]
                   for k in ("train_s", "eval_s", "analysis_s")}
             cells = [_hours(mt[k]) if np.isfinite(mt[k]) else "n/a"
                      for k in ("train_s", "eval_s", "analysis_s")]
+            if len(trained) < len(rs):
+                cells[0] = ("adopted" if not trained
+                            else f"{cells[0]} ({len(rs) - len(trained)} adopted)")
             lines.append(f"| {s['label']} | {ov} | {x} | {len(rs)} | " + " | ".join(cells) + " |")
         lines.append("")
     if doc.get("datasets"):

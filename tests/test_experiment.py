@@ -398,6 +398,10 @@ def test_reuse_runs_adopts_identical_training_and_evaluates_it_anew(rich, tmp_pa
     assert json.loads((reused / "run.json").read_text())["reused_from"] == str(src_mono.resolve())
     assert [s["setting"] for s in rows["mono"]["metrics"]["test_same"]["by_setting"]] == [
         "ori180_t5_c2f"]
+    md = (out / "results.md").read_text()
+    assert f"1 run adopted, not retrained, from identical runs of `{src_out}`" in md
+    row = next(l for l in md.splitlines() if l.startswith("| mono, probability=0.0 |"))
+    assert row.split(" | ")[3:5] == ["1", "adopted"]     # runs, mean train
     # changed test settings re-evaluate finished runs; nothing is retrained
     logs = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/train_log.jsonl")}
     doc2["overrides"]["eval.settings"] = [dict(setting, translation_noise_m=7)]
