@@ -421,6 +421,8 @@ def test_same_training_ignores_cache_and_test_settings_not_validation():
     base = TrainConfig()
     a = base.model_copy(update={"data": base.data.model_copy(update={"cache_dir": "/x"})})
     assert same_training(base, a)
+    assert same_training(base, a.model_copy(update={"name": "other", "tensorboard": False,
+                                                     "checkpoint_every": 7}))
     first = base.eval.settings[0]
     more = base.eval.model_copy(update={"settings": [first, EvalSetting(
         orientation_noise_deg=0, search="exhaustive")]})

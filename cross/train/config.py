@@ -181,10 +181,13 @@ def config_from_json(text: str, source: str) -> TrainConfig:
 
 
 def training_identity(cfg: "TrainConfig") -> dict:
-    """What a run's weights depend on: the config without optim.max_steps (`--max-steps` and
-    longer schedules extend a run), data.cache_dir (where decoded images are kept) and the
-    test evaluation settings; the validation setting stays, since it picks best.pt."""
+    """What a run's weights depend on: the config without its name, optim.max_steps
+    (`--max-steps` and longer schedules extend a run), what is written where (data.cache_dir,
+    checkpoint_every, tensorboard) and the test evaluation settings; the validation setting
+    stays, since it picks best.pt."""
     d = cfg.model_dump(mode="json")
+    for k in ("name", "checkpoint_every", "tensorboard"):
+        d.pop(k)
     d["optim"].pop("max_steps")
     d["data"].pop("cache_dir")
     d["eval"]["settings"] = None

@@ -1,8 +1,9 @@
 # ablation-short: ablation.yaml cut to fit a session on 2 CPU cores (~30 min with two
-# processes): the same four rows (baseline, 3dga, 3dga+sam, cross) on the same vigor-like
-# dataset, but one seed, 400 training steps per run (not 1000), one torch thread per run, c2f
-# search only and the first 40 test_same samples. A first look, not the 3-seed table.
-# Estimated CPU time on 2 idle cores: ~4 x 7 min.
+# processes per seed): the same four rows (baseline, 3dga, 3dga+sam, cross) on the same
+# vigor-like dataset and 3 seeds, but 400 training steps per run (not 1000), one torch thread
+# per run, c2f search only and the first 40 test_same samples. The cross row trains exactly as
+# supervision-short's vigor full runs, so `--reuse-runs exp/supervision-short` adopts them.
+# Estimated CPU time on 2 idle cores: 9 new runs x ~7 min (3 were run in session 2).
 name: ablation-short
 datasets:
   - name: vigor-like
@@ -18,7 +19,7 @@ variants:
     overrides: {model.alignment: 3d, model.matching: structure, model.regression: true}
   - name: cross
     overrides: {model.alignment: 3d, model.matching: structure, model.regression: false}
-seeds: [0]
+seeds: [0, 1, 2]
 splits: [test_same]
 overrides:
   threads: 1
