@@ -11,6 +11,7 @@ is written.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -99,15 +100,19 @@ def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | Non
                      f"{len(d['rows'])} | `{d.get('command', '?')}` |")
     parts.append("")
     out.parent.mkdir(parents=True, exist_ok=True)
-    for exp_dir, doc in docs:
+    copied: dict[str, Path] = {}   # sha256 -> copy: a figure shared by experiments (an adopted
+    for exp_dir, doc in docs:      # run's analysis) is stored once and linked from each
         target = fig_root / doc["experiment"]
         if target.is_dir():
             shutil.rmtree(target)     # stale figures of an earlier summary
         target.mkdir(parents=True)
         figures = []
         for caption, src, name in experiment_figures(exp_dir, doc):
-            shutil.copyfile(src, target / name)
-            figures.append((caption, os.path.relpath(target / name, out.parent)))
+            digest = hashlib.sha256(src.read_bytes()).hexdigest()
+            if digest not in copied:
+                shutil.copyfile(src, target / name)
+                copied[digest] = target / name
+            figures.append((caption, os.path.relpath(copied[digest], out.parent)))
         parts += [results_markdown(doc, level=2, figures=figures), ""]
     tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
     tmp.write_text("\n".join(parts))

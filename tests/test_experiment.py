@@ -450,6 +450,23 @@ def test_summarize_builds_one_document(rich, tmp_path):
         assert l.startswith("results/tiny-rich/") and (target.parent / l).is_file()
 
 
+def test_summarize_stores_a_figure_shared_by_experiments_once(rich, tmp_path):
+    import shutil
+    from cross.summary import summarize
+    _, out, _ = rich
+    twin = tmp_path / "twin"
+    shutil.copytree(out, twin, ignore=shutil.ignore_patterns("datasets", "cache", "*.pt"))
+    doc = json.loads((twin / "results.json").read_text())
+    (twin / "results.json").write_text(json.dumps(dict(doc, experiment="tiny-twin")))
+    target = tmp_path / "docs" / "results.md"
+    summarize([out, twin], target)
+    text = target.read_text()
+    twin_part = text[text.index("## Experiment tiny-twin"):]
+    links = [l[l.index("](") + 2:-1] for l in twin_part.splitlines() if l.startswith("![")]
+    assert links and all(l.startswith("results/tiny-rich/") for l in links)
+    assert not list((target.parent / "results" / "tiny-twin").iterdir())
+
+
 def test_summarize_refuses_missing_and_unfinished(rich, tmp_path):
     from cross.summary import summarize
     _, out, _ = rich
