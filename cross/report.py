@@ -54,7 +54,8 @@ def _fmt(v) -> str:
 
 
 def metrics_table(doc: dict) -> str:
-    keys = ["setting"] + [k for k in METRIC_KEYS] + ["init_loc_median_m", "init_ori_median_deg"]
+    keys = ["setting"] + [k for k in METRIC_KEYS] + ["init_loc_median_m", "init_ori_median_deg",
+                                                     "centre_loc_median_m"]
     head = "".join(f"<th>{k}</th>" for k in keys)
     rows = "".join("<tr>" + "".join(f"<td>{_fmt(s.get(k))}</td>" for k in keys) + "</tr>"
                    for s in doc["by_setting"])

@@ -23,7 +23,8 @@ COLUMNS = (("loc_mean_m", "loc mean m"), ("loc_median_m", "loc median m"),
            ("loc_recall.1", "R@1m"), ("loc_recall.3", "R@3m"), ("loc_recall.5", "R@5m"),
            ("ori_recall.1", "R@1°"), ("ori_recall.3", "R@3°"), ("ori_recall.5", "R@5°"),
            ("lateral_median_m", "lat med m"), ("longitudinal_median_m", "lon med m"),
-           ("fps", "fps"), ("init_loc_median_m", "init loc med m"))
+           ("fps", "fps"), ("init_loc_median_m", "init loc med m"),
+           ("centre_loc_median_m", "centre loc med m"))
 KNOB_METRICS = (("loc_median_m", "median localization error (m)"),
                 ("ori_median_deg", "median orientation error (°)"))
 
@@ -198,7 +199,9 @@ def results_markdown(doc: dict, *, level: int = 1,
     lines = [_heading(level, f"Experiment {name}"), "",
              f"{len(rows)} runs. Cells: mean ± std over seeds (n). Localization / orientation "
              "errors per SPEC section 5; recall = fraction strictly below the threshold; "
-             "`init loc med` is the median error of the initial pose.", ""]
+             "`init loc med` is the median error of the initial pose, `centre loc med` that "
+             "of always answering the satellite tile's centre (the location prior of the "
+             "tile placement; n/a for runs evaluated before it was recorded).", ""]
     if doc.get("command"):
         lines += [f"Reproduce: `{doc['command']}`"
                   + (f" (experiment file `{doc['experiment_file']}`)."

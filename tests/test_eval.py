@@ -54,6 +54,18 @@ def test_metrics_of_a_hand_made_file(tmp_path):
     assert (b["n"], b["loc_median_m"], b["ori_median_deg"], b["fps"]) == (1, 2.0, 0.0, 4.0)
     assert (b["orientation_noise_deg"], b["translation_noise_m"], b["search"]) == (0, 20,
                                                                                    "exhaustive")
+    assert "centre_loc_median_m" not in b          # records without the tile centre
+    # with it: the error of always answering the tile centre, here (0, 0): a 0, b 0, c 0, d 12.2
+    for r in rows:
+        r["sat_center"] = {"x": 0.0, "y": 0.0}
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    doc = metrics_file(read_predictions(path), "test")
+    assert doc["centre_loc_median_m"] == pytest.approx(0.0)
+    assert doc["by_setting"][1]["centre_loc_median_m"] == pytest.approx(0.0)
+    rows[1]["sat_center"] = {"x": 3.0, "y": -4.0}   # b truth (0, 0): 5 m -> median (0 + 5) / 2
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    doc = metrics_file(read_predictions(path), "test")
+    assert doc["centre_loc_median_m"] == pytest.approx(2.5)
 
 
 def test_cross_eval_writes_every_spec_key(tiny_run, tiny_dataset):
@@ -72,6 +84,13 @@ def test_cross_eval_writes_every_spec_key(tiny_run, tiny_dataset):
         [(180, "c2f"), (180, "exhaustive"), (0, "c2f")]
     preds = read_predictions(tiny_run / "predictions-test_same.jsonl")
     assert len(preds) == 6
+    # the tile centre each record carries is the sample's, so centre_loc_median_m is exact
+    from simworld.dataset.reader import read_meta
+    for r in preds:
+        meta = read_meta(tiny_dataset, r["sample_id"])
+        assert [r["sat_center"]["x"], r["sat_center"]["y"]] == pytest.approx(
+            meta["satellite"]["center"], abs=1e-4)
+    assert doc["centre_loc_median_m"] >= 0
     # the file alone reproduces the metrics
     again = metrics_file(preds, "test_same")
     assert again["loc_median_m"] == pytest.approx(doc["loc_median_m"])

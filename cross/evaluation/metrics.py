@@ -103,12 +103,20 @@ def metrics_by_setting(records: list[dict]) -> "OrderedDict[str, dict]":
 
 
 def initial_errors(records: list[dict]) -> dict[str, float]:
-    """Median localization / orientation error of the initial poses (the 'no method' baseline)."""
+    """Median localization / orientation error of the initial poses (the 'no method' baseline)
+    and, where records carry the tile centre, `centre_loc_median_m`: the error of always
+    answering the satellite tile's centre. It measures the location prior a dataset's tile
+    placement offers (KITTI's satmaps are centred on the GPS): a model may learn it instead of
+    matching, so compare loc_median_m with it, not only with the initial pose."""
     init = np.array([_pose(r["init"]) for r in records])
     true = np.array([_pose(r["true"]) for r in records])
     e = pose_errors(init, true)
-    return {"init_loc_median_m": float(np.median(e["loc_err_m"])),
-            "init_ori_median_deg": float(np.median(e["ori_err_deg"]))}
+    out = {"init_loc_median_m": float(np.median(e["loc_err_m"])),
+           "init_ori_median_deg": float(np.median(e["ori_err_deg"]))}
+    if all("sat_center" in r for r in records):
+        c = np.array([[r["sat_center"]["x"], r["sat_center"]["y"]] for r in records])
+        out["centre_loc_median_m"] = float(np.median(np.hypot(*(true[:, :2] - c).T)))
+    return out
 
 
 def metrics_file(records: list[dict], split: str, extra: dict | None = None) -> dict:

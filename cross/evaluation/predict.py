@@ -2,9 +2,10 @@
 
 Record (one JSON line of predictions-SPLIT.jsonl):
 {"sample_id", "split", "setting", "orientation_noise_deg", "translation_noise_m", "search",
- "pred": {"x", "y", "yaw_rad"}, "true": {...}, "init": {...}, "score",
- "loc_err_m", "ori_err_deg", "lateral_m", "longitudinal_m", "infer_s"}
-(metres, radians; errors per SPEC section 5; infer_s = the batch's inference seconds / B).
+ "pred": {"x", "y", "yaw_rad"}, "true": {...}, "init": {...}, "sat_center": {"x", "y"},
+ "score", "loc_err_m", "ori_err_deg", "lateral_m", "longitudinal_m", "infer_s"}
+(metres, radians, world frame; errors per SPEC section 5; sat_center = the satellite tile's
+centre; infer_s = the batch's inference seconds / B).
 """
 
 from __future__ import annotations
@@ -76,6 +77,7 @@ def predict(model, ds, cfg: TrainConfig, setting: EvalSetting, split: str,
         pred = res.pose.double().cpu().numpy()
         true = batch["pose_true"].double().cpu().numpy()
         init = batch["pose_init"].double().cpu().numpy()
+        centre = batch["sat_center"].double().cpu().numpy()
         err = pose_errors(pred, true)
         B = len(pred)
         for i in range(B):
@@ -83,7 +85,9 @@ def predict(model, ds, cfg: TrainConfig, setting: EvalSetting, split: str,
                 "sample_id": batch["sample_id"][i], "split": split, "setting": setting.name,
                 **setting.key(),
                 "pred": _pose_dict(pred[i]), "true": _pose_dict(true[i]),
-                "init": _pose_dict(init[i]), "score": float(res.score[i]),
+                "init": _pose_dict(init[i]),
+                "sat_center": {"x": float(centre[i, 0]), "y": float(centre[i, 1])},
+                "score": float(res.score[i]),
                 **{k: float(v[i]) for k, v in err.items()},
                 "infer_s": dt / B,
             })
