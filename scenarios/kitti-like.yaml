@@ -1,7 +1,8 @@
 # kitti-like: a front pinhole camera 1.65 m above the road with KITTI's field of view
 # (~81 deg horizontal; 1240x376 keeps KITTI's 1242x375 aspect at multiples of 8), frames
 # every ~1 m along drives on the road graph (turns included; `sequence` in meta.json),
-# 100 m north-up satellite tiles (512 px at KITTI's 0.195829 m/px) centred near the camera.
+# 100 m north-up satellite tiles (512 px at KITTI's 0.195829 m/px), the camera within +-20 m
+# of their centre.
 # test_same holds disjoint stretches of the same drives' towns; test_cross unseen towns.
 name: kitti-like
 seed: 0
@@ -28,7 +29,13 @@ satellite:
   size: 512
   mpp: 0.195829
   position: near_center
-  center_jitter_m: 2.0
+  # The camera lies uniformly within +-20 m (per axis) of the tile centre: what a model sees in
+  # the KITTI protocol, whose loaders (HighlyAccurate) shift the GPS-centred satmap by the
+  # +-20 m perturbation. With a tile centred on the camera (the old 2 m), always answering the
+  # tile centre is a 1.6 m median localizer and models learn that prior instead of matching
+  # (sweep-tile-offset-short in docs/results.md). The KITTI export re-centres each satmap on
+  # the GPS antenna, so up to ~20 m of its border lies outside the stored tile (black).
+  center_jitter_m: 20.0
   semi_positives: false
 transients: {probability: 0.5}
 render: {backend: mujoco}

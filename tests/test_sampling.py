@@ -87,7 +87,9 @@ def test_trajectory_frames_about_a_metre_apart():
             "cross_area": [s.towns.cross_area[0].model_copy(update={"size_m": 220.0})]}),
         "splits": s.splits.model_copy(update={"train": 120, "val": 20, "test_same": 20,
                                               "test_cross": 30}),
-        "ground": s.ground.model_copy(update={"frames_per_sequence": 80})})
+        "ground": s.ground.model_copy(update={"frames_per_sequence": 80}),
+        # towns this small leave no room for the scenario's +-20 m tile offset
+        "satellite": s.satellite.model_copy(update={"center_jitter_m": 2.0})})
     towns = build_towns(s, progress=False)
     plans = plan_scenario(s, towns)
     seqs: dict[str, list] = {}

@@ -1,0 +1,37 @@
+# sweep-tile-offset-short: how much of the kitti-like numbers is the tile-centre prior (testbed
+# knob, no paper table). kitti-like tiles are centred on the camera up to
+# scenario.satellite.center_jitter_m = 2 m away, as KITTI's satmaps are centred on the GPS, so
+# always answering the tile centre is already a ~1.6 m median "localizer" (centre loc med in
+# results.md). Peer KITTI loaders (HighlyAccurate) shift the satmap by the +-20 m perturbation
+# before the model sees it, which removes that prior. This sweep trains CROSS (full) and the
+# 2D + regression baseline (structure-short's wo-3dga, which ignores the initial pose) on tiles
+# placed 2 m (the default) and 20 m (uniform per axis) from the camera. ONE seed, c2f, with
+# supervision-short's budget: 400 training steps per run, one torch thread, the first 40
+# samples of each test split. The 2 m runs are structure-short's: `--reuse-runs
+# exp/supervision-short exp/structure-short` adopts them.
+# Estimated CPU time on 2 idle cores: ~3 min generation + 2 new runs x ~8 min = ~20 min.
+name: sweep-tile-offset-short
+datasets:
+  - name: kitti-like
+    scenario: scenarios/kitti-like.yaml
+    limit: 600
+train_config: scenarios/train/kitti-full.yaml
+variants:
+  - name: cross_jitter2
+    overrides: {model.regression: false}
+  - name: cross_jitter20
+    overrides: {model.regression: false, scenario.satellite.center_jitter_m: 20.0}
+  - name: baseline_jitter2
+    overrides: {model.alignment: 2d, model.matching: pointwise, model.regression: true}
+  - name: baseline_jitter20
+    overrides: {model.alignment: 2d, model.matching: pointwise, model.regression: true,
+                scenario.satellite.center_jitter_m: 20.0}
+overrides:
+  threads: 1
+  optim.max_steps: 400
+  eval.val_every: 200
+  eval.val_max_samples: 24
+seeds: [0]
+splits: [test_same, test_cross]
+max_eval_samples: 40
+search: c2f
