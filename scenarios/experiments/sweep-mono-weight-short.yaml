@@ -3,10 +3,11 @@
 # loss.reduction mean, the paper's lambda = 0.1 leaves the mono loss negligible next to the
 # ranking loss). kitti-like, CROSS full supervision, lambda 0 / 0.1 / 1 / 10, ONE seed, c2f, with
 # supervision-short's budget: 400 training steps per run, one torch thread, the first 40
-# samples of each test split and of the depth analysis. lambda 0 and 0.1 are structure-short's
-# wo-mono and full seed-0 runs: `--reuse-runs exp/structure-short` adopts them.
+# samples of each test split and of the depth analysis. With kitti-like's +-20 m tile offset,
+# lambda 0.1 trains as sweep-tile-offset-short's cross_jitter20 run (same dataset content), so
+# `--reuse-runs exp/sweep-tile-offset-short` adopts it.
 # Plots: plots/loc_median_m-vs-mono_weight.png, plots/ori_median_deg-vs-mono_weight.png.
-# Estimated CPU time on 2 idle cores: 2 new runs x ~8 min = ~20 min.
+# Estimated CPU time on 2 idle cores: ~3 min generation + 3 new runs x ~8 min = ~30 min.
 name: sweep-mono-weight-short
 datasets:
   - name: kitti-like
