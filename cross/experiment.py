@@ -40,9 +40,9 @@ its latest.pt) and evaluated on every split; then each analysis runs on each ana
 unless RUN/analysis/<name>-<split>.json is there (same max_samples and checkpoint). With
 `--reuse-runs OTHER_DIR...`, a run that would train exactly as a finished run there (same
 training config and dataset, cross/reuse.py) adopts that run's checkpoints instead of
-training; it is then evaluated and analysed here. Wall
-times (train_s summed over resumed sessions, eval_s, analysis_s) go to RUN/timing.json and done.json. Outputs: DIR/results.json (one row per run + the plan),
-DIR/results.md (cross/results.py) and DIR/plots/*.png.
+training; it is then evaluated and analysed here. Wall times (train_s summed over resumed
+sessions, eval_s, analysis_s) go to RUN/timing.json and done.json. Outputs: DIR/results.json
+(one row per run + the plan), DIR/results.md (cross/results.py) and DIR/plots/*.png.
 """
 
 from __future__ import annotations

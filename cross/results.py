@@ -229,8 +229,9 @@ def results_markdown(doc: dict, *, level: int = 1,
                      for r in rows if r.get("reused_from")})
     if donors:   # adopted runs trained elsewhere (cross/reuse.py): no train time here
         n = sum(bool(r.get("reused_from")) for r in rows)
-        meta.append(f"{n} run{'s' if n != 1 else ''} adopted, not retrained, from identical runs of "
-                    f"{', '.join(f'`{d}`' for d in donors)} (their train time is counted there)")
+        meta.append(f"{n} run{'s' if n != 1 else ''} adopted, not retrained, from identical "
+                    f"runs of {', '.join(f'`{d}`' for d in donors)} (their train time is "
+                    "counted there)")
     if meta:
         text = "; ".join(meta)
         lines += [text[0].upper() + text[1:] + ".", ""]
