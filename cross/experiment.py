@@ -450,8 +450,8 @@ def describe_plan(plan: ExperimentPlan, finished: list = ()) -> str:
     exp = plan.exp
     fps = {id(d): json.loads((d.root / "dataset.json").read_text()).get("fingerprint")
            for d in plan.datasets if (d.root / "dataset.json").is_file()}
-    donors = {id(r): None if r.done else find_same_training(r.config, fps.get(id(r.dataset)),
-                                                            list(finished))
+    donors = {id(r): None if r.done or (r.run_dir / "latest.pt").is_file()   # as _execute
+              else find_same_training(r.config, fps.get(id(r.dataset)), list(finished))
               for r in plan.runs}
     done = sum(r.done for r in plan.runs)
     todo = [r for r in plan.runs if not r.done and donors[id(r)] is None]
@@ -555,9 +555,10 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
         donor = (None if (r.run_dir / "latest.pt").is_file()
                  else find_same_training(r.config, fp, finished))
         t0 = time.perf_counter()
-        if donor is not None:
-            adopt_run(donor, r.config, r.run_dir, root)
+        if donor is not None:   # recorded first: a crash after the copy keeps the record
             timing["reused_from"] = str(donor.run_dir)
+            _atomic_json(timing_path, timing)
+            adopt_run(donor, r.config, r.run_dir, root)
         else:
             train(r.config, root, r.run_dir, resume=(r.run_dir / "latest.pt").is_file(),
                   progress=progress)

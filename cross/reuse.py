@@ -6,14 +6,16 @@ training it again, its checkpoints and logs are copied into the new run folder, 
 config written into them (its cache folder and test evaluation settings), and the run is
 then evaluated and analysed there like any other. "Equal" is `same_training` (the config
 without where caches live and which test settings it is evaluated under) plus the same
-optim.max_steps, and the donor must be finished (done.json) on a dataset with the same
-fingerprint. The adopted run's run.json names its donor (`reused_from`).
+optim.max_steps, and the donor must be finished (done.json, and its latest.pt at the step its
+schedule ends) on a dataset with the same fingerprint. The adopted run's run.json names its
+donor (`reused_from`). A donor folder whose config no longer validates is skipped (warned).
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +32,7 @@ class FinishedRun:
     run_dir: Path
     config: TrainConfig
     dataset_fingerprint: str | None
+    schedule_steps: int | None
 
 
 def index_finished_runs(experiment_dirs: list[str | Path]) -> list[FinishedRun]:
@@ -43,19 +46,28 @@ def index_finished_runs(experiment_dirs: list[str | Path]) -> list[FinishedRun]:
             if not ((run / "done.json").is_file() and (run / ckpt.LATEST).is_file()
                     and (run / "run.json").is_file()):
                 continue
-            fp = json.loads((run / "run.json").read_text()).get("dataset_fingerprint")
-            runs.append(FinishedRun(run, config_from_json(cfg_path.read_text(), str(cfg_path)),
-                                    fp))
+            info = json.loads((run / "run.json").read_text())
+            try:
+                cfg = config_from_json(cfg_path.read_text(), str(cfg_path))
+            except ConfigError as e:   # written by an older version: not comparable
+                print(f"--reuse-runs: skipping {run} ({e})", file=sys.stderr)
+                continue
+            runs.append(FinishedRun(run.resolve(), cfg, info.get("dataset_fingerprint"),
+                                    info.get("schedule_steps")))
     return runs
 
 
 def find_same_training(cfg: TrainConfig, fingerprint: str | None,
                        runs: list[FinishedRun]) -> FinishedRun | None:
-    """The first finished run trained exactly as `cfg` would be, on that dataset."""
+    """The first finished run trained exactly as `cfg` would be, on that dataset: the same
+    training config, and its latest.pt at the end of the same schedule (a run resumed under a
+    longer or shorter max_steps is not what a fresh run would give)."""
     for r in runs:
         if (fingerprint is not None and r.dataset_fingerprint == fingerprint
-                and r.config.optim.max_steps == cfg.optim.max_steps
-                and same_training(r.config, cfg)):
+                and cfg.optim.max_steps is not None
+                and r.config.optim.max_steps == cfg.optim.max_steps == r.schedule_steps
+                and same_training(r.config, cfg)
+                and int(ckpt.load(r.run_dir / ckpt.LATEST)["step"]) == r.schedule_steps):
             return r
     return None
 

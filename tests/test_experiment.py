@@ -383,11 +383,23 @@ def test_reuse_runs_adopts_identical_training_and_evaluates_it_anew(rich, tmp_pa
             "eval.settings": [dict(setting, translation_noise_m=5)],
             "eval.val_setting": setting}))
     path, out = _write(tmp_path, doc2), tmp_path / "out"
+    finished = index_finished_runs([src_out])
+    plan = plan_experiment(path, out, src_out / "datasets")
+    assert "2 runs = 2 settings x 1 seeds x 1 datasets; 0 done, 1 to reuse, 1 to train" in \
+        describe_plan(plan, finished)
+    # refused: another schedule length, another dataset
+    cfg, fp = plan.runs[0].config, rows_fp(src_out)
+    from cross.reuse import find_same_training
+    assert find_same_training(cfg, fp, finished).run_dir == src_mono.resolve()
+    longer = cfg.model_copy(update={"optim": cfg.optim.model_copy(update={"max_steps": 4})})
+    assert find_same_training(longer, fp, finished) is None
+    assert find_same_training(cfg, "another-fingerprint", finished) is None
     run_experiment(path, out, progress=False, datasets_dir=src_out / "datasets",
                    reuse_runs=[src_out])
     rows = {r["variant"]: r for r in json.loads((out / "results.json").read_text())["rows"]}
     reused, trained = out / rows["mono"]["run_rel"], out / rows["mono2"]["run_rel"]
-    assert rows["mono"]["reused_from"] == str(src_mono) and rows["mono2"]["reused_from"] is None
+    assert rows["mono"]["reused_from"] == str(src_mono.resolve())
+    assert rows["mono2"]["reused_from"] is None
     assert rows["mono"]["time"]["train_s"] == 0 and rows["mono2"]["time"]["train_s"] > 0
     assert (reused / "train_log.jsonl").read_bytes() == (src_mono / "train_log.jsonl").read_bytes()
     a, b = torch.load(reused / "best.pt"), torch.load(src_mono / "best.pt")
@@ -415,6 +427,10 @@ def test_reuse_runs_adopts_identical_training_and_evaluates_it_anew(rich, tmp_pa
         index_finished_runs([tmp_path / "nope"])
 
 
+def rows_fp(out):
+    return json.loads((out / "results.json").read_text())["rows"][0]["dataset_fingerprint"]
+
+
 def test_same_training_ignores_cache_and_test_settings_not_validation():
     from cross.train.config import TrainConfig, same_training
     from cross.train.config import EvalSetting
@@ -431,6 +447,12 @@ def test_same_training_ignores_cache_and_test_settings_not_validation():
         orientation_noise_deg=0, search="c2f")]})
     assert not same_training(base, base.model_copy(update={"eval": other_first}))
     assert not same_training(base, base.model_copy(update={"seed": 1}))
+    for section, key, value in (("eval", "val_every", 7), ("eval", "noise_seed", 3),
+                                ("optim", "lr", 0.5)):
+        changed = getattr(base, section).model_copy(update={key: value})
+        assert not same_training(base, base.model_copy(update={section: changed})), key
+    longer = base.optim.model_copy(update={"max_steps": 99})   # resume extends a run
+    assert same_training(base, base.model_copy(update={"optim": longer}))
 
 
 def test_summarize_builds_one_document(rich, tmp_path):

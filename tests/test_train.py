@@ -62,6 +62,15 @@ def test_resume_continues_the_same_run(tiny_dataset, tiny_train_config, tmp_path
     wb = ckpt.load(tmp_path / "b" / "latest.pt")["model"]
     for k in wa:
         torch.testing.assert_close(wa[k], wb[k], rtol=1e-5, atol=1e-6)
+    # resuming the finished run under another cache folder and test settings (the same
+    # training) trains nothing and writes the new config into both checkpoints
+    moved = cfg.model_copy(update={
+        "data": cfg.data.model_copy(update={"cache_dir": str(tmp_path / "cache2")}),
+        "eval": cfg.eval.model_copy(update={"settings": cfg.eval.settings[:1] * 2})})
+    train(moved, tiny_dataset, tmp_path / "b", resume=True, progress=False)
+    assert [r["step"] for r in _log(tmp_path / "b")] == list(range(1, 9))
+    for name in ("best.pt", "latest.pt"):
+        assert ckpt.load(tmp_path / "b" / name)["config"] == moved.to_json()
 
 
 def test_nonfinite_loss_stops_and_keeps_the_last_checkpoint(tiny_dataset, tiny_train_config,

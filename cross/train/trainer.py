@@ -186,6 +186,14 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             raise ConfigError(f"{data_root}: not the dataset this run was trained on "
                               f"(fingerprint differs).")
     run_dir.mkdir(parents=True, exist_ok=True)
+    if state is not None and info.main and state["config"] != cfg.to_json():
+        # the same training under another cache folder or test settings: the checkpoints
+        # carry the config they are now used with (evaluation and analyses read it)
+        for name in (ckpt.BEST, ckpt.LATEST):
+            if (run_dir / name).is_file():
+                obj = ckpt.load(run_dir / name)
+                obj["config"] = cfg.to_json()
+                ckpt.save_atomic(obj, run_dir / name)
     try:  # the first process builds the cache, the others then read it
         if info.main:
             ds = train_dataset(cfg, data_root, run_dir)
