@@ -71,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description=SUBCOMMANDS["summarize"])
     m.add_argument("experiments", nargs="+", metavar="EXP_DIR", help="finished experiment folders")
     m.add_argument("--out", required=True, help="markdown file (figures go to a folder beside it)")
+    m.add_argument("--note", action="append", default=[], metavar="TEXT",
+                   help="a caveat printed under the header (repeatable)")
     r = sub.add_parser("report", help=SUBCOMMANDS["report"], description=SUBCOMMANDS["report"])
     r.add_argument("target", help="run folder or experiment folder")
     r.add_argument("--out", required=True, help="FILE.html (self-contained)")
@@ -123,7 +125,7 @@ def _run(args) -> int:
         return _analyze(args)
     if args.command == "summarize":
         from .summary import summarize
-        path = summarize(args.experiments, args.out)
+        path = summarize(args.experiments, args.out, notes=args.note)
         print(f"wrote {path}")
         return 0
     if args.command == "report":

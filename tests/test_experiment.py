@@ -459,9 +459,10 @@ def test_summarize_builds_one_document(rich, tmp_path):
     from cross.summary import summarize
     _, out, doc = rich
     target = tmp_path / "docs" / "results.md"
-    summarize([out], target)
+    summarize([out], target, notes=["tiles moved since"])
     text = target.read_text()
     assert text.startswith("# Results of the experiments")
+    assert "> Note: tiles moved since" in text and '--note "tiles moved since"' in text
     assert "cross summarize" in text and "## Experiment tiny-rich" in text
     assert "### Settings" in text and "### Datasets" in text and "±" in text
     links = [l[l.index("](") + 2:-1] for l in text.splitlines() if l.startswith("![")]
