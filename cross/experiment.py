@@ -446,12 +446,10 @@ def _schedule(cfg) -> str:
 def describe_plan(plan: ExperimentPlan, finished: list = ()) -> str:
     """The run list of `cross experiment --dry-run` (which runs exist, which are done, which
     would be adopted from `finished`, see cross/reuse.py)."""
-    from .reuse import find_same_training
     exp = plan.exp
     fps = {id(d): json.loads((d.root / "dataset.json").read_text()).get("fingerprint")
            for d in plan.datasets if (d.root / "dataset.json").is_file()}
-    donors = {id(r): None if r.done or (r.run_dir / "latest.pt").is_file()   # as _execute
-              else find_same_training(r.config, fps.get(id(r.dataset)), list(finished))
+    donors = {id(r): None if r.done else _donor(r, fps.get(id(r.dataset)), finished)
               for r in plan.runs}
     done = sum(r.done for r in plan.runs)
     todo = [r for r in plan.runs if not r.done and donors[id(r)] is None]
@@ -501,10 +499,14 @@ def _rel(p: Path, base: Path) -> str:
         return str(p)
 
 
+def _settings_record(cfg) -> list[dict]:
+    return [s.model_dump(mode="json") for s in cfg.eval.settings]
+
+
 def _eval_spec(exp: ExperimentConfig, cfg) -> dict:
     """What a finished run's metrics depend on beyond its training (re-evaluated on change)."""
     return {"search": exp.search, "max_eval_samples": exp.max_eval_samples,
-            "settings": [s.model_dump(mode="json") for s in cfg.eval.settings]}
+            "settings": _settings_record(cfg)}
 
 
 def _recorded_eval(state: dict, run_dir: Path) -> dict | None:
@@ -514,8 +516,16 @@ def _recorded_eval(state: dict, run_dir: Path) -> dict | None:
     if rec is not None and "settings" not in rec and (run_dir / "config.json").is_file():
         from .train.config import config_from_json
         cfg = config_from_json((run_dir / "config.json").read_text(), str(run_dir))
-        rec = dict(rec, settings=[s.model_dump(mode="json") for s in cfg.eval.settings])
+        rec = dict(rec, settings=_settings_record(cfg))
     return rec
+
+
+def _donor(r: RunPlan, fp: str | None, finished: list):
+    """The finished run `r` would adopt (cross/reuse.py); none once `r` has trained itself."""
+    from .reuse import find_same_training
+    if (r.run_dir / "latest.pt").is_file():
+        return None
+    return find_same_training(r.config, fp, list(finished))
 
 
 def _check_finished(r: RunPlan, root: Path, fp: str | None, state: dict) -> None:
@@ -538,7 +548,7 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
     analyses (unless saved) of one run; its results row."""
     from .analysis.registry import analyze
     from .evaluation.runner import evaluate_run
-    from .reuse import adopt_run, find_same_training
+    from .reuse import adopt_run
     from .train.trainer import train
     exp = plan.exp
     done, timing_path = r.run_dir / "done.json", r.run_dir / "timing.json"
@@ -552,8 +562,7 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
                             progress=progress)
 
     if not done.is_file():
-        donor = (None if (r.run_dir / "latest.pt").is_file()
-                 else find_same_training(r.config, fp, finished))
+        donor = _donor(r, fp, finished)
         t0 = time.perf_counter()
         if donor is not None:   # recorded first: a crash after the copy keeps the record
             timing["reused_from"] = str(donor.run_dir)

@@ -75,21 +75,17 @@ def find_same_training(cfg: TrainConfig, fingerprint: str | None,
 def adopt_run(donor: FinishedRun, cfg: TrainConfig, run_dir: Path, data_root: Path) -> None:
     """Copy `donor`'s training into `run_dir` as if `cfg` had trained it there. latest.pt is
     written last, so an interrupted copy is simply redone (the run has no latest.pt yet)."""
+    src, text = donor.run_dir, cfg.to_json()
     run_dir.mkdir(parents=True, exist_ok=True)
-    for name in (ckpt.BEST, ckpt.LATEST):
-        src = donor.run_dir / name
-        if src.is_file():
-            state = ckpt.load(src)
-            state["config"] = cfg.to_json()
-            if name == ckpt.LATEST:
-                for log in LOGS:
-                    if (donor.run_dir / log).is_file():
-                        shutil.copy2(donor.run_dir / log, run_dir / log)
-                if (donor.run_dir / "tb").is_dir():
-                    shutil.copytree(donor.run_dir / "tb", run_dir / "tb", dirs_exist_ok=True)
-                (run_dir / "config.json").write_text(cfg.to_json())
-                run = json.loads((donor.run_dir / "run.json").read_text())
-                run.update(data=str(data_root.resolve()),
-                           reused_from=str(donor.run_dir.resolve()))
-                (run_dir / "run.json").write_text(json.dumps(run, indent=2))
-            ckpt.save_atomic(state, run_dir / name)
+    if (src / ckpt.BEST).is_file():
+        ckpt.save_with_config(src / ckpt.BEST, run_dir / ckpt.BEST, text)
+    for log in LOGS:
+        if (src / log).is_file():
+            shutil.copy2(src / log, run_dir / log)
+    if (src / "tb").is_dir():
+        shutil.copytree(src / "tb", run_dir / "tb", dirs_exist_ok=True)
+    (run_dir / "config.json").write_text(text)
+    run = json.loads((src / "run.json").read_text())
+    run.update(data=str(data_root.resolve()), reused_from=str(src.resolve()))
+    (run_dir / "run.json").write_text(json.dumps(run, indent=2))
+    ckpt.save_with_config(src / ckpt.LATEST, run_dir / ckpt.LATEST, text)

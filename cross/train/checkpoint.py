@@ -31,6 +31,14 @@ def load(path: Path, map_location="cpu") -> dict:
     return torch.load(path, map_location=map_location, weights_only=True)
 
 
+def save_with_config(src: Path, dst: Path, config: str) -> None:
+    """Checkpoint `src` saved (atomically) to `dst` with its 'config' replaced by `config`: the
+    same weights and step, now labelled with the config they are used under."""
+    state = load(src)
+    state["config"] = config
+    save_atomic(state, dst)
+
+
 def lr_at(step: int, base_lr: float, warmup: int, total: int, min_ratio: float = 0.0) -> float:
     """Learning rate of optimizer step `step` (0-based): linear warm-up, then cosine decay."""
     if warmup > 0 and step < warmup:

@@ -191,9 +191,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
         # carry the config they are now used with (evaluation and analyses read it)
         for name in (ckpt.BEST, ckpt.LATEST):
             if (run_dir / name).is_file():
-                obj = ckpt.load(run_dir / name)
-                obj["config"] = cfg.to_json()
-                ckpt.save_atomic(obj, run_dir / name)
+                ckpt.save_with_config(run_dir / name, run_dir / name, cfg.to_json())
     try:  # the first process builds the cache, the others then read it
         if info.main:
             ds = train_dataset(cfg, data_root, run_dir)
