@@ -351,10 +351,20 @@ _CHILD = textwrap.dedent("""
 """)
 
 _CHILD_SAMPLE = textwrap.dedent("""
-    import sys
-    from simworld.dataset.writer import DatasetWriter
+    import os, signal, sys
+    from simworld.dataset import writer
     from simworld.dataset.synthetic import make_sample
-    w = DatasetWriter(sys.argv[1])
+    # SIGKILL itself just before its n-th file write: a kill that lands mid-sample by
+    # construction, not by a timing that a fast or slow machine can miss
+    die_at, writes, real_write = int(sys.argv[2]), 0, writer.atomic_write_bytes
+    def write_or_die(*args, **kwargs):
+        global writes
+        writes += 1
+        if writes == die_at:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real_write(*args, **kwargs)
+    writer.atomic_write_bytes = write_or_die
+    w = writer.DatasetWriter(sys.argv[1])
     # two versions of one sample, so every rewrite really replaces files
     a = make_sample("big", width=512, height=256, sat_size=256, seed=0)
     b = make_sample("big", width=512, height=256, sat_size=256, seed=1)
@@ -365,13 +375,14 @@ _CHILD_SAMPLE = textwrap.dedent("""
 """)
 
 
-def _run_and_kill(code: str, args: list[str], delay: float) -> None:
+def _run_and_kill(code: str, args: list[str], delay: float | None) -> None:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     p = subprocess.Popen([sys.executable, "-c", code, *args], stdout=subprocess.PIPE, env=env)
     assert p.stdout.readline().strip() == b"ready"
-    time.sleep(delay)
-    p.send_signal(signal.SIGKILL)
-    p.wait()
+    if delay is not None:  # None: the child kills itself
+        time.sleep(delay)
+        p.send_signal(signal.SIGKILL)
+    assert p.wait(timeout=60) == -signal.SIGKILL
 
 
 def test_sigkill_never_leaves_a_partial_file(tmp_path):
@@ -392,10 +403,10 @@ def test_sigkill_mid_sample_is_detected_and_redone(tmp_path):
     s = make_sample("big", width=512, height=256, sat_size=256, seed=0)
     versions = [encode_sample(s), encode_sample(make_sample("big", width=512, height=256,
                                                             sat_size=256, seed=1))]
-    rng = np.random.default_rng(2)
-    seen_incomplete = False
-    for _ in range(4):
-        _run_and_kill(_CHILD_SAMPLE, [str(root)], float(rng.uniform(0.6, 1.2)))
+    # the child rewrites b over a complete a: writes 1-8 are its data files, 9 its meta.json;
+    # from 10 on it is rewriting a (whose meta.json it removed first)
+    for die_at in (1, 5, 9, 10, 13):
+        _run_and_kill(_CHILD_SAMPLE, [str(root), str(die_at)], None)
         d = root / "samples/big"
         for f in os.listdir(d):  # every final-named file is complete, whatever the moment
             if not is_temp_name(f):
@@ -403,11 +414,9 @@ def test_sigkill_mid_sample_is_detected_and_redone(tmp_path):
         w = DatasetWriter(root)
         complete = w.is_complete("big")
         assert complete == (d / "meta.json").exists()
-        seen_incomplete |= not complete
-        if not complete:
-            w.write_sample(s)
-            assert w.is_complete("big")
-    assert seen_incomplete  # the kills did land mid-sample
+        assert not complete, die_at  # every kill landed mid-sample, and it is detected
+        w.write_sample(s)
+        assert w.is_complete("big")
     write_towns(DatasetWriter(root), [{"town_id": "town0"}])
     doc = DatasetWriter(root).finalize(SCENARIO, {"train": ["big"]}, "0.1.0")
     assert verify(root) == [] and doc["fingerprint"] == sha256sum_fingerprint(root)
