@@ -52,10 +52,12 @@ def mean_std(values) -> tuple[float, float, int]:
     return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0, len(v)
 
 
-def exceeds(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float, bool]:
-    """(difference b - a of the means, spread = sum of the stds, whether |difference| > spread)."""
+def exceeds(a: tuple[float, float, int], b: tuple[float, float, int]
+            ) -> tuple[float, float, bool | None]:
+    """(difference b - a of the means, spread = sum of the stds, whether |difference| > spread)
+    for two (mean, std, n); the verdict is None when either has one seed (no spread)."""
     d, spread = b[0] - a[0], a[1] + b[1]
-    return d, spread, bool(abs(d) > spread)
+    return d, spread, bool(abs(d) > spread) if min(a[2], b[2]) > 1 else None
 
 
 def _decimals(x: float) -> int:
@@ -66,6 +68,14 @@ def _fmt(x: float, decimals: int | None = None) -> str:
     if x is None or not np.isfinite(x):
         return "n/a"
     return f"{x:.{_decimals(x) if decimals is None else decimals}f}"
+
+
+def _cell(mu: float, sd: float, n: int, decimals: int | None = None) -> str:
+    """'mean ± std (n)'; one seed has no std, no value is n/a."""
+    if n == 0:
+        return "n/a"
+    dec = _decimals(mu) if decimals is None else decimals   # the std with the mean's decimals
+    return f"{_fmt(mu, dec)} ({n})" if n == 1 else f"{_fmt(mu, dec)} ± {_fmt(sd, dec)} ({n})"
 
 
 def grouped(rows: list[dict]):
@@ -108,9 +118,8 @@ def _metric_tables(rows: list[dict], level: int) -> list[str]:
         for label, ms in by_label.items():
             cells = []
             for key, _ in COLUMNS:
-                mu, sd, n = mean_std(_get(m, key) for m in ms)
-                cells.append(f"{mu:.2f} ± {sd:.2f} ({n})")
-                stats[(label, key)] = (mu, sd)
+                stats[(label, key)] = mean_std(_get(m, key) for m in ms)
+                cells.append(_cell(*stats[(label, key)], decimals=2))
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
         labels = list(by_label)
         if len(labels) > 1:
@@ -118,9 +127,12 @@ def _metric_tables(rows: list[dict], level: int) -> list[str]:
                       "spread (sum of the two stds):", ""]
             for i, a in enumerate(labels):
                 for b in labels[i + 1:]:
-                    d, spread, big = exceeds(stats[(a, "loc_median_m")],
-                                             stats[(b, "loc_median_m")])
-                    verdict = "exceeds the spread" if big else "within the spread"
+                    sa, sb = stats[(a, "loc_median_m")], stats[(b, "loc_median_m")]
+                    if min(sa[2], sb[2]) == 0:
+                        continue
+                    d, spread, big = exceeds(sa, sb)
+                    verdict = {True: "exceeds the spread", False: "within the spread",
+                               None: "one seed, no spread to judge by"}[big]
                     lines.append(f"- {b} − {a}: {d:+.2f} m (spread {spread:.2f} m): {verdict}")
         lines.append("")
     return lines
@@ -148,10 +160,8 @@ def _analysis_tables(rows: list[dict], level: int) -> list[str]:
             for arow, cell in by_row.items():
                 cells = []
                 for k in metrics:
-                    mu, sd, n = mean_std(cell.get(k, []))
-                    stats[(label, arow, k)] = (mu, sd)
-                    dec = _decimals(mu)     # the std with the mean's decimals
-                    cells.append(f"{_fmt(mu, dec)} ± {_fmt(sd, dec)} ({n})" if n else "n/a")
+                    stats[(label, arow, k)] = mean_std(cell.get(k, []))
+                    cells.append(_cell(*stats[(label, arow, k)]))
                 lines.append(f"| {label} | {arow} | " + " | ".join(cells) + " |")
         pairs = []
         labels = list(by_label)
@@ -167,7 +177,7 @@ def _analysis_tables(rows: list[dict], level: int) -> list[str]:
                 pairs.append((label, f"{arow} − {rs[0]}", (label, rs[0]), (label, arow)))
         if pairs:
             lines += ["", "Differences of means (bold: exceeds the spread, the sum of the two "
-                      "stds):", "", "| setting | row | " + " | ".join(metrics) + " |",
+                      "stds; never bold where a side has one seed):", "", "| setting | row | " + " | ".join(metrics) + " |",
                       "|---" * (len(metrics) + 2) + "|"]
             for what, arow, ka, kb in pairs:
                 cells = []

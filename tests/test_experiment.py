@@ -533,6 +533,20 @@ def test_analysis_table_flags_differences_beyond_the_spread():
     assert "| A | untrained − trained | **−1.100** |" in md
 
 
+def test_one_seed_cells_have_no_std_and_no_verdict():
+    from cross.results import results_markdown
+    def row(label, seed, v):
+        s = {"setting": "s", "loc_median_m": v}
+        return {"name": f"{label}{seed}", "dataset": "d", "settings": {}, "label": label,
+                "seed": seed, "metrics": {"te": {"by_setting": [s]}},
+                "analyses": {"a": {"sp": {"rows": {"r": {"m": v}}, "notes": "", "figures": []}}}}
+    md = results_markdown({"experiment": "e", "rows": [row("A", 0, 1.0), row("B", 0, 5.0)]})
+    assert "| A | n/a | 1.00 (1) |" in md and "| B | r | 5.000 (1) |" in md   # no "± 0.00"
+    assert "- B − A: +4.00 m (spread 0.00 m): one seed, no spread to judge by" in md
+    assert "| B − A | r | +4.000 |" in md                  # not bold: nothing to judge by
+    assert "centre loc med m" in md and "| n/a |" in md    # a metric no run recorded
+
+
 def test_analyze_cli(tiny_run, tiny_dataset, tmp_path, capsys):
     from cross.cli import main
     assert main(["analyze", str(tiny_run), "--data", str(tiny_dataset), "--split", "test_same",
