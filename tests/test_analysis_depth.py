@@ -80,3 +80,34 @@ def test_model_row_matches_a_recomputation_from_the_features(tiny_run, tiny_data
     out = D.run(tiny_run, tiny_dataset, "test_same", out_dir=tmp_path)
     want.pop("n")
     assert out["rows"]["model"] == pytest.approx(want)
+
+
+def test_saved_analysis_is_reused_only_while_its_inputs_hold(tiny_run, tiny_dataset, tmp_path,
+                                                             monkeypatch):
+    import shutil
+    from cross.analysis import registry
+    from cross.train import checkpoint as ckpt
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    calls, real_load = [], registry.load
+    monkeypatch.setattr(registry, "load", lambda name: calls.append(name) or real_load(name))
+
+    def analyze():
+        return registry.analyze("depth", run, tiny_dataset, "test_same", tmp_path / "an",
+                                max_samples=1, skip_existing=True)
+    first = analyze()
+    assert first["dataset_fingerprint"] == json.loads(
+        (tiny_dataset / "dataset.json").read_text())["fingerprint"]
+    assert analyze() == first and len(calls) == 1             # same inputs: reused
+    # the same weights relabelled with another evaluation setting (as an adopted run is)
+    for name in (ckpt.BEST, ckpt.LATEST):
+        cfg = json.loads(ckpt.load(run / name)["config"])
+        cfg["eval"]["settings"][0]["orientation_noise_deg"] = 10.0
+        ckpt.save_with_config(run / name, run / name, json.dumps(cfg))
+    redone = analyze()
+    assert len(calls) == 2 and redone["eval"]["settings"][0]["orientation_noise_deg"] == 10.0
+    # a document saved before these inputs were recorded still counts as matching them
+    path = registry.doc_path(tmp_path / "an", "depth", "test_same")
+    legacy = {k: v for k, v in redone.items() if k not in ("eval", "dataset_fingerprint")}
+    path.write_text(json.dumps(legacy))
+    assert analyze() == legacy and len(calls) == 2

@@ -6,9 +6,10 @@ Every module `cross/analysis/<name>.py` exposes (the shared interface)
 
 returning {"rows": {row: {metric: float}}, "figures": [file names in out_dir], "notes": str}.
 `analyze` runs one and saves OUT/<name>-<split>.json (the returned document plus "analysis",
-"split", "max_samples", "checkpoint_step" and "time_s") with its figures in
-OUT/<name>-<split>/; with `skip_existing` a saved document of the same max_samples and
-checkpoint step is reused instead (experiments resume this way).
+"split", "max_samples", "checkpoint_step", "eval" (the checkpoint's evaluation settings),
+"dataset_fingerprint" and "time_s") with its figures in OUT/<name>-<split>/; with
+`skip_existing` a saved document of the same inputs is reused instead (experiments resume this
+way; a changed checkpoint, evaluation setting or dataset redoes it).
 """
 
 from __future__ import annotations
@@ -84,13 +85,25 @@ def check_result(doc, name: str) -> dict:
     return {"rows": rows, "figures": figures, "notes": str(doc.get("notes", ""))}
 
 
-def _checkpoint_step(run_dir: Path) -> int | None:
+def _inputs(run_dir: Path, data_root: Path) -> dict:
+    """What an analysis document depends on besides its name, split and max_samples: the
+    checkpoint (its step and evaluation settings, which pick the searched poses) and the
+    dataset. A saved document is reused only if they all still hold."""
+    from simworld.dataset.reader import read_dataset_json
     from ..train import checkpoint as ckpt
+    from ..train.config import config_from_json
+    out: dict = {"checkpoint_step": None, "eval": None,
+                 "dataset_fingerprint": read_dataset_json(data_root).get("fingerprint")}
     for name in (ckpt.BEST, ckpt.LATEST):
         p = Path(run_dir) / name
         if p.is_file():
-            return int(ckpt.load(p)["step"])
-    return None
+            state = ckpt.load(p)
+            cfg = config_from_json(state["config"], str(p))
+            out["checkpoint_step"] = int(state["step"])
+            out["eval"] = cfg.eval.model_dump(mode="json",
+                                              include={"settings", "search", "noise_seed"})
+            break
+    return out
 
 
 def analyze(name: str, run_dir: str | Path, data_root: str | Path, split: str,
@@ -99,18 +112,19 @@ def analyze(name: str, run_dir: str | Path, data_root: str | Path, split: str,
     """Run analysis `name` on one run and split; returns (and saves) its document."""
     run_dir, out_dir = Path(run_dir), Path(out_dir)
     path = doc_path(out_dir, name, split)
+    inputs = _inputs(run_dir, Path(data_root))
     if skip_existing and path.is_file():
         old = json.loads(path.read_text())
+        # documents saved before a key was recorded are taken to match on it
         if old.get("max_samples") == max_samples and \
-                old.get("checkpoint_step") == _checkpoint_step(run_dir):
+                all(old.get(k, v) == v for k, v in inputs.items()):
             return old
     fn = load(name)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     res = check_result(fn(run_dir, Path(data_root), split, out_dir=figure_dir(out_dir, name, split),
                           max_samples=max_samples, progress=progress), name)
-    doc = {"analysis": name, "split": split, "max_samples": max_samples,
-           "checkpoint_step": _checkpoint_step(run_dir), **res,
+    doc = {"analysis": name, "split": split, "max_samples": max_samples, **inputs, **res,
            "time_s": time.perf_counter() - t0}
     tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
     tmp.write_text(json.dumps(doc, indent=2))
