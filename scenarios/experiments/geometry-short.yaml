@@ -2,8 +2,7 @@
 # wo-hr) on the same kitti-like dataset and 3 seeds, c2f, with supervision-short's budget: 400
 # training steps per run (not 1000), one torch thread, the first 40 samples of each test split
 # (and of each analysis). The cross runs have supervision-short's kitti full training, so
-# `--reuse-runs exp/supervision-short` adopts them. The results in docs/results.md were made
-# with kitti-like's old 2 m tile offset (see sweep-tile-offset-short).
+# `--reuse-runs exp/supervision-short` adopts them.
 # Estimated CPU time on 2 idle cores: 3 new runs x ~8 min + analyses = ~30 min.
 name: geometry-short
 datasets:

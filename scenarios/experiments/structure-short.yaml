@@ -3,9 +3,7 @@
 # supervision-short's budget: 400 training steps per run (not 1000), one torch thread, c2f
 # search only and the first 40 samples of each test split (and of the depth analysis). The full
 # and weak_2dof runs have supervision-short's exact training configs, so
-# `--reuse-runs exp/supervision-short` copies them instead of training them again. The results
-# in docs/results.md were made before kitti-like moved its tiles +-20 m off the camera (2 m
-# then): their localization errors mostly measure the tile-centre prior.
+# `--reuse-runs exp/supervision-short` copies them instead of training them again.
 # Estimated CPU time on 2 idle cores: 6 new runs x ~7 min = ~45 min.
 name: structure-short
 datasets:
