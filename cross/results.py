@@ -177,7 +177,8 @@ def _analysis_tables(rows: list[dict], level: int) -> list[str]:
                 pairs.append((label, f"{arow} − {rs[0]}", (label, rs[0]), (label, arow)))
         if pairs:
             lines += ["", "Differences of means (bold: exceeds the spread, the sum of the two "
-                      "stds; never bold where a side has one seed):", "", "| setting | row | " + " | ".join(metrics) + " |",
+                      "stds; never bold where a side has one seed):", "",
+                      "| setting | row | " + " | ".join(metrics) + " |",
                       "|---" * (len(metrics) + 2) + "|"]
             for what, arow, ka, kb in pairs:
                 cells = []

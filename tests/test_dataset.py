@@ -403,8 +403,8 @@ def test_sigkill_mid_sample_is_detected_and_redone(tmp_path):
     s = make_sample("big", width=512, height=256, sat_size=256, seed=0)
     versions = [encode_sample(s), encode_sample(make_sample("big", width=512, height=256,
                                                             sat_size=256, seed=1))]
-    # the child writes b (over a, after the first round): writes 1-8 are its data files, 9 its meta.json;
-    # from 10 on it is rewriting a (whose meta.json it removed first)
+    # the child writes b (over a, after the first round): writes 1-8 are its data files, 9
+    # its meta.json; from 10 on it is rewriting a (whose meta.json it removed first)
     for die_at in (1, 5, 9, 10, 13):
         _run_and_kill(_CHILD_SAMPLE, [str(root), str(die_at)], None)
         d = root / "samples/big"
