@@ -1,22 +1,26 @@
-"""CROSS inference speed: exhaustive grid vs coarse-to-fine, two resolutions, CPU.
+"""CROSS inference: exhaustive grid vs coarse-to-fine, speed and error, on the CPU.
 
-    python benchmarks/inference.py [--threads 2] [--pairs 2] [--dataset DIR] [--no-error]
+    python benchmarks/inference.py [--config scenarios/train/vigor-full.yaml] [--threads 2]
+        [--pairs 2] [--dataset DIR] [--samples 48] [--no-error]
 
-Speed: the default model (`ModelConfig()`: cnn backbone, N = 256 nodes, C = 64, randomly
-initialised; speed does not depend on the weights) localizes `--pairs` random ground /
-satellite pairs at ground 256x128 / sat 128 and ground 512x256 / sat 256 (equirect), with the
-default `SearchConfig` (exhaustive: 33 x 33 x 129 = 140481 hypotheses over +-20 m, +-180 deg;
-c2f: 9 x 9 x 33 coarse, 2 levels of 5 x 5 x 5 around the top 3). Reported: hypotheses scored
-per second (search only, after `prepare`), pairs per second (prepare + search, end to end)
-(speed-up: end to end; search speed-up: search only) and the peak resident memory of the process that ran the configuration (each configuration
-runs in a fresh spawned process, so the peak is its own; torch's allocator is invisible to
-tracemalloc, hence ru_maxrss). The idle baseline (torch imported, model built) is printed too.
+Searches (the config's `eval.search`, ranges of the VIGOR protocol: +-20 m, +-180 deg or 0 deg):
+- `exhaustive`: the n_xy x n_xy x n_yaw grid;
+- `c2f`: the shipped coarse-to-fine (coarse grid seeded at its best local maxima, then finer
+  levels around each seed);
+- `c2f-cells`: the same coarse-to-fine seeded at the best coarse *cells*, with the pre-recipe
+  coarse grid (9 x 9 x 32, 3 seeds): what the efficiency table measured before the recipe.
 
-Error: the ORACLE model of tests/test_cross_rendered.py (one-hot true classes as embeddings,
+Speed: the config's model (randomly initialised: speed does not depend on the weights) at its
+training resolution, batch 1, `--pairs` random pairs: hypotheses per pair, hypotheses scored
+per second (search only), pairs per second (prepare + search) and the peak resident memory
+of the process (each configuration runs in a fresh spawned process).
+
+Error: the ORACLE of tests/test_cross_rendered.py (one-hot true classes as embeddings,
 reliability from the true classes, rendered depth, the model's own node selection, alignment
-and matching) on every sample of the rendered tiny dataset (generated into a temporary folder
-unless --dataset is given), initial pose = truth + a fixed random offset within +-10 m,
-+-30 deg, the same default search configurations. Median position / yaw error of both.
+and matching) on the first `--samples` test_same samples of a vigor-like dataset (generated
+into a temporary folder with `--limit 240` unless `--dataset` is given) at the config's
+training resolution, initial poses as the evaluation draws them (noise seed 0). It isolates
+the search: every miss is a search failure or an ambiguity of the exact score, not the model.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-RESOLUTIONS = ((256, 128, 128), (512, 256, 256))
+CELLS = dict(c2f_coarse_xy=9, c2f_coarse_yaw=32, c2f_topk=3, c2f_peaks=False)
 
 
 def _maxrss_mb() -> float:
@@ -39,103 +43,85 @@ def _maxrss_mb() -> float:
     return r / 1024.0 if sys.platform != "darwin" else r / 2**20
 
 
-def _setup(threads: int):
-    import torch
-    torch.set_num_threads(threads)
-    torch.manual_seed(0)
-    return torch
-
-
-def _batch(torch, W, H, S, seed):
-    g = torch.Generator().manual_seed(seed)
-    centre = torch.randn(1, 2, generator=g) * 50
-    pose = torch.cat([centre + torch.randn(1, 2, generator=g) * 5,
-                      (torch.rand(1, 1, generator=g) - 0.5) * 6], 1)
-    return dict(ground=torch.rand(1, 3, H, W, generator=g), ground_model="equirect",
-                cam_height=torch.tensor([2.5]), sat=torch.rand(1, 3, S, S, generator=g),
-                sat_center=centre, sat_mpp=torch.tensor([51.2 / S]), pose_init=pose)
-
-
-def _job_idle(threads: int) -> float:
-    _setup(threads)
-    from cross.config import ModelConfig
-    from cross.models.cross_model import CrossModel
-    CrossModel(ModelConfig()).eval()
-    return _maxrss_mb()
+def _search_cfg(config: Path, name: str, ori: float):
+    from cross.train.config import EvalSetting, load_train_config, search_config
+    cfg = load_train_config(config)
+    base = cfg.eval.search
+    if name == "c2f-cells":
+        base = base.model_copy(update=CELLS)
+    setting = EvalSetting(orientation_noise_deg=ori, translation_noise_m=20.0,
+                          search="exhaustive" if name == "exhaustive" else "c2f")
+    return cfg, search_config(base, setting)
 
 
 def _job_speed(args) -> dict:
-    W, H, S, search, pairs, threads = args
-    torch = _setup(threads)
-    from cross.config import ModelConfig, SearchConfig
-    from cross.inference import model_score_fn, search_c2f, search_exhaustive
+    config, name, ori, pairs, threads = args
+    import torch
+    torch.set_num_threads(threads)
+    from cross.inference import model_score_fn, search
     from cross.models.cross_model import CrossModel
-    model = CrossModel(ModelConfig()).eval()
-    cfg = SearchConfig(search=search)
+    cfg, scfg = _search_cfg(config, name, ori)
+    torch.manual_seed(0)
+    model = CrossModel(cfg.model).eval()
+    W, H = cfg.data.ground_size
+    S = cfg.data.sat_size
+
+    def batch(seed):
+        g = torch.Generator().manual_seed(seed)
+        centre = torch.randn(1, 2, generator=g) * 50
+        return dict(ground=torch.rand(1, 3, H, W, generator=g), ground_model="equirect",
+                    cam_height=torch.tensor([2.5]), sat=torch.rand(1, 3, S, S, generator=g),
+                    sat_center=centre, sat_mpp=torch.tensor([72.0 / S]),
+                    pose_init=torch.cat([centre, torch.zeros(1, 1)], 1))
+
     t_search = t_total = 0.0
     n_hyp = 0
     with torch.no_grad():
-        model.prepare(_batch(torch, W, H, S, 99))                       # warm-up
+        model.prepare(batch(99))                                          # warm-up
         for i in range(pairs):
-            b = _batch(torch, W, H, S, i)
+            b = batch(i)
             t0 = time.perf_counter()
             prep = model.prepare(b)
             t1 = time.perf_counter()
-            fn = model_score_fn(model, prep, cfg.chunk_size)
-            if search == "exhaustive":
-                r = search_exhaustive(fn, b["pose_init"], cfg.n_xy, cfg.n_yaw, cfg.max_xy_m,
-                                      cfg.max_yaw_rad)
-            else:
-                r = search_c2f(fn, b["pose_init"], cfg.max_xy_m, cfg.max_yaw_rad,
-                               cfg.c2f_coarse_xy, cfg.c2f_coarse_yaw, cfg.c2f_fine_xy,
-                               cfg.c2f_fine_yaw, cfg.c2f_levels, cfg.c2f_topk)
+            r = search(model_score_fn(model, prep, scfg.chunk_size), b["pose_init"], scfg)
             t2 = time.perf_counter()
             t_search += t2 - t1
             t_total += t2 - t0
             n_hyp += r.scores.shape[1]
-    return dict(res=f"{W}x{H}/{S}", search=search, hyps=n_hyp // pairs,
-                hyp_s=n_hyp / t_search, pair_s=pairs / t_total, s_pair=t_total / pairs,
-                rss=_maxrss_mb())
+    return dict(name=name, ori=ori, hyps=n_hyp // pairs, hyp_s=n_hyp / t_search,
+                pair_s=pairs / t_total, rss=_maxrss_mb())
 
 
 def _job_error(args) -> dict:
-    dataset, search, threads = args
-    torch = _setup(threads)
+    config, dataset, name, ori, samples, threads = args
+    import numpy as np
+    import torch
+    torch.set_num_threads(threads)
     sys.path.insert(0, str(ROOT / "tests"))
     from test_cross_rendered import oracle_score_fn
 
-    from cross.config import SearchConfig
-    from cross.inference import search_c2f, search_exhaustive
+    from cross.evaluation.metrics import pose_errors
+    from cross.inference import search
+    from simworld.dataset.derive import NoiseSetting
     from simworld.dataset.loader import CrossViewDataset, collate
-    from simworld.geometry import angle_error_deg
-    cfg = SearchConfig(search=search)
-    xy, yaw = [], []
-    gen = torch.Generator().manual_seed(7)
-    for split in ("train", "val", "test_same", "test_cross"):
-        ds = CrossViewDataset(dataset, split)
-        for i in range(len(ds)):
-            it = collate([ds[i]])
-            fn = oracle_score_fn(it, torch.Generator().manual_seed(i))
-            off = (torch.rand(1, 3, generator=gen) * 2 - 1) * torch.tensor([10.0, 10.0,
-                                                                            math.radians(30)])
-            init = it["pose_true"] + off
-            with torch.no_grad():
-                if search == "exhaustive":
-                    r = search_exhaustive(fn, init, cfg.n_xy, cfg.n_yaw, cfg.max_xy_m,
-                                          cfg.max_yaw_rad)
-                else:
-                    r = search_c2f(fn, init, cfg.max_xy_m, cfg.max_yaw_rad, cfg.c2f_coarse_xy,
-                                   cfg.c2f_coarse_yaw, cfg.c2f_fine_xy, cfg.c2f_fine_yaw,
-                                   cfg.c2f_levels, cfg.c2f_topk)
-            d = (r.pose - it["pose_true"])[0]
-            xy.append(d[:2].norm().item())
-            yaw.append(float(angle_error_deg(math.degrees(r.pose[0, 2].item()),
-                                             math.degrees(it["pose_true"][0, 2].item()))))
-    xy.sort()
-    yaw.sort()
-    med = lambda v: 0.5 * (v[(len(v) - 1) // 2] + v[len(v) // 2])
-    return dict(search=search, n=len(xy), xy_med=med(xy), yaw_med=med(yaw),
-                xy_max=max(xy), yaw_max=max(yaw))
+    cfg, scfg = _search_cfg(config, name, ori)
+    ds = CrossViewDataset(dataset, "test_same", ground_size=tuple(cfg.data.ground_size),
+                          sat_size=cfg.data.sat_size, experiment_seed=0,
+                          noise=NoiseSetting(translation_m=20.0, orientation_deg=ori))
+    preds, trues, n_hyp = [], [], 0
+    for i in range(min(samples, len(ds))):
+        it = collate([ds[i]])
+        fn = oracle_score_fn(it, torch.Generator().manual_seed(i))
+        with torch.no_grad():
+            r = search(fn, it["pose_init"], scfg)
+        preds.append(r.pose.double().numpy())
+        trues.append(it["pose_true"].double().numpy())
+        n_hyp = r.scores.shape[1]
+    e = pose_errors(np.concatenate(preds), np.concatenate(trues))
+    return dict(name=name, ori=ori, n=len(preds), hyps=n_hyp,
+                med=float(np.median(e["loc_err_m"])), mean=float(np.mean(e["loc_err_m"])),
+                r1=float(np.mean(e["loc_err_m"] < 1.0)),
+                ori_med=float(np.median(e["ori_err_deg"])))
 
 
 def _run(fn, args):
@@ -143,46 +129,48 @@ def _run(fn, args):
         return pool.apply(fn, (args,))
 
 
+ROWS = [(n, o) for o in (180.0, 0.0) for n in ("exhaustive", "c2f", "c2f-cells")]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--config", type=Path, default=ROOT / "scenarios/train/vigor-full.yaml")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--pairs", type=int, default=2)
-    ap.add_argument("--dataset", type=Path, default=None, help="rendered tiny dataset folder")
+    ap.add_argument("--dataset", type=Path, default=None, help="vigor-like dataset folder")
+    ap.add_argument("--samples", type=int, default=48, help="oracle error: test_same samples")
     ap.add_argument("--no-error", action="store_true", help="skip the oracle error measurement")
     a = ap.parse_args()
 
     import torch
-    print(f"torch {torch.__version__}, CPU, {a.threads} threads, model: ModelConfig() (cnn, "
-          f"N=256, C=64), equirect ground, batch 1, {a.pairs} pairs per row")
-    with mp.get_context("spawn").Pool(1) as pool:
-        idle = pool.apply(_job_idle, (a.threads,))
-    rows = [_run(_job_speed, (W, H, S, s, a.pairs, a.threads))
-            for W, H, S in RESOLUTIONS for s in ("exhaustive", "c2f")]
-    print(f"\nidle process (torch + model): {idle:.0f} MB max RSS\n")
-    print(f"{'ground/sat':<13}{'search':<12}{'hyps/pair':>10}{'hyps/s':>11}{'pairs/s':>10}"
-          f"{'s/pair':>9}{'peak RSS MB':>13}{'speed-up':>10}{'search speed-up':>17}")
+    print(f"torch {torch.__version__}, CPU, {a.threads} threads, config {a.config.name}, "
+          f"batch 1, {a.pairs} pairs per row")
+    rows = [_run(_job_speed, (a.config, n, o, a.pairs, a.threads)) for n, o in ROWS]
+    print(f"\n{'orientation':<13}{'search':<12}{'hyps/pair':>10}{'hyps/s':>11}{'pairs/s':>10}"
+          f"{'peak RSS MB':>13}{'fewer hyps':>12}")
     for r in rows:
-        ex = next(x for x in rows if x["res"] == r["res"] and x["search"] == "exhaustive")
-        print(f"{r['res']:<13}{r['search']:<12}{r['hyps']:>10}{r['hyp_s']:>11.0f}"
-              f"{r['pair_s']:>10.3f}{r['s_pair']:>9.2f}{r['rss']:>13.0f}"
-              f"{ex['s_pair'] / r['s_pair']:>9.1f}x"
-              f"{(ex['hyps'] / ex['hyp_s']) / (r['hyps'] / r['hyp_s']):>16.1f}x")
+        ex = next(x for x in rows if x["ori"] == r["ori"] and x["name"] == "exhaustive")
+        print(f"{r['ori']:<13g}{r['name']:<12}{r['hyps']:>10}{r['hyp_s']:>11.0f}"
+              f"{r['pair_s']:>10.3f}{r['rss']:>13.0f}{ex['hyps'] / r['hyps']:>11.1f}x")
     if a.no_error:
         return
     with tempfile.TemporaryDirectory() as tmp:
         ds = a.dataset
         if ds is None:
             from simworld.generate import generate
-            ds = Path(tmp) / "tiny"
-            generate(ROOT / "scenarios" / "tiny.yaml", ds, workers=1, progress=False)
-        errs = [_run(_job_error, (ds, s, a.threads)) for s in ("exhaustive", "c2f")]
-    print(f"\noracle model (one-hot true classes, class reliability, true depth) on the rendered "
-          f"tiny dataset, {errs[0]['n']} samples, init = truth + U(+-10 m, +-30 deg):")
-    print(f"{'search':<12}{'median xy m':>12}{'median yaw deg':>16}{'max xy m':>10}"
-          f"{'max yaw deg':>13}")
+            ds = Path(tmp) / "vigor"
+            generate(ROOT / "scenarios" / "vigor-like.yaml", ds, workers=a.threads, limit=240,
+                     progress=False)
+        errs = [_run(_job_error, (a.config, ds, n, o, a.samples, a.threads)) for n, o in ROWS]
+    print(f"\noracle (one-hot true classes, class reliability, true depth, 256 nodes) on "
+          f"{errs[0]['n']} test_same samples of {ds}, init within +-20 m:")
+    print(f"{'orientation':<13}{'search':<12}{'hyps':>7}{'median m':>10}{'mean m':>8}{'R@1m':>6}"
+          f"{'ori med deg':>13}{'median vs exhaustive':>22}")
     for e in errs:
-        print(f"{e['search']:<12}{e['xy_med']:>12.3f}{e['yaw_med']:>16.2f}{e['xy_max']:>10.2f}"
-              f"{e['yaw_max']:>13.2f}")
+        ex = next(x for x in errs if x["ori"] == e["ori"] and x["name"] == "exhaustive")
+        rel = 100 * (e["med"] / ex["med"] - 1) if ex["med"] > 0 else math.nan
+        print(f"{e['ori']:<13g}{e['name']:<12}{e['hyps']:>7}{e['med']:>10.2f}{e['mean']:>8.2f}"
+              f"{e['r1']:>6.2f}{e['ori_med']:>13.2f}{rel:>+21.0f}%")
 
 
 if __name__ == "__main__":

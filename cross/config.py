@@ -40,8 +40,18 @@ class ModelConfig(StrictModel):
     depth_min_m: float = Field(1.0, gt=0)
     depth_max_m: float = Field(100.0, gt=0)
     logvar_clamp: float = Field(10.0, gt=0)   # log-variance clamped to [-c, c]
+    # The structure head also reads each pixel's ray elevation (sin, cos): the ground's depth
+    # follows from it for a level camera at a known height (docs/recipe.md).
+    depth_ray_input: bool = False
+    # Initial depth: the depth logits' bias starts as a Gaussian in log depth around this value
+    # (scale 0.5 in log depth), so training starts near a plausible metric scale; None: the
+    # default initialisation (a near-uniform softmax, ~21 m over 1-100 m).
+    depth_init_m: Optional[float] = Field(None, gt=0)
     num_nodes: int = Field(256, ge=4)         # N over the 4 scales (N/4 per scale)
     nms_radius: Optional[int] = Field(None, ge=0)   # None: max(1, h // 64) of each map
+    # Nodes whose predicted horizontal range exceeds this (sky, far facades: no tile can
+    # confirm them) are picked only when nothing else is left. None: no range limit (paper).
+    node_max_range_m: Optional[float] = Field(None, gt=0)
     node_border: Optional[int] = Field(None, ge=0)  # excluded border (map px); None: = radius
     # A node projected outside the target (tile / reference image): "zero" = cosine 0 with its
     # softmax weight kept (the authors' zero padding); "drop" = no weight (scored on the nodes
@@ -65,6 +75,10 @@ class ModelConfig(StrictModel):
                              f"regression {self.regression}")
         if self.depth_max_m <= self.depth_min_m:
             raise ValueError("depth_max_m must be larger than depth_min_m")
+        if self.depth_init_m is not None and not (
+                self.depth_min_m <= self.depth_init_m <= self.depth_max_m):
+            raise ValueError(f"depth_init_m {self.depth_init_m} must lie within depth_min_m "
+                             f"{self.depth_min_m} and depth_max_m {self.depth_max_m}")
         if self.num_nodes % 4:
             raise ValueError("num_nodes must be a multiple of 4 (N/4 nodes per scale)")
         if self.backbone.startswith("dinov2") and not self.weights:
@@ -82,6 +96,13 @@ class HypothesisConfig(StrictModel):
     max_xy_m: float = Field(20.0, ge=0)
     max_yaw_deg: float = Field(180.0, ge=0, le=180)
     n_random: int = Field(4912, ge=1)  # negatives in `random` mode
+    # Full supervision: n_local more negatives drawn uniformly within +-local_xy_m and
+    # +-local_yaw_deg of the true pose, so the ranking also sees wrong poses close to the
+    # truth (a 9-step grid over +-20 m has none closer than 5 m). 0: none (the paper). The
+    # pose-regression ablations (model.regression) do not rank, so they ignore it.
+    n_local: int = Field(0, ge=0)
+    local_xy_m: float = Field(3.0, ge=0)
+    local_yaw_deg: float = Field(15.0, ge=0, le=180)
 
     @property
     def max_yaw_rad(self) -> float:
@@ -103,6 +124,10 @@ class LossConfig(StrictModel):
     # loss does not grow with the image size or the batch.
     reduction: Literal["mean", "sum"] = "mean"
     mono_weight: float = Field(0.1, ge=0)   # lambda
+    # beta: also pull each image's log-scale shift mu towards the prior's (beta mu^2 per pixel).
+    # The paper's L_mono is scale-invariant, which leaves the metric scale to the ranking alone;
+    # with a prior that is metric up to a per-image error this anchors it. 0: the paper.
+    mono_scale_weight: float = Field(0.0, ge=0)
     # model.regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
     chunk_size: int = Field(2048, ge=1)     # hypotheses scored at once
@@ -126,6 +151,9 @@ class SearchConfig(StrictModel):
     c2f_fine_yaw: int = Field(5, ge=1)
     c2f_levels: int = Field(3, ge=0)   # 3: c2f ends finer than the 33-step exhaustive grid
     c2f_topk: int = Field(3, ge=1)
+    # Seed the first refinement with the topk best local maxima of the coarse score map (one
+    # seed per basin) rather than the topk best coarse cells.
+    c2f_peaks: bool = False
     chunk_size: int = Field(4096, ge=1)
 
     @property

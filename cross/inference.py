@@ -6,7 +6,8 @@ Both searches take a `score_fn(poses (B, K, 3)) -> scores (B, K)` so they run on
 - `search_exhaustive`: one (x, y, yaw) grid around the centre; returns the best pose and the
   score map (B, n_xy, n_xy, n_yaw) (axes x, y, yaw; see `cross.hypotheses` for the order).
 - `search_c2f`: a coarse grid over the whole range, then `levels` finer grids spanning +-1
-  step of the level before around each of its `topk` best hypotheses. Returns the best pose
+  step of the level before around each of its `topk` best hypotheses (optionally the first
+  level around the `topk` best local maxima of the coarse map: `coarse_peaks`). Returns the best pose
   over all levels and every level's hypotheses and scores (the coarse score map first).
 """
 
@@ -16,9 +17,10 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import torch
+import torch.nn.functional as F
 
 from .config import SearchConfig
-from .hypotheses import apply_offsets, grid_offsets, grid_hypotheses, grid_step
+from .hypotheses import FULL_CIRCLE, apply_offsets, grid_offsets, grid_hypotheses, grid_step
 
 ScoreFn = Callable[[torch.Tensor], torch.Tensor]
 
@@ -48,19 +50,50 @@ def search_exhaustive(score_fn: ScoreFn, centre: torch.Tensor, n_xy: int, n_yaw:
     return SearchResult(pose, s, hyps, scores, smap, [(hyps, scores)])
 
 
+def coarse_peaks(score_map: torch.Tensor, k: int, wrap_yaw: bool) -> torch.Tensor:
+    """Flat indices (B, k) of the k best local maxima of a score map (B, n_xy, n_xy, n_yaw).
+
+    A local maximum is at least every neighbour of its 3 x 3 x 3 window (yaw wraps around on a
+    full-circle grid). Maps with fewer than k maxima fill up with the best other cells, so the
+    seeds of a coarse-to-fine search sit in k different basins of the score whenever there are.
+    """
+    B, nx, ny, nyaw = score_map.shape
+    x = score_map[:, None]
+    if wrap_yaw and nyaw > 2:
+        x = F.pad(x, (1, 1, 0, 0, 0, 0), mode="circular")
+        pad_yaw = 0
+    else:
+        pad_yaw = 1 if nyaw > 1 else 0
+    kernel = (3, 3, 3 if nyaw > 1 else 1)
+    pooled = F.max_pool3d(x, kernel, stride=1, padding=(1, 1, pad_yaw))[:, 0]
+    peak = score_map >= pooled
+    flat = score_map.flatten(1)
+    span = (flat.max(1, keepdim=True).values - flat.min(1, keepdim=True).values) + 1.0
+    key = flat - span * (~peak.flatten(1)).to(flat.dtype)   # every peak ranks above non-peaks
+    return key.topk(min(k, flat.shape[1]), dim=1).indices
+
+
 def search_c2f(score_fn: ScoreFn, centre: torch.Tensor, max_xy: float, max_yaw: float,
                coarse_xy: int = 9, coarse_yaw: int = 33, fine_xy: int = 5, fine_yaw: int = 5,
-               levels: int = 2, topk: int = 3) -> SearchResult:
-    """Coarse-to-fine search around `centre` (B, 3); radians inside."""
+               levels: int = 2, topk: int = 3, peaks: bool = False) -> SearchResult:
+    """Coarse-to-fine search around `centre` (B, 3); radians inside.
+
+    peaks: seed the first refinement with the `topk` best local maxima of the coarse map
+    (`coarse_peaks`) instead of its `topk` best cells, which often crowd one basin.
+    """
     B = centre.shape[0]
     hyps = grid_hypotheses(centre, coarse_xy, coarse_yaw, max_xy, max_yaw)
     scores = score_fn(hyps)
     out = [(hyps, scores)]
     step_xy = grid_step(coarse_xy, max_xy)
     step_yaw = grid_step(coarse_yaw, max_yaw, is_yaw=True)
-    for _ in range(levels):
+    for level in range(levels):
         k = min(topk, scores.shape[1])
-        idx = scores.topk(k, dim=1).indices
+        if peaks and level == 0:
+            full = coarse_yaw > 1 and max_yaw >= FULL_CIRCLE
+            idx = coarse_peaks(scores.view(B, coarse_xy, coarse_xy, coarse_yaw), k, full)
+        else:
+            idx = scores.topk(k, dim=1).indices
         seeds = hyps.gather(1, idx[..., None].expand(-1, -1, 3))                # (B, k, 3)
         nx = fine_xy if step_xy > 0 else 1
         ny = fine_yaw if step_yaw > 0 else 1
@@ -88,7 +121,7 @@ def search(score_fn: ScoreFn, centre: torch.Tensor, cfg: SearchConfig) -> Search
                                  cfg.max_yaw_rad)
     return search_c2f(score_fn, centre, cfg.max_xy_m, cfg.max_yaw_rad, cfg.c2f_coarse_xy,
                       cfg.c2f_coarse_yaw, cfg.c2f_fine_xy, cfg.c2f_fine_yaw, cfg.c2f_levels,
-                      cfg.c2f_topk)
+                      cfg.c2f_topk, cfg.c2f_peaks)
 
 
 @torch.no_grad()

@@ -87,13 +87,17 @@ def downsample_prior(prior: torch.Tensor, size: tuple[int, int]) -> tuple[torch.
 
 
 def mono_loss(depth: torch.Tensor, logvar: torch.Tensor, prior: torch.Tensor,
-              valid: torch.Tensor | None = None, reduction: str = "mean") -> torch.Tensor:
+              valid: torch.Tensor | None = None, reduction: str = "mean",
+              scale_weight: float = 0.0) -> torch.Tensor:
     """Monocular-guided loss of one scale (eqs. 18-20).
 
     depth, logvar, prior: (B, 1, h, w) (prior of arbitrary scale); valid: bool, same shape.
     Per image b: c = exp(-sigma), g = log depth - log prior, mu_b = sum c g / sum c,
     L_b = sum c (g - mu_b)^2 + sum sigma over valid pixels. `mean`: L_b divided by the valid
     pixel count, then averaged over images with any valid pixel; `sum`: summed over both.
+    scale_weight beta > 0 adds beta mu_b^2 per valid pixel (LossConfig.mono_scale_weight): a
+    pull of the log-scale towards the prior's, right on average for a prior that is metric up
+    to a per-image error (not in the paper, whose loss ignores the prior's scale).
     """
     if valid is None:
         valid = torch.isfinite(prior) & (prior > 0)
@@ -104,8 +108,10 @@ def mono_loss(depth: torch.Tensor, logvar: torch.Tensor, prior: torch.Tensor,
     safe = torch.where(valid, prior, torch.ones_like(prior)).reshape(B, -1)
     g = (torch.log(depth.reshape(B, -1).clamp_min(1e-6)) - torch.log(safe)) * v
     mu = (c * g).sum(1) / c.sum(1).clamp_min(1e-12)
-    per_image = (c * (g - mu[:, None]) ** 2).sum(1) + (sigma * v).sum(1)
     n = v.sum(1)
+    per_image = (c * (g - mu[:, None]) ** 2).sum(1) + (sigma * v).sum(1)
+    if scale_weight > 0:
+        per_image = per_image + scale_weight * n * mu ** 2
     if reduction == "sum":
         return per_image.sum()
     has = n > 0
@@ -115,12 +121,13 @@ def mono_loss(depth: torch.Tensor, logvar: torch.Tensor, prior: torch.Tensor,
 
 
 def mono_loss_multiscale(depths: list[torch.Tensor], logvars: list[torch.Tensor],
-                         prior: torch.Tensor, reduction: str = "mean") -> torch.Tensor:
+                         prior: torch.Tensor, reduction: str = "mean",
+                         scale_weight: float = 0.0) -> torch.Tensor:
     """`mono_loss` on every scale (prior area-averaged to each); mean (or sum) over scales."""
     terms = []
     for d, s in zip(depths, logvars):
         p, ok = downsample_prior(prior, d.shape[-2:])
-        terms.append(mono_loss(d, s, p, ok, reduction))
+        terms.append(mono_loss(d, s, p, ok, reduction, scale_weight))
     total = torch.stack(terms).sum()
     return total if reduction == "sum" else total / len(terms)
 
@@ -164,11 +171,21 @@ def hypotheses_around(centre: torch.Tensor, h, generator: torch.Generator | None
         centre, h.n_random, h.max_xy_m, h.max_yaw_rad, generator)], 1)
 
 
+def local_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
+                     generator: torch.Generator | None) -> torch.Tensor:
+    """(B, 3) -> (B, h.n_local, 3) uniform perturbations within +-local_xy_m, +-local_yaw_deg."""
+    if generator is None:
+        raise ValueError("local hypotheses need a seeded torch.Generator")
+    return random_hypotheses(centre, h.n_local, h.local_xy_m, math.radians(h.local_yaw_deg),
+                             generator)
+
+
 def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
                   prep=None) -> dict[str, torch.Tensor]:
     """The training objective L = L_rank + lambda L_mono for one batch.
 
-    Returns {'loss', 'rank', 'mono', 'logit_scale'} (scalars; 'loss' carries the gradient).
+    Returns {'loss', 'rank', 'mono', 'logit_scale'} (scalars; 'loss' carries the gradient) and
+    'nodes' (the batch's `Nodes`, for the trainer's health figures).
     `generator` is required for `hypotheses.mode == 'random'`. A model with
     `cfg.regression` is trained by pose regression instead (`cross.regression`, same keys).
     """
@@ -188,6 +205,8 @@ def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generato
         if h.mode == "grid":
             _check_centred(h)
         poses = hypotheses_around(centre, h, generator)
+        if h.n_local:
+            poses = torch.cat([poses, local_hypotheses(centre, h, generator)], 1)
         label = centre_index(h.n_xy, h.n_yaw) if h.mode == "grid" else 0
         m, ml = score(prep, poses)
         terms = [rank_full(m, label, scale, red)]
@@ -241,9 +260,10 @@ def combine_terms(terms: list[torch.Tensor], prep, batch: dict, cfg: LossConfig,
     rank = torch.stack(terms).sum()
     prior = batch.get("mono_prior")
     if prior is not None and cfg.mono_weight > 0:
-        mono = mono_loss_multiscale(prep.ground.depth, prep.ground.logvar, prior, red)
+        mono = mono_loss_multiscale(prep.ground.depth, prep.ground.logvar, prior, red,
+                                    cfg.mono_scale_weight)
     else:
         mono = rank.new_zeros(())
     loss = rank + cfg.mono_weight * mono
     return {"loss": loss, "rank": rank.detach(), "mono": mono.detach(),
-            "logit_scale": scale.detach()}
+            "logit_scale": scale.detach(), "nodes": prep.nodes}

@@ -6,7 +6,9 @@ For every DPT level l in (1, 2, 4, 8) with maps of h x w pixels:
   (equirect maps wrap horizontally, so the window does too);
 - a border of `border` map pixels (default: r) is excluded (left/right too for pinhole only);
 - the N/4 best survivors are kept. If fewer survive, the best suppressed non-border pixels fill
-  up, then border pixels: every image gets exactly N nodes (needs h w >= N/4);
+  up, then border pixels, then pixels marked far (optional: predicted beyond a horizontal
+  range, such as sky, which no tile can confirm): every image gets exactly N nodes (needs
+  h w >= N/4);
 - a node at map pixel (i, j) sits at the pixel centre ((j + 0.5) l, (i + 0.5) l) of the full
   image (SPEC convention), and samples its scale's embedding, reliability and depth exactly
   there (a gather: the node is at a map pixel centre, where bilinear sampling is the value).
@@ -58,11 +60,13 @@ def border_mask(h: int, w: int, border: int, wrap: bool, device) -> torch.Tensor
 def select_nodes(emb_maps: list[torch.Tensor], rel_maps: list[torch.Tensor],
                  depth_maps: list[torch.Tensor], image_size: tuple[int, int], num_nodes: int,
                  radius: int | None = None, border: int | None = None,
-                 wrap: bool = False) -> Nodes:
+                 wrap: bool = False, far_maps: list[torch.Tensor] | None = None) -> Nodes:
     """Pick N/4 nodes per level and sample their embedding, reliability and depth.
 
     emb_maps[l]: (B, E, h_l, w_l); rel_maps[l], depth_maps[l]: (B, 1, h_l, w_l);
-    image_size: (H, W) of the full-resolution ground image. Returns `Nodes` with N nodes.
+    image_size: (H, W) of the full-resolution ground image. far_maps[l] (B, 1, h_l, w_l) bool,
+    optional: pixels to pick only when nothing else is left (ModelConfig.node_max_range_m:
+    predicted beyond the range, e.g. sky). Returns `Nodes` with N nodes.
     """
     H, W = image_size
     per = num_nodes // len(rel_maps)
@@ -77,8 +81,11 @@ def select_nodes(emb_maps: list[torch.Tensor], rel_maps: list[torch.Tensor],
             key = rel.detach().float()
             peaks = nms_peaks(key, r, wrap)[:, 0]
             inside = border_mask(h, w, b, wrap, rel.device)[None]
-            # rank: peaks inside > other pixels inside > border pixels, each by reliability
+            # rank: peaks inside > other pixels inside > border pixels > far pixels, each by
+            # reliability
             key = key[:, 0] - 1e6 * (~peaks).float() - 2e6 * (~inside).float()
+            if far_maps is not None:
+                key = key - 4e6 * far_maps[level][:, 0].float()
             idx = key.flatten(1).topk(per, dim=1).indices            # (B, per)
         i, j = idx // w, idx % w
         sy, sx = H / h, W / w
@@ -89,3 +96,17 @@ def select_nodes(emb_maps: list[torch.Tensor], rel_maps: list[torch.Tensor],
         scales.append(torch.full((per,), level, dtype=torch.long, device=emb.device))
     return Nodes(torch.cat(uvs, 1), torch.cat(embs, 1), torch.cat(rels, 1), torch.cat(depths, 1),
                  torch.cat(scales))
+
+
+def node_pixels(uv: torch.Tensor, width: int, height: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, N, 2) pixel positions -> rows, cols (B, N) long of the pixels containing them."""
+    col = uv[..., 0].floor().long().clamp(0, width - 1)
+    row = uv[..., 1].floor().long().clamp(0, height - 1)
+    return row, col
+
+
+def sample_at_nodes(image: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
+    """Value of a label / depth image (B, H, W) at the pixels containing uv (B, N, 2) -> (B, N)."""
+    B, H, W = image.shape
+    row, col = node_pixels(uv, W, H)
+    return image.flatten(1).gather(1, row * W + col)

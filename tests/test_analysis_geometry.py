@@ -95,8 +95,8 @@ def test_pairs_skip_frames_off_a_sequence():
 class StrideOneEverywhere(CrossModel):
     """The real network, its stride-1 maps standing in for all four scales."""
 
-    def ground_maps(self, image):
-        g = super().ground_maps(image)
+    def ground_maps(self, image, *args, **kwargs):
+        g = super().ground_maps(image, *args, **kwargs)
         return GroundMaps(*([maps[0]] * 4 for maps in (g.emb, g.rel, g.depth, g.logvar)))
 
 

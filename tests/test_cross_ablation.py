@@ -201,7 +201,7 @@ def test_regression_loss_is_the_l1_of_the_soft_argmax(tiny_batches):
     torch.testing.assert_close(out["rank"], hand, atol=1e-4, rtol=1e-5)
     torch.testing.assert_close(out["loss"], out["rank"] + 0.1 * out["mono"], atol=1e-5,
                                rtol=1e-6)
-    assert out["mono"] > 0 and set(out) == {"loss", "rank", "mono", "logit_scale"}
+    assert out["mono"] > 0 and set(out) == {"loss", "rank", "mono", "logit_scale", "nodes"}
 
 
 @pytest.mark.parametrize("name", list(VARIANTS))

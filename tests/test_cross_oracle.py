@@ -112,3 +112,37 @@ def test_oracle_transients_are_downweighted():
     m, _ = score_hypotheses(nodes, pts, CAM_Z, target, TRUE[:, None])
     # at the truth nearly all weight is on static nodes, which match their class
     assert m.item() > 0.85
+
+
+def test_coarse_peaks_picks_one_seed_per_basin():
+    from cross.inference import coarse_peaks
+    # two basins on a 9 x 9 x 8 map (full-circle yaw): a broad high one and a narrow lower one
+    ix, iy, iyaw = torch.meshgrid(torch.arange(9.0), torch.arange(9.0), torch.arange(8.0),
+                                  indexing="ij")
+    dyaw = torch.remainder(iyaw - 7 + 4, 8) - 4          # yaw 7 is next to yaw 0
+    broad = 5 - 0.1 * ((ix - 2) ** 2 + (iy - 2) ** 2 + dyaw ** 2)
+    narrow = 4 - 2.0 * ((ix - 7) ** 2 + (iy - 6) ** 2 + (iyaw - 3) ** 2)
+    smap = torch.maximum(broad, narrow)[None]
+    top = smap.flatten(1).topk(2).indices[0]
+    assert all(int(i) // 72 == 2 for i in top)           # plain top-2: both in the broad basin
+    peaks = coarse_peaks(smap, 2, wrap_yaw=True)[0]
+    cells = [(int(i) // 72, int(i) // 8 % 9, int(i) % 8) for i in peaks]
+    assert cells == [(2, 2, 7), (7, 6, 3)]
+    # without the wrap, yaw 0 is a border cell next to nothing: it becomes a maximum of its own
+    assert len(coarse_peaks(smap, 3, wrap_yaw=False)[0]) == 3
+    # one yaw step (known orientation): a 3 x 3 window in x, y
+    flat = coarse_peaks(smap[..., 3:4], 2, wrap_yaw=False)[0]
+    assert [(int(i) // 9, int(i) % 9) for i in flat] == [(7, 6), (2, 2)]
+
+
+def test_c2f_with_peaks_recovers_the_pose_as_exhaustive_does():
+    gen = torch.Generator().manual_seed(3)
+    class_map = _world(gen)
+    target = _target(class_map)
+    nodes, pts = _nodes(class_map, "equirect", gen)
+    fn = lambda poses: score_hypotheses(nodes, pts, CAM_Z, target, poses, chunk_size=1500)[0]
+    max_xy, max_yaw = 8.0, math.pi
+    c2f = search_c2f(fn, INIT, max_xy, max_yaw, coarse_xy=9, coarse_yaw=16, fine_xy=5,
+                     fine_yaw=5, levels=3, topk=4, peaks=True)
+    err = (c2f.pose - TRUE)[0]
+    assert err[:2].norm() < 0.5 and abs(err[2]) < math.radians(3), err

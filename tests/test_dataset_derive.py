@@ -89,3 +89,15 @@ def test_mono_config_is_strict():
         validate(MonoPriorConfig, {"scale_min": 2.0, "scale_max": 1.0}, "prior")
     with pytest.raises(ConfigError, match="unknown key"):
         validate(MonoPriorConfig, {"blur": 1}, "prior")
+
+
+def test_mono_prior_puts_the_sky_at_its_far_plane_when_asked():
+    depth = np.full((16, 16), 10.0, np.float32)
+    depth[:4] = 0.0  # sky
+    inst = np.zeros((16, 16), np.uint16)
+    cfg = MonoPriorConfig(noise_std=0.0, boundary_blur_px=0.0, scale_min=2.0, scale_max=2.0,
+                          gamma_min=1.0, gamma_max=1.0, sky_depth_m=100.0)
+    prior = mono_prior(depth, inst, 0, "sky", cfg)
+    np.testing.assert_allclose(prior[:4], 200.0)      # the same unknown scale as the rest
+    np.testing.assert_allclose(prior[4:], 20.0)
+    assert np.all(mono_prior(depth, inst, 0, "sky", cfg.model_copy(update={"sky_depth_m": None}))[:4] == 0)

@@ -138,7 +138,7 @@ def model_source(model: CrossModel) -> Source:
 
     @torch.no_grad()
     def fn(batch: dict) -> list[SourceOutput]:
-        g = model.ground_maps(batch["ground"])
+        g = model.ground_maps(batch["ground"], batch["ground_model"], batch.get("K"))
         s_emb, s_rel = model.satellite_maps(batch["sat"])
         Hg, Wg = batch["ground"].shape[-2:]
         S = batch["sat"].shape[-1]

@@ -41,6 +41,7 @@ from ..evaluation.predict import EVAL_KEYS, eval_dataset
 from ..evaluation.runner import load_run
 from ..inference import localize
 from ..models.cross_model import GroundMaps, Prepared
+from ..nodes import sample_at_nodes
 from ..train.config import EvalSetting, search_config
 from ..train.data import to_device
 
@@ -55,20 +56,6 @@ FIGURE = "oracle.png"
 
 # ---------------------------------------------------------------------------------------------
 # pure tensor functions
-
-
-def node_pixels(uv: torch.Tensor, width: int, height: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, N, 2) pixel positions -> rows, cols (B, N) long of the pixels containing them."""
-    col = uv[..., 0].floor().long().clamp(0, width - 1)
-    row = uv[..., 1].floor().long().clamp(0, height - 1)
-    return row, col
-
-
-def sample_at_nodes(image: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
-    """Value of a label / depth image (B, H, W) at the pixels containing uv (B, N, 2) -> (B, N)."""
-    B, H, W = image.shape
-    row, col = node_pixels(uv, W, H)
-    return image.flatten(1).gather(1, row * W + col)
 
 
 def resize_labels(labels: torch.Tensor, height: int, width: int) -> torch.Tensor:

@@ -22,9 +22,9 @@ from ..batch import check_batch
 from ..config import ModelConfig
 from ..matching import score_hypotheses, score_hypotheses_pointwise
 from ..nodes import Nodes, select_nodes
-from .dpt import DPTDecoder
+from .dpt import OUT_STRIDES, DPTDecoder
 from .encoders import build_encoder
-from .heads import SemanticHead, StructureHead
+from .heads import SemanticHead, StructureHead, ray_elevation_maps
 
 
 @dataclass
@@ -65,7 +65,8 @@ class CrossModel(nn.Module):
         self.encoder = build_encoder(cfg)
         self.decoder = DPTDecoder(self.encoder.out_channels, cfg.feat_dim)
         self.structure = StructureHead(cfg.feat_dim, cfg.depth_bins, cfg.depth_min_m,
-                                       cfg.depth_max_m, cfg.logvar_clamp)
+                                       cfg.depth_max_m, cfg.logvar_clamp, cfg.depth_ray_input,
+                                       cfg.depth_init_m)
         self.semantic = SemanticHead(cfg.feat_dim, cfg.embed_dim)
         init = torch.tensor(math.log(1.0 / cfg.temperature_init))
         if cfg.learn_temperature:
@@ -81,10 +82,18 @@ class CrossModel(nn.Module):
         """(B, 3, H, W) in [0, 1] -> [(B, C, H/l, W/l)] for l = 1, 2, 4, 8."""
         return self.decoder(self.encoder(image), image)
 
-    def ground_maps(self, image: torch.Tensor) -> GroundMaps:
+    def ground_maps(self, image: torch.Tensor, ground_model: str = "equirect",
+                    K: torch.Tensor | None = None) -> GroundMaps:
+        """Per-scale ground outputs of images (B, 3, H, W); the camera model (and K (B, 3, 3)
+        for pinhole) matter only to a structure head that reads ray elevations."""
         feats = self.features(image)
         sem = [self.semantic(f) for f in feats]
-        struct = [self.structure(f) for f in feats]
+        rays = [None] * len(feats)
+        if self.cfg.depth_ray_input:
+            H, W = image.shape[-2:]
+            rays = ray_elevation_maps(ground_model, K, H, W, OUT_STRIDES, image.device,
+                                      feats[0].dtype)
+        struct = [self.structure(f, r) for f, r in zip(feats, rays)]
         return GroundMaps([s[0] for s in sem], [s[1] for s in sem], [s[0] for s in struct],
                           [s[1] for s in struct])
 
@@ -92,18 +101,26 @@ class CrossModel(nn.Module):
         sem = [self.semantic(f) for f in self.features(image)]
         return [s[0] for s in sem], [s[1] for s in sem]
 
-    def nodes(self, ground: GroundMaps, image_size: tuple[int, int], wrap: bool) -> Nodes:
+    def nodes(self, ground: GroundMaps, image_size: tuple[int, int], wrap: bool,
+              ground_model: str = "equirect", K: torch.Tensor | None = None) -> Nodes:
         c = self.cfg
+        far = None
+        if c.node_max_range_m is not None:   # horizontal range d cos(e) of each map pixel
+            H, W = image_size
+            rays = ray_elevation_maps(ground_model, K, H, W, OUT_STRIDES, ground.depth[0].device,
+                                      ground.depth[0].dtype)
+            far = [(d.detach() * r[:, 1:2]) > c.node_max_range_m
+                   for d, r in zip(ground.depth, rays)]
         return select_nodes(ground.emb, ground.rel, ground.depth, image_size, c.num_nodes,
-                            c.nms_radius, c.node_border, wrap)
+                            c.nms_radius, c.node_border, wrap, far)
 
     def prepare(self, batch: dict) -> Prepared:
         check_batch(batch)
         image = batch["ground"]
         H, W = image.shape[-2:]
         model = batch["ground_model"]
-        ground = self.ground_maps(image)
-        nodes = self.nodes(ground, (H, W), wrap=model == "equirect")
+        ground = self.ground_maps(image, model, batch.get("K"))
+        nodes = self.nodes(ground, (H, W), model == "equirect", model, batch.get("K"))
         points = backproject(nodes.uv, nodes.depth, model, batch.get("K"), W, H)
         sat_emb, sat_rel = self.satellite_maps(batch["sat"])
         target = SatelliteTarget(sat_emb, sat_rel, batch["sat_center"], batch["sat_mpp"],
@@ -118,7 +135,7 @@ class CrossModel(nn.Module):
         K (B, 3, 3) for pinhole. Use it in place of `prep.target`:
         `score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, target, poses)`.
         """
-        maps = self.ground_maps(image)
+        maps = self.ground_maps(image, ground_model, K)
         H, W = image.shape[-2:]
         return GroundTarget(maps.emb, maps.rel, pose, cam_height, ground_model, K, W, H,
                             self.outside_logit())

@@ -3,7 +3,10 @@
 Both are per-pixel MLPs (1x1 convolutions) applied to each DPT level with the same weights.
 
 - `StructureHead`: depth logits over D bins uniform in log depth on [d_min, d_max]; depth =
-  softmax(logits) . bins (paper eq. 3); log-variance map clamped to [-c, c].
+  softmax(logits) . bins (paper eq. 3); log-variance map clamped to [-c, c]. With `ray_input`
+  (ModelConfig.depth_ray_input) both MLPs also read the sine and cosine of each pixel's ray
+  elevation (`ray_elevation_maps`): a level camera at a known height sees the ground at a depth
+  set by the elevation alone, which a per-pixel MLP cannot otherwise tell from its features.
 - `SemanticHead`: E-dim embedding map and a reliability map (logits, used inside softmax).
 """
 
@@ -14,23 +17,68 @@ import math
 import torch
 from torch import nn
 
+from simworld.geometry import equirect_rays, pinhole_unproject
+
 
 def mlp(cin: int, cout: int, hidden: int) -> nn.Sequential:
     return nn.Sequential(nn.Conv2d(cin, hidden, 1), nn.ReLU(inplace=True), nn.Conv2d(hidden, cout, 1))
 
 
+RAY_CHANNELS = 2   # sin and cos of the ray elevation
+INIT_LOG_SIGMA = 0.5   # width in log depth of the initial depth distribution (depth_init_m)
+
+
+def ray_elevation_maps(model: str, K: torch.Tensor | None, height: int, width: int,
+                       strides, device, dtype=torch.float32) -> list[torch.Tensor]:
+    """(sin e, cos e) of the ray through every map pixel's centre, per stride.
+
+    model 'equirect' (K unused) or 'pinhole' (K (B, 3, 3) of the height x width image). Map
+    pixel (i, j) of stride l sits at image pixel ((j + 0.5) l, (i + 0.5) l) (SPEC convention).
+    Returns [(B or 1, 2, height / l, width / l)]; e > 0 looks up (camera y is down).
+    """
+    out = []
+    for l in strides:
+        h, w = height // l, width // l
+        v, u = torch.meshgrid((torch.arange(h, device=device, dtype=torch.float64) + 0.5) * l,
+                              (torch.arange(w, device=device, dtype=torch.float64) + 0.5) * l,
+                              indexing="ij")
+        uv = torch.stack([u, v], -1)
+        if model == "equirect":
+            ray = equirect_rays(uv, width, height)[None]                         # (1, h, w, 3)
+        elif model == "pinhole":
+            ray = pinhole_unproject(uv[None], 1.0, K.double()[:, None, None])    # (B, h, w, 3)
+        else:
+            raise ValueError(f"unknown ground camera model {model!r}")
+        ray = ray / ray.norm(dim=-1, keepdim=True)
+        sin_e = -ray[..., 1]
+        out.append(torch.stack([sin_e, (1 - sin_e ** 2).clamp_min(0).sqrt()], 1).to(dtype))
+    return out
+
+
 class StructureHead(nn.Module):
     def __init__(self, c: int, bins: int = 64, d_min: float = 1.0, d_max: float = 100.0,
-                 logvar_clamp: float = 10.0):
+                 logvar_clamp: float = 10.0, ray_input: bool = False,
+                 init_depth: float | None = None):
         super().__init__()
-        self.depth = mlp(c, bins, c)
-        self.unc = mlp(c, 1, c)
+        self.ray_input = ray_input
+        cin = c + (RAY_CHANNELS if ray_input else 0)
+        self.depth = mlp(cin, bins, c)
+        self.unc = mlp(cin, 1, c)
         self.logvar_clamp = logvar_clamp
         self.register_buffer("bins", torch.exp(torch.linspace(math.log(d_min), math.log(d_max),
                                                               bins)), persistent=False)
+        if init_depth is not None:   # start near a plausible scale (ModelConfig.depth_init_m)
+            with torch.no_grad():
+                z = (self.bins.log() - math.log(init_depth)) / INIT_LOG_SIGMA
+                self.depth[-1].bias.copy_(-0.5 * z ** 2)
 
-    def forward(self, feats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(B, C, h, w) -> depth (B, 1, h, w) metres, log-variance (B, 1, h, w)."""
+    def forward(self, feats: torch.Tensor, rays: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, C, h, w) [+ rays (B or 1, 2, h, w)] -> depth (B, 1, h, w) metres, log-variance."""
+        if self.ray_input:
+            if rays is None:
+                raise ValueError("this structure head reads ray elevations: pass rays")
+            feats = torch.cat([feats, rays.expand(feats.shape[0], -1, -1, -1)], 1)
         prob = self.depth(feats).softmax(dim=1)
         depth = torch.einsum("bdhw,d->bhw", prob, self.bins)[:, None]
         logvar = self.unc(feats).clamp(-self.logvar_clamp, self.logvar_clamp)

@@ -29,6 +29,13 @@ from ..config import LossConfig, ModelConfig, SearchConfig
 Supervision = Literal["full", "weak_2dof", "weak_3dof"]
 
 
+class AugmentConfig(StrictModel):
+    """Exact augmentations of training batches (cross/train/augment.py); off by default."""
+
+    pano_roll: bool = False    # equirect: roll the panorama by a random whole column, yaw with it
+    sat_rot90: bool = False    # rotate the tile by a random multiple of 90 deg, poses with it
+
+
 class DataConfig(StrictModel):
     ground_size: tuple[int, int] = (256, 128)      # (W, H) of the ground tensor, multiples of 8
     sat_size: int = Field(128, ge=8)               # S, multiple of 8
@@ -44,6 +51,7 @@ class DataConfig(StrictModel):
     cache: bool = True                  # HDF5 cache of the resized splits
     cache_dir: Optional[str] = None     # default: the run folder
     num_workers: int = Field(0, ge=0)   # DataLoader workers
+    augment: AugmentConfig = AugmentConfig()
 
     @model_validator(mode="after")
     def _sizes(self) -> "DataConfig":
@@ -149,6 +157,13 @@ class TrainConfig(StrictModel):
         if self.model.regression and self.loss.supervision != "full":
             raise ValueError("model.regression (pose regression) needs loss.supervision "
                              f"'full', got {self.loss.supervision!r}")
+        return self
+
+    @model_validator(mode="after")
+    def _local_needs_full(self) -> "TrainConfig":
+        if self.loss.hypotheses.n_local and self.loss.supervision != "full":
+            raise ValueError("loss.hypotheses.n_local (negatives near the true pose) needs "
+                             f"loss.supervision 'full', got '{self.loss.supervision}'")
         return self
 
     @model_validator(mode="after")

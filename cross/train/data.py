@@ -20,6 +20,9 @@ from simworld.dataset.loader import BATCH_KEYS, CrossViewDataset, collate
 from .config import TrainConfig
 
 EXTRA_KEYS = ("sample_id",)
+# The exact depth rides along for the trainer's health figures only (cross/train/health.py);
+# the loss never reads it.
+TRAIN_KEYS = BATCH_KEYS + ("ground_depth",)
 
 
 def cache_path(cfg: TrainConfig, run_dir: Path, split: str, data_root: Path) -> Path | None:
@@ -47,7 +50,8 @@ def train_dataset(cfg: TrainConfig, data_root: Path, run_dir: Path) -> CrossView
     use_mono = cfg.data.mono_prior is not None and cfg.loss.mono_weight > 0
     return make_dataset(cfg, data_root, cfg.data.train_split, noise=noise,
                         experiment_seed=cfg.seed, mono=use_mono,
-                        cache=cache_path(cfg, run_dir, cfg.data.train_split, data_root))
+                        cache=cache_path(cfg, run_dir, cfg.data.train_split, data_root),
+                        keys=TRAIN_KEYS)
 
 
 def epoch_permutation(n: int, seed: int, epoch: int) -> torch.Tensor:

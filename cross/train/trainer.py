@@ -3,8 +3,9 @@
 Files in the run folder RUN:
 - `config.json`     the resolved TrainConfig;  `run.json`: dataset path + fingerprint, device
 - `train_log.jsonl` one object per logged step: {"step", "loss", "rank", "mono", "logit_scale",
-                    "lr", "grad_norm", "epoch", "samples_per_s", "time_s"} (step = optimizer
-                    steps done, 1-based; loss averaged over DDP processes)
+                    "lr", "grad_norm", "epoch", "samples_per_s", "time_s", "depth_corr",
+                    "depth_ratio", "node_sky"} (step = optimizer steps done, 1-based; loss
+                    averaged over DDP processes; the last three: `health`, this process's batch)
 - `val_log.jsonl`   {"step", "val_loc_median_m", "val_ori_median_deg", "n"} per validation
 - `latest.pt`, `best.pt` (best validation median localization error), see `checkpoint`
 
@@ -37,8 +38,10 @@ from simworld.dataset.reader import read_dataset_json, split_ids
 
 from ..models.cross_model import CrossModel
 from . import checkpoint as ckpt
+from .augment import augment_batch, augment_generator
 from .config import TrainConfig, config_from_json, same_training
 from .data import to_device, train_dataset, train_loader
+from .health import depth_health
 from .label_noise import noisy_yaw_labels
 from .distributed import (
     DistInfo, average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
@@ -274,6 +277,10 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             for g in opt.param_groups:
                 g["lr"] = lr
             batch = to_device(batch, device)
+            aug = cfg.data.augment
+            if aug.pano_roll or aug.sat_rot90:
+                batch = augment_batch(batch, aug, augment_generator(
+                    cfg.seed, step, info.rank, batch["ground"].shape[0], info.world))
             if cfg.data.yaw_label_noise_deg > 0:   # weak_2dof only (TrainConfig checks)
                 batch = noisy_yaw_labels(batch, cfg.seed, cfg.data.yaw_label_noise_deg)
             gen = step_generator(cfg.seed, step, info, batch["ground"].shape[0])
@@ -301,7 +308,8 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
                        "logit_scale": float(out["logit_scale"]), "lr": lr, "grad_norm": gn,
                        "epoch": step / max(1, len(ds) // cfg.optim.batch_size),
                        "samples_per_s": cfg.optim.batch_size / dt,
-                       "time_s": time.perf_counter() - t_start}
+                       "time_s": time.perf_counter() - t_start,
+                       **depth_health(out["nodes"], batch.get("ground_depth"))}
                 log.write(json.dumps(rec) + "\n")
                 log.flush()
                 if tb is not None:

@@ -12,13 +12,14 @@ Streams keep the pose noise and the depth prior independent of each other.
 - `mono_prior`: a stand-in for a monocular depth network (Depth Anything 3 in the paper): true
   depth under an unknown per-image scale, a mild monotone power distortion, blur across object
   boundaries and multiplicative noise, each a knob of `MonoPriorConfig`. Pixels without depth
-  (0) stay 0.
+  (0, sky) stay 0, or with `sky_depth_m` get that depth first (a network's far plane).
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
+from typing import Optional
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -74,6 +75,9 @@ class MonoPriorConfig(StrictModel):
     boundary_width_px: int = Field(2, ge=0)
     boundary_blur_px: float = Field(1.5, ge=0)
     noise_std: float = Field(0.03, ge=0)
+    # Depth given to pixels with no surface (sky) before the corruptions, like a monocular
+    # network that puts the sky at its far plane; None: no prior there (0).
+    sky_depth_m: Optional[float] = Field(None, gt=0)
 
     @model_validator(mode="after")
     def _ranges(self):
@@ -115,6 +119,8 @@ def mono_prior(depth: np.ndarray, instance: np.ndarray, seed: int, sample_id: st
     import cv2
 
     depth = np.asarray(depth, np.float32)
+    if cfg.sky_depth_m is not None:
+        depth = np.where(depth > 0, depth, np.float32(cfg.sky_depth_m))
     valid = depth > 0
     scale, gamma, rng = mono_prior_params(seed, sample_id, cfg)
     ref = np.float32(cfg.ref_depth_m)

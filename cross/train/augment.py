@@ -1,0 +1,95 @@
+"""Exact training augmentations: each changes the images and the poses together, so the pair
+stays a true pair with exact labels (no interpolation, no approximation).
+
+- `pano_roll` (equirect ground only): roll the panorama by d whole columns to the right. A column
+  u of an equirect image looks along camera azimuth 2 pi (u / W - 1/2) (right of forward), so
+  the rolled image is the same camera turned by +2 pi d / W: yaw (true and initial) += 2 pi d / W.
+  The mono prior rolls with the image; range depth does not change.
+- `sat_rot90`: rotate the satellite tile by k quarter turns counter-clockwise (`torch.rot90` on
+  the (row, col) axes) and describe the scene in a world frame turned by k * 90 deg about the
+  tile centre c: every pose p = (x, y) becomes c + R(k 90 deg) (p - c) and its yaw gains
+  k * 90 deg. For an even tile size the pixel grid maps onto itself, so the ortho camera (centre,
+  mpp, north-up) is unchanged and the rotated tile is exactly what it would render.
+
+Draws: one per sample of the global batch from a generator of (seed, step) (`augment_rows`),
+so a step's augmentation is the same under any number of DDP processes and after `--resume`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from simworld.geometry import wrap_rad
+
+from ..hypotheses import RowSlice, uniform_rows
+from .config import AugmentConfig
+
+AUGMENT_STREAM = 0xA06   # keeps augmentation draws independent of the hypothesis draws
+
+
+def augment_generator(seed: int, step: int, rank: int, local_batch: int, world: int) -> RowSlice:
+    """The augmentation generator of one training step (rows of the global batch)."""
+    s = int(np.random.SeedSequence([int(seed), int(step), AUGMENT_STREAM]).generate_state(1)[0])
+    return RowSlice(torch.Generator().manual_seed(s), rank * local_batch, world * local_batch)
+
+
+def _rotate_pose(pose: torch.Tensor, centre: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """(B, 3) poses in a world frame turned by k (B,) quarter turns about centre (B, 2)."""
+    a = k.to(pose.dtype) * (math.pi / 2)
+    c, s = torch.cos(a), torch.sin(a)
+    d = pose[:, :2] - centre
+    xy = centre + torch.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]], -1)
+    return torch.cat([xy, wrap_rad(pose[:, 2:] + a[:, None])], -1)
+
+
+def sat_rot90(batch: dict, k: torch.Tensor) -> dict:
+    """Rotate every tile b by k[b] quarter turns (CCW) with its poses (module docstring)."""
+    S = batch["sat"].shape[-1]
+    if S % 2:
+        raise ValueError(f"sat_rot90 needs an even tile size, got {S}")
+    out = dict(batch)
+    out["sat"] = torch.stack([torch.rot90(t, int(kb), dims=(-2, -1))
+                              for t, kb in zip(batch["sat"], k)])
+    for key in ("pose_true", "pose_init"):
+        if key in batch:
+            out[key] = _rotate_pose(batch[key], batch["sat_center"], k)
+    return out
+
+
+def pano_roll(batch: dict, shift: torch.Tensor) -> dict:
+    """Roll every panorama b right by shift[b] whole columns; yaws += 2 pi shift / W."""
+    if batch["ground_model"] != "equirect":
+        raise ValueError("pano_roll needs equirect ground images")
+    W = batch["ground"].shape[-1]
+    out = dict(batch)
+    for key in ("ground", "mono_prior", "ground_depth"):
+        if batch.get(key) is not None:
+            out[key] = torch.stack([torch.roll(t, int(s), dims=-1)
+                                    for t, s in zip(batch[key], shift)])
+    dyaw = shift.to(batch["pose_true"].dtype) * (2 * math.pi / W)
+    for key in ("pose_true", "pose_init"):
+        if key in batch:
+            p = batch[key]
+            out[key] = torch.cat([p[:, :2], wrap_rad(p[:, 2:] + dyaw[:, None])], -1)
+    return out
+
+
+def augment_batch(batch: dict, cfg: AugmentConfig, generator: RowSlice) -> dict:
+    """The configured augmentations of a training batch (a new dict; inputs are not modified).
+
+    Draws (B, 2) uniforms: column 0 picks the panorama shift (any column), column 1 the number
+    of quarter turns. Disabled augmentations still consume their draw, so switching one off
+    leaves the other's draws unchanged.
+    """
+    B = batch["ground"].shape[0]
+    u = uniform_rows(generator, B, 2)
+    out = batch
+    if cfg.pano_roll and batch["ground_model"] == "equirect":
+        W = batch["ground"].shape[-1]
+        out = pano_roll(out, (u[:, 0] * W).long().clamp_max(W - 1))
+    if cfg.sat_rot90:
+        out = sat_rot90(out, (u[:, 1] * 4).long().clamp_max(3))
+    return out

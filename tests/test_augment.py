@@ -1,0 +1,141 @@
+"""Exact training augmentations (cross/train/augment.py): a ground pixel with its depth lands on
+the same satellite content before and after every augmentation, on rendered data too."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from cross.alignment import backproject, to_world
+from cross.train.augment import augment_batch, augment_generator, pano_roll, sat_rot90
+from cross.train.config import AugmentConfig
+from simworld.dataset.loader import collate
+from simworld.geometry import ortho_project
+
+
+def _batch(B=4, H=16, W=32, S=24, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    centre = torch.randn(B, 2, generator=g, dtype=torch.float64) * 30
+    pose = torch.cat([centre + torch.rand(B, 2, generator=g, dtype=torch.float64) * 8 - 4,
+                      (torch.rand(B, 1, generator=g, dtype=torch.float64) - 0.5) * 6], 1)
+    return {"ground": torch.rand(B, 3, H, W, generator=g), "ground_model": "equirect",
+            "mono_prior": torch.rand(B, 1, H, W, generator=g) + 0.5,
+            "sat": torch.rand(B, 3, S, S, generator=g), "sat_center": centre,
+            "sat_mpp": torch.full((B,), 0.5, dtype=torch.float64),
+            "cam_height": torch.full((B,), 2.5, dtype=torch.float64),
+            "pose_true": pose, "pose_init": pose + torch.tensor([1.0, -2.0, 0.3], dtype=torch.float64)}
+
+
+def _tile_pixels(batch, uv, depth):
+    """Satellite pixels (B, N, 2) of ground pixels uv (B, N, 2) with range depth (B, N)."""
+    H, W = batch["ground"].shape[-2:]
+    cam = backproject(uv, depth, "equirect", None, W, H)
+    world = to_world(cam, batch["pose_true"][:, None], batch["cam_height"])[:, 0]
+    S = batch["sat"].shape[-1]
+    return ortho_project(world[..., :2], batch["sat_center"][:, None], S, batch["sat_mpp"][:, None])
+
+
+def _bilinear(img, uv):
+    """Sample (B, C, S, S) at continuous pixels (B, N, 2) (SPEC convention)."""
+    S = img.shape[-1]
+    grid = (2 * uv / S - 1).view(uv.shape[0], -1, 1, 2).to(img.dtype)
+    return torch.nn.functional.grid_sample(img, grid, align_corners=False)[..., 0]
+
+
+@pytest.mark.parametrize("k", [0, 1, 2, 3])
+def test_sat_rot90_moves_every_ground_point_with_the_tile(k):
+    b = _batch()
+    B = b["ground"].shape[0]
+    g = torch.Generator().manual_seed(1)
+    uv = torch.rand(B, 50, 2, generator=g, dtype=torch.float64) * torch.tensor([32.0, 16.0])
+    depth = torch.rand(B, 50, generator=g, dtype=torch.float64) * 4 + 1
+    before = _tile_pixels(b, uv, depth)
+    a = sat_rot90(b, torch.full((B,), k))
+    after = _tile_pixels(a, uv, depth)
+    # the same ground point reads the same tile content, exactly where rot90 moved it
+    S = b["sat"].shape[-1]
+    want = before.clone()
+    for _ in range(k):   # one CCW quarter turn: (u, v) -> (v, S - u)
+        want = torch.stack([want[..., 1], S - want[..., 0]], -1)
+    assert torch.allclose(after, want, atol=1e-9)
+    inside = ((before > 1) & (before < S - 1)).all(-1)
+    assert inside.sum() > 20
+    va, vb = _bilinear(a["sat"], after), _bilinear(b["sat"], before)
+    assert torch.allclose(va[..., inside[0]][0], vb[..., inside[0]][0], atol=1e-5)
+    assert torch.equal(a["sat_center"], b["sat_center"])
+    d = (a["pose_init"] - a["pose_true"])[:, :2].norm(dim=-1)
+    assert torch.allclose(d, (b["pose_init"] - b["pose_true"])[:, :2].norm(dim=-1))
+
+
+@pytest.mark.parametrize("shift", [0, 1, 7, 31])
+def test_pano_roll_is_the_same_camera_turned(shift):
+    b = _batch()
+    B, W = b["ground"].shape[0], b["ground"].shape[-1]
+    g = torch.Generator().manual_seed(2)
+    uv = torch.rand(B, 40, 2, generator=g, dtype=torch.float64) * torch.tensor([32.0, 16.0])
+    depth = torch.rand(B, 40, generator=g, dtype=torch.float64) * 5 + 1
+    a = pano_roll(b, torch.full((B,), shift))
+    uv_rolled = torch.stack([torch.remainder(uv[..., 0] + shift, W), uv[..., 1]], -1)
+    assert torch.allclose(_tile_pixels(a, uv_rolled, depth), _tile_pixels(b, uv, depth),
+                          atol=1e-9)
+    assert torch.equal(a["ground"][..., shift % W], b["ground"][..., 0])
+    assert torch.equal(a["mono_prior"][..., shift % W], b["mono_prior"][..., 0])
+    dyaw = (a["pose_init"] - a["pose_true"])[:, 2]
+    dyaw0 = (b["pose_init"] - b["pose_true"])[:, 2]
+    assert torch.allclose(torch.remainder(dyaw - dyaw0 + math.pi, 2 * math.pi) - math.pi,
+                          torch.zeros(B, dtype=torch.float64), atol=1e-9)
+
+
+def test_augment_batch_is_a_function_of_seed_and_step_and_leaves_inputs_alone():
+    b = _batch(B=8)
+    cfg = AugmentConfig(pano_roll=True, sat_rot90=True)
+    copy = {k: v.clone() if torch.is_tensor(v) else v for k, v in b.items()}
+    one = augment_batch(b, cfg, augment_generator(0, 5, 0, 8, 1))
+    two = augment_batch(b, cfg, augment_generator(0, 5, 0, 8, 1))
+    assert all(torch.equal(one[k], two[k]) for k in one if torch.is_tensor(one[k]))
+    assert all(torch.equal(b[k], copy[k]) for k in b if torch.is_tensor(b[k]))
+    # two DDP processes with 4 rows each get the rows one process gets
+    halves = [augment_batch({k: v[r * 4:(r + 1) * 4] if torch.is_tensor(v) else v
+                             for k, v in b.items()}, cfg, augment_generator(0, 5, r, 4, 2))
+              for r in (0, 1)]
+    assert torch.equal(torch.cat([h["ground"] for h in halves]), one["ground"])
+    assert torch.equal(torch.cat([h["pose_true"] for h in halves]), one["pose_true"])
+    other = augment_batch(b, cfg, augment_generator(0, 6, 0, 8, 1))
+    assert not torch.equal(other["pose_true"], one["pose_true"])
+
+
+def test_rendered_ground_classes_still_land_on_their_satellite_class(tiny_dataset):
+    """Lift static ground pixels with the exact range; the share that lands on the satellite's
+    class is the same before and after a roll and a quarter turn (labels moved like images)."""
+    from simworld.dataset.loader import CrossViewDataset
+    ds = CrossViewDataset(tiny_dataset, "train")
+    b = collate([ds[i] for i in range(4)])
+    b = {k: v.double() if torch.is_tensor(v) and v.is_floating_point() else v
+         for k, v in b.items()}
+    B, _, H, W = b["ground"].shape
+    S = b["sat"].shape[-1]
+    # carry the labels through the augmentation as image channels
+    b["ground"] = torch.cat([b["ground"], b["ground_semantic"][:, None].double(),
+                             b["ground_depth"]], 1)
+    b["sat"] = torch.cat([b["sat"], b["sat_semantic"][:, None].double()], 1)
+
+    def share(batch):
+        v, u = torch.meshgrid(torch.arange(H // 2, H) + 0.5, torch.arange(W) + 0.5, indexing="ij")
+        uv = torch.stack([u, v], -1).reshape(1, -1, 2).expand(B, -1, -1).double()
+        rows, cols = v.long().flatten(), u.long().flatten()
+        cls = batch["ground"][:, 3, rows, cols]
+        rng = batch["ground"][:, 4, rows, cols]
+        ok = (rng > 0) & (cls > 0) & (cls < 6)
+        px = _tile_pixels(batch, uv, rng.clamp_min(1e-3)).floor().long()
+        inside = ((px >= 0) & (px < S)).all(-1) & ok
+        sat_cls = batch["sat"][torch.arange(B)[:, None], 3, px[..., 1].clamp(0, S - 1),
+                               px[..., 0].clamp(0, S - 1)]
+        return float((sat_cls == cls)[inside].double().mean()), int(inside.sum())
+
+    base, n = share(b)
+    assert n > 500 and base > 0.8
+    rolled = sat_rot90(pano_roll(b, torch.tensor([3, 10, 0, 17])), torch.tensor([1, 2, 3, 0]))
+    assert share(rolled)[0] == pytest.approx(base, abs=0.005)

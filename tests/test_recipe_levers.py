@@ -1,0 +1,157 @@
+"""The localization recipe's levers (docs/recipe.md), each against a hand-computed value or an
+independent computation: ray-elevation input, depth initialisation, far-node exclusion, the
+mono scale anchor, local negatives and the trainer's health figures."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from pydantic import ValidationError
+
+from cross.config import HypothesisConfig, LossConfig, ModelConfig
+from cross.losses import mono_loss, training_loss
+from cross.models.cross_model import CrossModel
+from cross.models.heads import StructureHead, ray_elevation_maps
+from cross.nodes import Nodes, select_nodes
+from cross.train.health import depth_health
+from simworld.geometry import pinhole_intrinsics
+
+TINY = dict(num_nodes=32, cnn_width=8, feat_dim=16)
+
+
+def test_ray_elevation_of_equirect_rows_and_pinhole_pixels():
+    H, W = 16, 32
+    maps = ray_elevation_maps("equirect", None, H, W, (1, 4), "cpu", torch.float64)
+    assert [tuple(m.shape) for m in maps] == [(1, 2, 16, 32), (1, 2, 4, 8)]
+    # row i of stride l: v = (i + 0.5) l, elevation = pi (1/2 - v / H), the same in every column
+    for m, l in zip(maps, (1, 4)):
+        v = (torch.arange(H // l, dtype=torch.float64) + 0.5) * l
+        e = math.pi * (0.5 - v / H)
+        torch.testing.assert_close(m[0, 0, :, 5], torch.sin(e))
+        torch.testing.assert_close(m[0, 1, :, 5], torch.cos(e))
+    K = torch.from_numpy(pinhole_intrinsics(W, H, 90.0))[None]
+    pin = ray_elevation_maps("pinhole", K, H, W, (2,), "cpu", torch.float64)[0]
+    # pixel (row 1, col 3) of stride 2 sits at (u, v) = (7, 3); ray (u - cx, v - cy, f)
+    f, cx, cy = float(K[0, 0, 0]), W / 2, H / 2
+    x, y = 7 - cx, 3 - cy
+    assert float(pin[0, 0, 1, 3]) == pytest.approx(-y / math.sqrt(x * x + y * y + f * f))
+    assert float(pin[0, 0].min()) < 0 < float(pin[0, 0].max())
+
+
+def test_structure_head_reads_rays_only_when_configured():
+    torch.manual_seed(0)
+    head = StructureHead(8, bins=16, ray_input=True)
+    feats = torch.zeros(2, 8, 4, 8)     # no image evidence at all: only the rays differ
+    rays = ray_elevation_maps("equirect", None, 4, 8, (1,), "cpu")[0]
+    depth, _ = head(feats, rays)
+    assert depth[0, 0, 0, 0] != depth[0, 0, -1, 0]              # rows differ through the rays
+    torch.testing.assert_close(depth[:, :, :, 0], depth[:, :, :, 5])
+    with pytest.raises(ValueError, match="ray"):
+        head(feats)
+
+
+@pytest.mark.parametrize("d0", [3.0, 8.0, 30.0])
+def test_depth_init_starts_near_the_configured_depth(d0):
+    torch.manual_seed(0)
+    model = CrossModel(ModelConfig(**TINY, depth_init_m=d0))
+    g = model.ground_maps(torch.rand(1, 3, 32, 64))
+    med = float(g.depth[0].detach().median())
+    # a log-normal of sigma 0.5 around d0 has mean d0 exp(0.125); the MLP adds small noise
+    assert med == pytest.approx(d0 * math.exp(0.125), rel=0.1)
+    with pytest.raises(ValidationError, match="depth_init_m"):
+        ModelConfig(depth_init_m=200.0)
+
+
+def test_far_nodes_are_picked_last():
+    rel = torch.zeros(1, 1, 8, 8)
+    rel[0, 0, 2, 2] = 9.0   # the most reliable peak, but far
+    rel[0, 0, 5, 5] = 3.0
+    rel[0, 0, 2, 5] = 2.0
+    emb = torch.zeros(1, 2, 8, 8)
+    depth = torch.full((1, 1, 8, 8), 5.0)
+    far = torch.zeros(1, 1, 8, 8, dtype=torch.bool)
+    far[0, 0, 2, 2] = True
+    plain = select_nodes([emb], [rel], [depth], (8, 8), 2)
+    assert plain.uv[0, 0].tolist() == [2.5, 2.5]
+    nodes = select_nodes([emb], [rel], [depth], (8, 8), 2, far_maps=[far])
+    assert nodes.uv[0].tolist() == [[5.5, 5.5], [5.5, 2.5]]
+    everything_far = select_nodes([emb], [rel], [depth], (8, 8), 1, far_maps=[far | True])
+    assert everything_far.uv[0, 0].tolist() == [2.5, 2.5]   # still N nodes, best first
+
+
+def test_model_node_range_uses_horizontal_range_of_predicted_depth():
+    torch.manual_seed(0)
+    model = CrossModel(ModelConfig(**TINY, depth_init_m=20.0, node_max_range_m=10.0))
+    batch = dict(ground=torch.rand(1, 3, 32, 64), ground_model="equirect",
+                 cam_height=torch.tensor([2.0]), sat=torch.rand(1, 3, 64, 64),
+                 sat_center=torch.zeros(1, 2), sat_mpp=torch.tensor([0.5]),
+                 pose_init=torch.zeros(1, 3))
+    prep = model.prepare(batch)
+    # depth ~ 23 m everywhere: d cos(e) <= 10 m only at steep rays, |e| >= acos(10 / d)
+    H = 32
+    e = math.pi * (0.5 - prep.nodes.uv[0, :, 1] / H)
+    horizontal = prep.nodes.depth[0].detach() * torch.cos(e)
+    assert bool((horizontal <= 10.0).all())
+
+
+def test_mono_scale_anchor_adds_beta_mu_squared_per_pixel():
+    LN2 = math.log(2.0)
+    depth = torch.tensor([2.0, 4.0, 5.0]).view(1, 1, 1, 3)
+    prior = torch.tensor([1.0, 1.0, 0.0]).view(1, 1, 1, 3)
+    logvar = torch.tensor([0.0, LN2, 7.0]).view(1, 1, 1, 3)
+    base = mono_loss(depth, logvar, prior, reduction="sum")
+    mu = 4 * LN2 / 3                                    # as in test_mono_loss_mu_and_value
+    anchored = mono_loss(depth, logvar, prior, reduction="sum", scale_weight=0.5)
+    assert float(anchored - base) == pytest.approx(0.5 * 2 * mu * mu, rel=1e-5)
+    mean = mono_loss(depth, logvar, prior, scale_weight=0.5) - mono_loss(depth, logvar, prior)
+    assert float(mean) == pytest.approx(0.5 * mu * mu, rel=1e-5)
+    # the anchor is what breaks the scale invariance: a prior 7x off now costs more
+    off = mono_loss(depth, logvar, 7.0 * prior, scale_weight=0.5)
+    assert float(off) > float(mono_loss(depth, logvar, prior, scale_weight=0.5))
+
+
+def test_local_negatives_sit_near_the_truth_and_need_full_supervision():
+    from cross.losses import local_hypotheses
+    h = HypothesisConfig(n_xy=3, n_yaw=3, n_local=500, local_xy_m=2.0, local_yaw_deg=10.0)
+    centre = torch.tensor([[10.0, -5.0, 3.0]])
+    loc = local_hypotheses(centre, h, torch.Generator().manual_seed(0))
+    assert loc.shape == (1, 500, 3)
+    d = loc - centre
+    assert float(d[..., :2].abs().max()) <= 2.0 and float(d[..., :2].abs().max()) > 1.8
+    dyaw = torch.remainder(d[..., 2] + math.pi, 2 * math.pi) - math.pi
+    assert float(dyaw.abs().max()) <= math.radians(10.0) + 1e-6
+    from cross.train.config import TrainConfig
+    with pytest.raises(ValidationError, match="n_local"):
+        TrainConfig(loss={"supervision": "weak_2dof", "hypotheses": {"n_local": 8}})
+
+
+def test_local_negatives_enter_the_full_ranking_loss():
+    torch.manual_seed(0)
+    model = CrossModel(ModelConfig(**TINY))
+    g = torch.Generator().manual_seed(0)
+    B, H, W = 2, 32, 64
+    b = dict(ground=torch.rand(B, 3, H, W, generator=g), ground_model="equirect",
+             cam_height=torch.full((B,), 1.6), sat=torch.rand(B, 3, 64, 64, generator=g),
+             sat_center=torch.zeros(B, 2), sat_mpp=torch.full((B,), 0.5),
+             pose_true=torch.zeros(B, 3), pose_init=torch.zeros(B, 3))
+    base = HypothesisConfig(n_xy=3, n_yaw=3, max_xy_m=6.0)
+    plain = training_loss(model, b, LossConfig(hypotheses=base, mono_weight=0))
+    more = training_loss(model, b, LossConfig(
+        hypotheses=base.model_copy(update={"n_local": 40}), mono_weight=0),
+        torch.Generator().manual_seed(1))
+    # more candidates: the cross-entropy of the same label can only grow
+    assert float(more["rank"]) > float(plain["rank"])
+
+
+def test_depth_health_figures_by_hand():
+    uv = torch.tensor([[[0.5, 0.5], [1.5, 0.5], [0.5, 1.5], [1.5, 1.5]]])
+    true = torch.tensor([[[[2.0, 4.0], [8.0, 0.0]]]])          # the last node sees sky
+    nodes = Nodes(uv, torch.zeros(1, 4, 2), torch.zeros(1, 4), torch.tensor([[3.0, 6.0, 12.0, 50.0]]),
+                  torch.zeros(4, dtype=torch.long))
+    h = depth_health(nodes, true)
+    assert h["node_sky"] == 0.25
+    assert h["depth_corr"] == pytest.approx(1.0)               # 1.5x the truth: perfectly ranked
+    assert h["depth_ratio"] == pytest.approx(1.5)
+    assert depth_health(nodes, None) == {}
