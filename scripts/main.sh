@@ -2,9 +2,10 @@
 # The main job on a fresh machine, a small but real end-to-end run (~30 min on 2 idle cores):
 # set up; generate a vigor-like dataset (LIMIT samples, towns of seed SEED) and verify it;
 # export it in VIGOR's layout; write preview images; train CROSS with the CPU recipe (full
-# supervision, scenarios/train/vigor-full.yaml, STEPS steps); evaluate it on test_same and
-# test_cross (known and unknown orientation, coarse-to-fine and exhaustive); write the HTML
-# report. Outputs go to OUT. Rerunning resumes.
+# supervision, scenarios/train/vigor-full.yaml, its 1000 steps); evaluate it on the first
+# EVAL_SAMPLES samples of test_same (known and unknown orientation, coarse-to-fine and
+# exhaustive) and test_cross (coarse-to-fine); write the HTML report. Outputs go to OUT.
+# Rerunning resumes.
 #   SEED=7 OUT=/tmp/seed7 bash scripts/main.sh     # the same job on towns of another seed
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,9 +13,9 @@ bash scripts/setup.sh
 . .venv/bin/activate
 OUT=${OUT:-out}
 SEED=${SEED:-0}
-LIMIT=${LIMIT:-800}
+LIMIT=${LIMIT:-1000}
 WORKERS=${WORKERS:-2}
-STEPS=${STEPS:-800}
+EVAL_SAMPLES=${EVAL_SAMPLES:-100}
 DS="$OUT/vigor-like"
 RUN="$OUT/runs/vigor-full"
 mkdir -p "$OUT/runs"
@@ -31,10 +32,10 @@ simworld preview scenarios/vigor-like.yaml --out "$OUT/preview" --samples 4 --se
 stamp "export + preview"
 
 resume=""; [ -e "$RUN/latest.pt" ] && resume="--resume"
-cross train scenarios/train/vigor-full.yaml --data "$DS" --out "$RUN" --max-steps "$STEPS" $resume
+cross train scenarios/train/vigor-full.yaml --data "$DS" --out "$RUN" $resume
 stamp train
-cross eval "$RUN" --data "$DS" --split test_same
-cross eval "$RUN" --data "$DS" --split test_cross
+cross eval "$RUN" --data "$DS" --split test_same --max-samples "$EVAL_SAMPLES"
+cross eval "$RUN" --data "$DS" --split test_cross --max-samples "$EVAL_SAMPLES" --search c2f
 stamp eval
 cross report "$RUN" --out "$OUT/report.html"
 stamp report

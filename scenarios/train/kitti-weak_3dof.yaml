@@ -1,30 +1,39 @@
-# kitti-like, 3-DoF weak supervision (only the noisy pose), sized for ~15 minutes on 2 CPU cores (scenarios/kitti-like.yaml,
-# e.g. `simworld generate scenarios/kitti-like.yaml --limit 400`).
-# Shrunk from the paper: 160x48 pinhole images (paper ~1022x308) and 128 px tiles (paper 640), the
-# small CNN encoder instead of frozen DINOv2, C = 16 (a width-8 CNN), D = 32, N = 64 nodes (paper 256), and a
-# 7 x 7 x 9 = 441-hypothesis training grid per pair (4 x 4 pairs) (paper 17^3 = 4913). Same optimiser recipe, with a
-# shorter warm-up (50 steps) and lr 3e-4 for the short run: 1000 steps, ~0.8 s a step on 2 idle cores
-# (measured on vigor-full; 5-15 s a step when other jobs share the cores: use --max-steps).
+# kitti-like, 3-DoF weak supervision (only the noisy pose): the CPU recipe of kitti-full.yaml
+# (docs/recipe.md), untested on kitti-like weak labels (scenarios/kitti-like.yaml, e.g. `simworld
+# generate scenarios/kitti-like.yaml --limit 1500`). Shrunk from the paper: 160x48 front images
+# (paper 1024 wide) and 128 px tiles (paper 512), a frozen ImageNet EfficientNet-Lite0 instead of
+# the frozen DINOv2 (both frozen encoders under a trained DPT decoder), C = 16, D = 32, N = 64
+# nodes (paper 256), a 7 x 7 x 9 training grid per pair around its noisy pose (paper 17^3), batch
+# 4 (4 x 4 pairs, as the authors). The recipe's other levers: the structure head reads the ray
+# elevation and starts at ~8 m depth, the mono loss weighs 1 (mean over pixels) and anchors the
+# log-scale to the prior's, nodes beyond 30 m are picked last, and batches are augmented exactly
+# (tile quarter turns with the poses). Local negatives need the true pose, so weak supervision has
+# none.
 name: kitti-weak_3dof
 seed: 0
 device: auto
 threads: 2
 model:
-  backbone: cnn
-  cnn_width: 8
+  backbone: efficientnet_lite0
+  freeze_backbone: true
   feat_dim: 16
   embed_dim: 8
   depth_bins: 32
   num_nodes: 64
+  depth_ray_input: true
+  depth_init_m: 8.0
+  node_max_range_m: 30.0
 loss:
   supervision: weak_3dof
   hypotheses: {mode: grid, n_xy: 7, n_yaw: 9, max_xy_m: 20.0, max_yaw_deg: 180.0}
-  mono_weight: 0.1
+  mono_weight: 1.0
+  mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
 data:
   ground_size: [160, 48]
   sat_size: 128
   translation_noise_m: 20.0       # KITTI protocol: +-20 m
   orientation_noise_deg: 10.0     # weak labels: +-10 deg (set 180 for the hard setting)
+  augment: {sat_rot90: true}
 optim:
   lr: 3.0e-4                     # paper 1e-4; higher for the short CPU schedule
   weight_decay: 0.01
@@ -39,9 +48,10 @@ eval:
     - {orientation_noise_deg: 10, translation_noise_m: 20, search: exhaustive}
     - {orientation_noise_deg: 180, translation_noise_m: 20, search: c2f}
     - {orientation_noise_deg: 180, translation_noise_m: 20, search: exhaustive}
-  # exhaustive: 33 x 33 x 64 (180 deg) / 33 x 33 x 17 (10 deg); c2f: 9 x 9 x 32 then 3 x 5^3 refinements
-  search: {n_xy: 33, n_yaw: 64, c2f_coarse_xy: 9, c2f_coarse_yaw: 32, c2f_fine_xy: 5,
-           c2f_fine_yaw: 5, c2f_levels: 3, c2f_topk: 3}
+  # exhaustive: 33 x 33 x 17 (10 deg) / 33 x 33 x 64 (180 deg) = 18513 / 69696 hypotheses;
+  # c2f: 17 x 17 x 5 (10 deg) / 17 x 17 x 32, then 3 levels of 5^3 around 8 seeds
+  search: {n_xy: 33, n_yaw: 64, c2f_coarse_xy: 17, c2f_coarse_yaw: 32, c2f_fine_xy: 5,
+           c2f_fine_yaw: 5, c2f_levels: 3, c2f_topk: 8, c2f_peaks: true}
   batch_size: 8
   val_every: 250
-  val_max_samples: 32
+  val_max_samples: 48

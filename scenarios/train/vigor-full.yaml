@@ -2,12 +2,13 @@
 # (scenarios/vigor-like.yaml, e.g. `simworld generate scenarios/vigor-like.yaml --limit 900`).
 # Shrunk from the paper: 128x64 panoramas (paper ~1022x511) and 128 px tiles (paper 640), a
 # frozen ImageNet EfficientNet-Lite0 instead of the frozen DINOv2 (both frozen encoders under a
-# trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 9 training grid
-# (paper 17^3) plus 256 negatives within 3 m / 15 deg of the truth. The recipe's levers, each
-# measured in docs/recipe.md: the structure head reads the ray elevation and starts at ~8 m
-# depth, the mono loss weighs 1 (mean over pixels) and anchors the log-scale to the prior's,
-# nodes beyond 30 m are picked last, and
-# batches are augmented exactly (panorama roll with the yaw, tile quarter turns with the pose).
+# trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 12 training grid
+# (paper 17^3; 30 deg yaw steps include the 90 and 180 deg turns of symmetric streets) plus 256
+# negatives within 3 m / 15 deg of the truth. The recipe's other levers, each measured in
+# docs/recipe.md: the structure head reads the ray elevation and starts at ~8 m depth, the mono
+# loss weighs 1 (mean over pixels) and anchors the log-scale to the prior's, nodes beyond 30 m
+# are picked last, and batches are augmented exactly (panorama roll with the yaw, tile quarter
+# turns with the poses).
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
 name: vigor-full
 seed: 0
@@ -25,7 +26,7 @@ model:
   node_max_range_m: 30.0
 loss:
   supervision: full
-  hypotheses: {mode: grid, n_xy: 9, n_yaw: 9, max_xy_m: 20.0, max_yaw_deg: 180.0,
+  hypotheses: {mode: grid, n_xy: 9, n_yaw: 12, max_xy_m: 20.0, max_yaw_deg: 180.0,
                n_local: 256, local_xy_m: 3.0, local_yaw_deg: 15.0}
   mono_weight: 1.0
   mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)

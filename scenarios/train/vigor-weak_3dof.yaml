@@ -1,13 +1,16 @@
-# vigor-like, 3-DoF weak supervision (only the noisy pose): the CPU recipe (docs/recipe.md), ~15 minutes on 2 CPU cores
-# (scenarios/vigor-like.yaml, e.g. `simworld generate scenarios/vigor-like.yaml --limit 900`).
+# vigor-like, 3-DoF weak supervision (only the noisy pose): the CPU recipe of vigor-full.yaml
+# (docs/recipe.md), ~15-25 minutes on 2 CPU cores (scenarios/vigor-like.yaml, e.g.
+# `simworld generate scenarios/vigor-like.yaml --limit 2000`).
 # Shrunk from the paper: 128x64 panoramas (paper ~1022x511) and 128 px tiles (paper 640), a
 # frozen ImageNet EfficientNet-Lite0 instead of the frozen DINOv2 (both frozen encoders under a
-# trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 7 x 7 x 9 training grid
-# per pair around its noisy pose (paper 17^3), batch 4 (4 x 4 pairs, as the authors). The recipe's levers, each
-# measured in docs/recipe.md: the structure head reads the ray elevation and starts at ~8 m
-# depth, the mono loss weighs 1 (mean over pixels) and anchors the log-scale to the prior's,
-# nodes beyond 30 m are picked last, and
-# batches are augmented exactly (panorama roll with the yaw, tile quarter turns with the pose).
+# trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 7 x 7 x 12 training grid per
+# pair around its
+# noisy pose (paper 17^3), batch 4 (4 x 4 pairs, as the authors).
+# The recipe's other levers (docs/recipe.md): the structure head reads the ray elevation and
+# starts at ~8 m depth, the mono loss weighs 1 (mean over pixels) and anchors the log-scale to
+# the prior's, nodes beyond 30 m are picked last, and batches are augmented exactly (panorama
+# roll with the yaw, tile quarter turns with the poses). Local negatives need the true pose, so
+# weak supervision has none.
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
 name: vigor-weak_3dof
 seed: 0
@@ -25,7 +28,7 @@ model:
   node_max_range_m: 30.0
 loss:
   supervision: weak_3dof
-  hypotheses: {mode: grid, n_xy: 7, n_yaw: 9, max_xy_m: 20.0, max_yaw_deg: 180.0}
+  hypotheses: {mode: grid, n_xy: 7, n_yaw: 12, max_xy_m: 20.0, max_yaw_deg: 180.0}
   mono_weight: 1.0
   mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
 data:
