@@ -13,7 +13,7 @@ bash scripts/setup.sh
 . .venv/bin/activate
 OUT=${OUT:-out}
 SEED=${SEED:-0}
-LIMIT=${LIMIT:-1000}
+LIMIT=${LIMIT:-800}
 WORKERS=${WORKERS:-2}
 EVAL_SAMPLES=${EVAL_SAMPLES:-100}
 DS="$OUT/vigor-like"
@@ -27,7 +27,7 @@ simworld generate scenarios/vigor-like.yaml --out "$DS" --limit "$LIMIT" --seed 
     --workers "$WORKERS" $resume
 simworld verify "$DS"
 stamp generate
-rm -rf "$OUT/vigor-export" && simworld export vigor "$DS" --out "$OUT/vigor-export"
+rm -rf "$OUT/vigor-export" && simworld export vigor "$DS" --out "$OUT/vigor-export" --workers "$WORKERS"
 simworld preview scenarios/vigor-like.yaml --out "$OUT/preview" --samples 4 --seed "$SEED"
 stamp "export + preview"
 

@@ -42,6 +42,9 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("format", choices=["vigor", "kitti"])
     e.add_argument("dataset")
     e.add_argument("--out", required=True)
+    e.add_argument("--workers", type=int, default=1,
+                   help="processes writing the images (vigor; the bytes do not depend on it)")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
 
     pv = sub.add_parser("preview", help="town overview and a few sample pairs as PNG",
                         description="Write a town overview with sampled poses and a few "
@@ -73,11 +76,18 @@ def _verify(a) -> int:
 
 
 def _export(a) -> int:
+    from .config import ConfigError
+    if a.workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {a.workers}.")
     if a.format == "vigor":
-        from .export.vigor import export_vigor as fn
+        from .export.vigor import export_vigor
+        export_vigor(a.dataset, a.out, workers=a.workers, progress=not a.quiet)
     else:
-        from .export.kitti import export_kitti as fn
-    fn(a.dataset, a.out)
+        if a.workers != 1:
+            raise ConfigError("--workers applies to the VIGOR export only; the KITTI export "
+                              "writes in one process.")
+        from .export.kitti import export_kitti
+        export_kitti(a.dataset, a.out)
     print(f"wrote {a.format} layout to {a.out}")
     return 0
 

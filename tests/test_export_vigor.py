@@ -148,3 +148,20 @@ def test_refuses_pinhole_datasets(tmp_path):
     w.finalize(SCEN, {"train": ["k0"]}, "0.1.0")
     with pytest.raises(DatasetError, match="equirect"):
         export_vigor(root, tmp_path / "out")
+
+
+def test_workers_write_the_same_bytes(exported, tmp_path):
+    """Two writer processes give the export of one, file for file."""
+    root, out, _, info = exported
+    out2 = tmp_path / "out2"
+    assert export_vigor(root, out2, workers=2) == info
+    files = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(out2) for p in out2.rglob("*") if p.is_file())
+    assert all((out / f).read_bytes() == (out2 / f).read_bytes() for f in files)
+
+
+def test_cli_refuses_workers_for_kitti(tmp_path, capsys):
+    from simworld.cli import main
+    assert main(["export", "kitti", str(tmp_path), "--out", str(tmp_path / "o"),
+                 "--workers", "2"]) == 2
+    assert "VIGOR export only" in capsys.readouterr().err

@@ -122,9 +122,44 @@ def assign_cities(metas: list[dict], doc: dict) -> dict[str, str]:
     return out
 
 
-def export_vigor(dataset_root: str | Path, out_dir: str | Path, jpeg_quality: int = 95) -> dict:
-    """Write the VIGOR layout of the dataset's panorama samples into out_dir. Returns the
-    simworld_export.json content."""
+def _write_sample(job) -> None:
+    """One sample's files: the north-centred panorama and the tiles assigned to it."""
+    root, m, out, pano_path, writes, jpeg_quality = job
+    root, out = Path(root), Path(out)
+    img = roll_north_to_center(read_array(root, m, "ground_rgb"), m["ground"]["pose"]["yaw_deg"])
+    _write(out / pano_path, encode_jpeg(img, jpeg_quality))
+    src = ortho_camera_from_meta(m["satellite"])
+    for field, center, mpp, path in writes:
+        dst = OrthoCamera(TILE_PX, mpp, center)
+        tile = resample_ortho(read_array(root, m, field), OrthoCamera(src.size, src.mpp, center), dst)
+        _write(out / path, encode_png(tile))
+
+
+def _run_jobs(fn, jobs: list, workers: int, progress: bool, desc: str) -> None:
+    """fn(job) for every job, in `workers` processes (each file depends on its job alone, so
+    the bytes do not depend on the number of workers)."""
+    from tqdm import tqdm
+    bar = tqdm(total=len(jobs), desc=desc, unit="sample", disable=not progress,
+               dynamic_ncols=True)
+    try:
+        if workers <= 1 or len(jobs) < 2:
+            for job in jobs:
+                fn(job)
+                bar.update(1)
+            return
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(workers) as pool:
+            for _ in pool.map(fn, jobs, chunksize=8):
+                bar.update(1)
+    finally:
+        bar.close()
+
+
+def export_vigor(dataset_root: str | Path, out_dir: str | Path, jpeg_quality: int = 95,
+                 workers: int = 1, progress: bool = False) -> dict:
+    """Write the VIGOR layout of the dataset's panorama samples into out_dir, the images in
+    `workers` processes (the bytes do not depend on it). Returns the simworld_export.json
+    content."""
     root, out = Path(dataset_root), Path(out_dir)
     doc = read_dataset_json(root)
     order = [(split, sid) for split in ("train", "val", "test_same", "test_cross")
@@ -143,32 +178,29 @@ def export_vigor(dataset_root: str | Path, out_dir: str | Path, jpeg_quality: in
     tiles: dict[str, set[str]] = {c: set() for c in CITIES}
     labels: dict[str, dict[str, list[str]]] = {c: {n: [] for n in LABEL_FILES + ("same_area_balanced_val",)}
                                                for c in CITIES}
-    samples = {}
-    for m in metas:
+    samples, jobs = {}, []
+    for m in metas:   # names, labels and which sample writes which tile: here, in order
         sid, city = m["sample_id"], city_of[m["town_id"]]
         origin, mpp, dx = CITY_ORIGIN[city], CITY_MPP[city], town_offset[m["town_id"]]
         x, y, _, _ = pose_of(m)
         lat, lon = enu_to_latlon(x + dx, y, origin)
         pano = pano_name(sid, float(lat), float(lon))
-        img = roll_north_to_center(read_array(root, m, "ground_rgb"), m["ground"]["pose"]["yaw_deg"])
-        _write(out / city / "panorama" / pano, encode_jpeg(img, jpeg_quality))
-
-        src = ortho_camera_from_meta(m["satellite"])
         semi_c = m["satellite"].get("semi_centers")
         fields = ["satellite_rgb"] + (["satellite_semi1", "satellite_semi2", "satellite_semi3"]
                                       if semi_c else ["satellite_rgb"] * 3)
+        src = ortho_camera_from_meta(m["satellite"])
         centers = [src.center] + ([tuple(c) for c in semi_c] if semi_c else [src.center] * 3)
-        parts = [pano]
+        parts, writes = [pano], []
         for field, c in zip(fields, centers):
             dst = OrthoCamera(TILE_PX, mpp, (float(c[0]), float(c[1])))
             tlat, tlon = enu_to_latlon(c[0] + dx, c[1], origin)
             name = tile_name(float(tlat), float(tlon))
             if name not in tiles[city]:
-                tile = resample_ortho(read_array(root, m, field), OrthoCamera(src.size, src.mpp, dst.center), dst)
-                _write(out / city / "satellite" / name, encode_png(tile))
+                writes.append((field, dst.center, mpp, f"{city}/satellite/{name}"))
                 tiles[city].add(name)
             u, v = dst.project(np.array([x, y]))
             parts += [name, f"{v - TILE_PX / 2:.6f}", f"{TILE_PX / 2 - u:.6f}"]
+        jobs.append((str(root), m, str(out), f"{city}/panorama/{pano}", writes, jpeg_quality))
         line = " ".join(parts)
         split = m["split"]
         if split == "train":
@@ -181,6 +213,7 @@ def export_vigor(dataset_root: str | Path, out_dir: str | Path, jpeg_quality: in
             labels[city]["pano_label_balanced"].append(line)
         samples[sid] = {"city": city, "panorama": f"{city}/panorama/{pano}", "split": split,
                         "town_id": m["town_id"]}
+    _run_jobs(_write_sample, jobs, workers, progress, "export vigor")
 
     for city in CITIES:
         sat_list = "".join(f"{n}\n" for n in sorted(tiles[city]))
