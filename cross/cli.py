@@ -116,6 +116,8 @@ def _run(args) -> int:
         return 0
     if args.command == "experiment":
         from .experiment import run_experiment
+        from simworld.config import check_out_dir
+        check_out_dir(args.out)
         out = run_experiment(args.experiment, args.out, workers=args.workers,
                              progress=not args.no_progress, datasets_dir=args.datasets,
                              reuse_runs=args.reuse_runs)
@@ -125,11 +127,15 @@ def _run(args) -> int:
         return _analyze(args)
     if args.command == "summarize":
         from .summary import summarize
+        from simworld.config import check_out_file
+        check_out_file(args.out)
         path = summarize(args.experiments, args.out, notes=args.note)
         print(f"wrote {path}")
         return 0
     if args.command == "report":
         from .report import write_report
+        from simworld.config import check_out_file
+        check_out_file(args.out)
         path = write_report(args.target, args.out, split=args.split, n_samples=args.samples)
         print(f"wrote {path}")
         return 0
@@ -181,6 +187,12 @@ def main(argv: list[str] | None = None) -> int:
         return _run(args)
     except (ConfigError, DatasetError) as e:
         print(f"cross {args.command}: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:   # disk full, permissions: the last checkpoint is kept
+        from simworld.config import os_error_sentence
+        print(f"cross {args.command}: " + os_error_sentence(
+            e, "the last complete checkpoint is kept; fix it and rerun (train: with --resume)."),
+            file=sys.stderr)
         return 2
     except Exception as e:
         from .train.trainer import TrainingError

@@ -569,7 +569,7 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
             _atomic_json(timing_path, timing)
             adopt_run(donor, r.config, r.run_dir, root)
         else:
-            train(r.config, root, r.run_dir, resume=(r.run_dir / "latest.pt").is_file(),
+            train(r.config, root, r.run_dir, resume=r.run_dir.is_dir(),
                   progress=progress)
             timing["train_s"] = timing.get("train_s", 0.0) + time.perf_counter() - t0
         _atomic_json(timing_path, timing)

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# The main job on a fresh machine, a small but real end-to-end run (~30 min on 2 idle cores):
+# The main job on a fresh machine, a small but real end-to-end run (~28 min on 2 idle cores):
 # set up; generate a vigor-like dataset (LIMIT samples, towns of seed SEED) and verify it;
 # export it in VIGOR's layout; write preview images; train CROSS with the CPU recipe (full
 # supervision, scenarios/train/vigor-full.yaml, its 1000 steps); evaluate it on the first
-# EVAL_SAMPLES samples of test_same (known and unknown orientation, coarse-to-fine and
-# exhaustive) and test_cross (coarse-to-fine); write the HTML report. Outputs go to OUT.
+# EVAL_SAMPLES samples of test_same and test_cross (known and unknown orientation, coarse-to-
+# fine search; the exhaustive comparison is benchmarks/inference.py and the efficiency
+# experiment); write the HTML report. Outputs go to OUT.
 # Rerunning resumes.
 #   SEED=7 OUT=/tmp/seed7 bash scripts/main.sh     # the same job on towns of another seed
 set -euo pipefail
@@ -34,7 +35,7 @@ stamp "export + preview"
 resume=""; [ -e "$RUN/latest.pt" ] && resume="--resume"
 cross train scenarios/train/vigor-full.yaml --data "$DS" --out "$RUN" $resume
 stamp train
-cross eval "$RUN" --data "$DS" --split test_same --max-samples "$EVAL_SAMPLES"
+cross eval "$RUN" --data "$DS" --split test_same --max-samples "$EVAL_SAMPLES" --search c2f
 cross eval "$RUN" --data "$DS" --split test_cross --max-samples "$EVAL_SAMPLES" --search c2f
 stamp eval
 cross report "$RUN" --out "$OUT/report.html"

@@ -76,7 +76,8 @@ def _verify(a) -> int:
 
 
 def _export(a) -> int:
-    from .config import ConfigError
+    from .config import ConfigError, check_out_dir
+    check_out_dir(a.out)
     if a.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {a.workers}.")
     if a.format == "vigor":
@@ -94,6 +95,8 @@ def _export(a) -> int:
 
 def _preview(a) -> int:
     from .preview import preview
+    from .config import check_out_dir
+    check_out_dir(a.out)
     written = preview(a.scenario, a.out, samples=a.samples, seed=a.seed)
     for p in written:
         print(p)
@@ -119,6 +122,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"simworld {a.command}: interrupted; rerun with --resume to continue.", file=sys.stderr)
         return 130
+    except OSError as e:   # disk full, permissions: what is finished stays, --resume goes on
+        from .config import os_error_sentence
+        print(f"simworld {a.command}: " + os_error_sentence(
+            e, "nothing finished was damaged; fix it and rerun (generate: with --resume)."),
+            file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

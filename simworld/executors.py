@@ -26,6 +26,7 @@ the same fingerprint.
 from __future__ import annotations
 
 import os
+import sys
 import socket
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -110,6 +111,11 @@ def run_ray(jobs: Sequence, scenario_dict: dict, scenes: dict, out: str | Path, 
         worker_cls = ray.remote(num_cpus=1, max_restarts=0)(_RenderWorker)
         scenes_ref = ray.put(scenes)
         n = max(1, min(int(workers), len(jobs)))
+        cpus = int(ray.cluster_resources().get("CPU", 0))
+        if 0 < cpus < n:   # each actor asks for one CPU: more would wait unplaced
+            print(f"simworld: --workers {workers} exceeds the Ray cluster's {cpus} CPUs; "
+                  f"using {cpus} actors.", file=sys.stderr)
+            n = cpus
         actors = [worker_cls.remote(scenario_dict, scenes_ref, str(out)) for _ in range(n)]
         setting_up = {a.setup.remote(): a for a in actors}
         pending = list(reversed(jobs))          # pop() hands them out in plan order

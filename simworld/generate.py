@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from . import __version__
 from .classes import VEHICLE
-from .config import ConfigError
+from .config import ConfigError, check_out_dir
 from .geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
 from .sampling import SamplePlan, check_tiles_fit, limit_plan, ortho_for, plan_scenario, town_config, town_slots
 from .scenario import SPLITS, Scenario, load_scenario
@@ -207,9 +207,18 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
         raise ConfigError(f"--workers must be at least 1, got {workers}.")
     if limit is not None and limit < 1:
         raise ConfigError(f"--limit must be at least 1, got {limit}.")
+    if executor == "process" and workers > MAX_WORKERS_PER_CPU * (os.cpu_count() or 1):
+        raise ConfigError(f"--workers {workers} is more than {MAX_WORKERS_PER_CPU} per CPU of "
+                          f"this machine ({os.cpu_count()} CPUs); each worker holds a renderer.")
+    check_out_dir(out)
     scenario = load_scenario(scenario_path, seed)
     check_tiles_fit(scenario)
     resolved = scenario.resolved()
+    if resume:
+        done = finished_dataset(Path(out), resolved, limit)
+        if done is not None:   # a finished dataset stays byte-identical: nothing to do
+            return {**done, "_timing": {"towns_s": 0.0, "render_s": 0.0, "rendered": 0,
+                                        "samples_per_s": 0.0}}
     writer = DatasetWriter.create(out, resolved, resume=resume)
 
     t0 = time.perf_counter()
@@ -261,6 +270,30 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
                                  "limit": limit})
     doc["_timing"] = {"towns_s": t_towns, "render_s": t_render, "rendered": len(todo),
                       "samples_per_s": len(todo) / t_render if t_render > 0 else 0.0}
+    return doc
+
+
+MAX_WORKERS_PER_CPU = 4
+
+
+def finished_dataset(out: Path, resolved: dict, limit: int | None) -> dict | None:
+    """dataset.json of the finished dataset in `out` if it is the one asked for, None if `out`
+    holds no finished dataset. A finished dataset of the same scenario but another --limit is
+    refused (ConfigError): it is never rewritten."""
+    from .dataset.manifest import WRITING_MARKER
+    from .dataset.reader import read_dataset_json
+    from .dataset.writer import scenario_digest
+    if not (out / "dataset.json").is_file() or (out / WRITING_MARKER).exists():
+        return None
+    doc = read_dataset_json(out)
+    if scenario_digest(doc.get("scenario")) != scenario_digest(resolved):
+        return None   # DatasetWriter.create names the mismatch
+    had = doc.get("limit")
+    if had != limit:
+        how, ask = (("without --limit", "omit --limit") if had is None
+                    else (f"with --limit {had}", f"ask for --limit {had}"))
+        raise ConfigError(f"{out}: a finished dataset generated {how} is never changed; {ask} "
+                          f"to reuse it or generate into another --out.")
     return doc
 
 

@@ -84,11 +84,14 @@ class RenderConfig(StrictModel):
     backend: Literal["mujoco", "pyrender"] = "mujoco"
 
 
+MAX_SPLIT_SAMPLES = 1_000_000   # far beyond any dataset this testbed writes; bounds typos
+
+
 class SplitSizes(StrictModel):
-    train: int = Field(ge=0)
-    val: int = Field(ge=0)
-    test_same: int = Field(ge=0)
-    test_cross: int = Field(ge=0)
+    train: int = Field(ge=0, le=MAX_SPLIT_SAMPLES)
+    val: int = Field(ge=0, le=MAX_SPLIT_SAMPLES)
+    test_same: int = Field(ge=0, le=MAX_SPLIT_SAMPLES)
+    test_cross: int = Field(ge=0, le=MAX_SPLIT_SAMPLES)
 
 
 class TownsConfig(StrictModel):

@@ -27,10 +27,11 @@ def ray_cluster(tmp_path_factory):
 
 
 def test_ray_executor_same_fingerprint_as_one_worker(ray_cluster, tiny_dataset,
-                                                     tiny_scenario_path, tmp_path):
-    # 3 actors on 2 CPUs: the one Ray cannot place gets no jobs and the run does not wait on it
+                                                     tiny_scenario_path, tmp_path, capsys):
+    # 3 workers asked on 2 CPUs: capped at the cluster's CPU count, with a warning
     out = tmp_path / "ray"
     doc = generate(tiny_scenario_path, out, workers=3, executor="ray", progress=False)
+    assert "exceeds the Ray cluster's 2 CPUs; using 2 actors" in capsys.readouterr().err
     ref = json.loads((tiny_dataset / "dataset.json").read_text())
     assert doc["_timing"]["rendered"] == sum(len(v) for v in ref["splits"].values())
     assert doc["fingerprint"] == ref["fingerprint"]

@@ -33,7 +33,7 @@ def load_run(run_dir: Path, which: str = "best", device: str | None = None):
         path = run_dir / ckpt.LATEST
     if not path.is_file():
         raise ConfigError(f"{run_dir}: no checkpoint (best.pt / latest.pt); train it first.")
-    state = ckpt.load(path)
+    state = ckpt.load(path, check_finite=True)
     cfg = config_from_json(state["config"], str(path))
     dev = select_device(device or cfg.device, DistInfo())
     model = build_model(cfg, dev)

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from simworld.config import ConfigError
+from simworld.config import ConfigError, check_out_dir
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.reader import read_dataset_json, split_ids
 
@@ -107,6 +107,25 @@ def build_optimizer(cfg: TrainConfig, model: torch.nn.Module) -> torch.optim.Opt
     return torch.optim.AdamW(params, lr=o.lr, weight_decay=o.weight_decay, betas=o.betas)
 
 
+def check_run_dir(run_dir: Path, data_root: Path, resume: bool) -> None:
+    """Refuse a run folder that would damage something: inside a dataset (or a dataset
+    itself), or an existing run's folder without `resume` (its logs would be overwritten)."""
+    check_out_dir(run_dir)
+    run, data = run_dir.resolve(), data_root.resolve()
+    if run == data or data in run.parents:
+        raise ConfigError(f"--out {run_dir}: lies inside the dataset {data_root}; a run folder "
+                          f"must be outside every dataset (nothing is written into one).")
+    for d in (run, *run.parents):
+        if (d / "dataset.json").is_file() or (d / ".simworld-writing.json").is_file():
+            raise ConfigError(f"--out {run_dir}: lies inside the dataset {d}; a run folder "
+                              f"must be outside every dataset.")
+    held = [n for n in (ckpt.LATEST, ckpt.BEST, LOG, VAL_LOG, CONFIG_JSON, RUN_JSON)
+            if (run_dir / n).exists()]
+    if held and not resume:
+        raise ConfigError(f"--out {run_dir}: already holds a run ({held[0]}); pass --resume to "
+                          f"continue it or choose another --out.")
+
+
 def schedule_steps(cfg: TrainConfig, n_train: int) -> int:
     if cfg.optim.max_steps is not None:
         return cfg.optim.max_steps
@@ -168,10 +187,8 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
     if max_steps is not None and max_steps < 1:
         raise ConfigError(f"--max-steps must be at least 1, got {max_steps}.")
     doc = check_dataset(cfg, data_root)
+    check_run_dir(run_dir, data_root, resume)
     latest = run_dir / ckpt.LATEST
-    if latest.is_file() and not resume:
-        raise ConfigError(f"{run_dir} already holds a run; pass --resume to continue it or "
-                          f"choose another --out.")
     info = init_from_env("cuda" if cfg.device != "cpu" and torch.cuda.is_available() else "cpu")
     device = select_device(cfg.device, info)
     if cfg.optim.batch_size % info.world:
@@ -181,6 +198,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
         torch.set_num_threads(cfg.threads)
     state = None
     if resume and latest.is_file():
+        ckpt.clean_stale_tmp(run_dir)
         state = ckpt.load(latest)
         if not same_training(config_from_json(state["config"], str(latest)), cfg):
             raise ConfigError(f"{run_dir}: the config differs from the one this run was "
@@ -214,6 +232,8 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
     opt = build_optimizer(cfg, model)
     start, best_val, best_step = 0, None, None
     if state is not None:
+        if info.main:
+            state = ckpt.reconcile_best(run_dir, state)
         load_trainable_state(model, state["model"])
         opt.load_state_dict(state["optim"])
         start, best_val, best_step = int(state["step"]), state["best_val"], state["best_step"]
@@ -235,9 +255,9 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
         obj = {"step": step, "model": trainable_state(model), "optim": opt.state_dict(),
                "best_val": best_val, "best_step": best_step, "config": cfg.to_json(),
                "dataset_fingerprint": doc.get("fingerprint"), "world_size": info.world}
-        ckpt.save_atomic(obj, run_dir / ckpt.LATEST)
-        if best:
+        if best:   # best first: a kill between the writes leaves best.pt ahead, never stale
             ckpt.save_atomic(obj, run_dir / ckpt.BEST)
+        ckpt.save_atomic(obj, run_dir / ckpt.LATEST)
 
     def validate(step: int) -> None:
         nonlocal best_val, best_step
@@ -299,6 +319,11 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             if not math.isfinite(gn):
                 raise TrainingError(_nonfinite(step + 1, gn, "gradient norm", run_dir, latest))
             opt.step()
+            bad = [n for n, p in model.named_parameters()
+                   if p.requires_grad and not torch.isfinite(p).all()]
+            if bad:   # e.g. an overflowing update: never go on (or save) with such weights
+                raise TrainingError(_nonfinite(step + 1, float("nan"), f"weights ({bad[0]})",
+                                               run_dir, latest))
             step += 1
             dt = time.perf_counter() - t0
             rank_val = float(reduce_scalar(out["rank"], info.world, red))   # every process

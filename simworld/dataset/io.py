@@ -18,6 +18,7 @@ import hashlib
 import io
 import json
 import os
+import stat
 import struct
 import uuid
 import zlib
@@ -39,8 +40,31 @@ def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def check_regular(path: str | Path) -> None:
+    """Refuse anything but a regular file (a FIFO would block the reader forever, a device
+    or folder is never dataset content); symlinks are followed."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: file is missing.") from None
+    except OSError as e:
+        raise DatasetError(f"{path}: cannot be read ({e.strerror or e}).") from None
+    if not stat.S_ISREG(mode):
+        kind = ("a FIFO" if stat.S_ISFIFO(mode) else "a folder" if stat.S_ISDIR(mode)
+                else "a socket" if stat.S_ISSOCK(mode) else "a device")
+        raise DatasetError(f"{path}: is {kind}, not a regular file; refused.")
+
+
+def check_inside(root: str | Path, path: str | Path) -> None:
+    """Refuse a dataset path that resolves outside the dataset (through a symlink)."""
+    top = Path(root).resolve()
+    if top != Path(path).resolve() and top not in Path(path).resolve().parents:
+        raise DatasetError(f"{path}: leads outside the dataset {root} (a symlink); refused.")
+
+
 def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
     """sha256 hex of a file's bytes; DatasetError naming the file if it cannot be read."""
+    check_regular(path)
     h = hashlib.sha256()
     try:
         with open(path, "rb") as f:
@@ -168,6 +192,7 @@ def atomic_write_json(path: str | Path, obj, *, durable: bool = True) -> None:
 
 
 def read_bytes(path: str | Path) -> bytes:
+    check_regular(path)
     try:
         return Path(path).read_bytes()
     except FileNotFoundError:

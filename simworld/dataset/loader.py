@@ -109,20 +109,22 @@ def _chw(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a.transpose(2, 0, 1))
 
 
-def load_resized(root: Path, meta: dict, ground_size, sat_size) -> dict[str, np.ndarray]:
+def load_resized(root: Path, meta: dict, ground_size, sat_size,
+                 check_hash: bool = False) -> dict[str, np.ndarray]:
     """One sample's arrays at training size: 'ground' (3, Hg, Wg) and 'sat' (3, S, S) uint8,
-    the labels and depths (H, W) as stored."""
+    the labels and depths (H, W) as stored. `check_hash`: each file against meta.json."""
     g, s = meta["ground"], meta["satellite"]
     W, H = ground_size or (g["width"], g["height"])
     S = sat_size or s["size"]
+    read = lambda field: read_array(root, meta, field, check_hash)
     return {  # RGB channels-first, as torch wants them (and as the cache stores them)
-        "ground": _chw(resize_rgb(read_array(root, meta, "ground_rgb"), W, H)),
-        "ground_depth": resize_nearest(read_array(root, meta, "ground_depth"), W, H),
-        "ground_semantic": resize_nearest(read_array(root, meta, "ground_semantic"), W, H),
-        "ground_instance": resize_nearest(read_array(root, meta, "ground_instance"), W, H),
-        "sat": _chw(resize_rgb(read_array(root, meta, "satellite_rgb"), S, S)),
-        "sat_height": resize_nearest(read_array(root, meta, "satellite_height"), S, S),
-        "sat_semantic": resize_nearest(read_array(root, meta, "satellite_semantic"), S, S),
+        "ground": _chw(resize_rgb(read("ground_rgb"), W, H)),
+        "ground_depth": resize_nearest(read("ground_depth"), W, H),
+        "ground_semantic": resize_nearest(read("ground_semantic"), W, H),
+        "ground_instance": resize_nearest(read("ground_instance"), W, H),
+        "sat": _chw(resize_rgb(read("satellite_rgb"), S, S)),
+        "sat_height": resize_nearest(read("satellite_height"), S, S),
+        "sat_semantic": resize_nearest(read("satellite_semantic"), S, S),
     }
 
 
@@ -174,10 +176,11 @@ def build_cache(root: str | Path, split: str, path: str | Path, ground_size=None
     if path.is_file() and _cache_matches(path, attrs):
         return path
     if metas is None:
-        metas = [read_meta(root, sid) for sid in ids]
+        metas = [read_meta(root, sid, split) for sid in ids]
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    jobs = [(root, m, ground_size, sat_size) for m in metas]
+    # the cache is read instead of the files from now on: check each file's hash once, here
+    jobs = [(root, m, ground_size, sat_size, True) for m in metas]
     pool = None
     if workers > 0 and len(jobs) > 1:  # started before any HDF5 file is open in this process
         from concurrent.futures import ProcessPoolExecutor
@@ -245,7 +248,7 @@ class CrossViewDataset(Dataset):
             with h5py.File(self.cache_path, "r") as f:
                 self.metas = [json.loads(m) for m in f["meta"].asstr()[()]]
         else:
-            self.metas = [read_meta(self.root, sid) for sid in self.ids]
+            self.metas = [read_meta(self.root, sid, split) for sid in self.ids]
         for m in self.metas:
             _check_size(self.ground_size, sat_size, m["ground"]["model"])
         self._h5 = None

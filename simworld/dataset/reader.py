@@ -10,20 +10,37 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DatasetError
-from .io import read_json, read_npy, read_png
+from .io import check_inside, read_bytes, read_json, read_npy, read_png, sha256_bytes
 from .layout import (DATASET_JSON, META_JSON, SAMPLE_FILES, SEMI_FIELDS, SPLITS, SampleData,
-                     sample_path, validate_meta)
+                     check_id, sample_path, validate_meta)
 
 _KIND_READ = {"rgb": (np.uint8, 3), "u8": (np.uint8, 2), "u16": (np.uint16, 2)}
+# Plausible value ranges of the float arrays (metres): far beyond any town, so only damage
+# (or a hand-edited file) falls outside. Sky / void pixels hold 0 (SPEC section 2).
+VALUE_RANGE = {"ground_depth": (0.0, 1.0e5), "satellite_height": (-1.0e4, 1.0e4)}
 
 
 def read_dataset_json(root: str | Path) -> dict:
+    """dataset.json with its splits checked: a {split: [sample id]} map of SPEC split names
+    and plain sample ids, no id in two splits (each id's meta.json must agree: `read_meta`)."""
     path = Path(root) / DATASET_JSON
     if not path.is_file():
         raise DatasetError(f"{path}: file is missing (is {root} a finished simworld dataset?).")
     doc = read_json(path)
     if not isinstance(doc, dict) or not isinstance(doc.get("splits"), dict):
         raise DatasetError(f"{path}: has no 'splits' object.")
+    owner: dict[str, str] = {}
+    for name, ids in doc["splits"].items():
+        if name not in SPLITS:
+            raise DatasetError(f"{path}: unknown split {name!r}; expected {list(SPLITS)}.")
+        if not isinstance(ids, list):
+            raise DatasetError(f"{path}: split {name!r} is not a list of sample ids.")
+        for sid in ids:
+            check_id(sid, f"{path}: split {name!r} lists sample id")
+            if sid in owner:
+                raise DatasetError(f"{path}: sample {sid!r} is listed in both split "
+                                   f"{owner[sid]!r} and {name!r}.")
+            owner[sid] = name
     return doc
 
 
@@ -34,17 +51,42 @@ def split_ids(doc: dict, split: str, root: str | Path = "") -> list[str]:
     return list(doc["splits"][split])
 
 
-def read_meta(root: str | Path, sample_id: str) -> dict:
+def read_meta(root: str | Path, sample_id: str, split: str | None = None) -> dict:
+    """A sample's meta.json; with `split` (the split dataset.json lists it in) its own 'split'
+    must agree, so a dataset.json edited to move test ids into train is refused."""
+    check_id(sample_id, "sample id")
     path = sample_path(root, sample_id, META_JSON)
-    return validate_meta(read_json(path), str(path))
+    check_inside(root, path)
+    meta = validate_meta(read_json(path), str(path))
+    if meta["sample_id"] != sample_id:
+        raise DatasetError(f"{path}: says sample_id {meta['sample_id']!r}, expected "
+                           f"{sample_id!r}.")
+    if split is not None and meta["split"] != split:
+        raise DatasetError(f"{path}: says split {meta['split']!r} but dataset.json lists the "
+                           f"sample in {split!r}.")
+    return meta
 
 
-def read_array(root: str | Path, meta: dict, field: str) -> np.ndarray:
-    """One array of a sample, checked against the size in its meta.json."""
+def read_array(root: str | Path, meta: dict, field: str, check_hash: bool = False) -> np.ndarray:
+    """One array of a sample, checked against the size in its meta.json and (float arrays)
+    for finite values in VALUE_RANGE; `check_hash` also compares the file's sha256 with the
+    one meta.json lists."""
     spec = SAMPLE_FILES[field]
     path = sample_path(root, meta["sample_id"], spec.name)
+    check_inside(root, path)
+    if check_hash:
+        want = (meta.get("files") or {}).get(spec.name)
+        if want is not None and sha256_bytes(read_bytes(path)) != want:
+            raise DatasetError(f"{path}: its sha256 differs from the one in meta.json (the "
+                               f"file was changed after it was written).")
     if spec.kind == "f32":
         a = read_npy(path, np.float32)
+        lo, hi = VALUE_RANGE.get(field, (-np.inf, np.inf))
+        bad = ~np.isfinite(a) | (a < lo) | (a > hi)
+        if bad.any():
+            v = a[bad].flat[0]
+            raise DatasetError(f"{path}: holds {int(bad.sum())} value(s) outside [{lo:g}, "
+                               f"{hi:g}] or not finite (e.g. {v!r}); refused.")
     else:
         dtype, ndim = _KIND_READ[spec.kind]
         a = read_png(path, dtype, ndim)

@@ -1,5 +1,10 @@
 """Re-hash a dataset against its dataset.json and name every missing, damaged or extra file.
 
+The splits are checked too: plain sample ids, no id in two splits, and each listed sample's
+own (hashed) meta.json says the split it is listed in, so the fingerprint covers the split
+assignment through the meta files. Non-regular files and symlinks leaving the dataset are
+named, never opened.
+
 `verify(root)` returns a list of `Problem`s (empty = the dataset is intact); `report(problems)`
 turns them into sentences for the command line.
 """
@@ -10,8 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import DatasetError
-from .io import read_json, sha256_file
-from .layout import DATASET_JSON, FORMAT_VERSION, SPLITS
+from .io import check_inside, read_json, sha256_file
+from .layout import DATASET_JSON, FORMAT_VERSION, META_JSON, SPLITS, check_id, sample_relpath
 from .manifest import fingerprint, list_files
 
 REQUIRED_KEYS = ("format_version", "generator", "scenario", "classes", "splits", "files",
@@ -20,7 +25,7 @@ REQUIRED_KEYS = ("format_version", "generator", "scenario", "classes", "splits",
 
 @dataclass(frozen=True)
 class Problem:
-    kind: str    # 'missing' | 'damaged' | 'unexpected' | 'fingerprint' | 'dataset.json'
+    kind: str    # 'missing' | 'damaged' | 'unexpected' | 'fingerprint' | 'dataset.json' | 'splits'
     path: str    # relative path ('dataset.json' for problems of the manifest itself)
     detail: str  # one sentence
 
@@ -62,6 +67,7 @@ def verify(root: str | Path) -> list[Problem]:
             problems.append(Problem("unexpected", rel, "on disk but not listed in dataset.json."))
             continue
         try:
+            check_inside(root, root / rel)
             actual[rel] = sha256_file(root / rel)
         except DatasetError as e:
             problems.append(Problem("damaged", rel, str(e)))
@@ -69,11 +75,47 @@ def verify(root: str | Path) -> list[Problem]:
         if actual[rel] != files[rel]:
             problems.append(Problem("damaged", rel, f"sha256 {actual[rel][:12]}... differs from "
                                                     f"dataset.json's {files[rel][:12]}...."))
+    problems += _split_problems(root, splits, actual)
     stored = doc.get("fingerprint")
     if stored != fingerprint(files):
         problems.append(Problem("fingerprint", DATASET_JSON,
                                 "the stored fingerprint does not match the listed file hashes."))
     return problems
+
+
+def _split_problems(root: Path, splits, intact: dict[str, str]) -> list[Problem]:
+    """Problems of the split assignment; meta.json files are read only if they hashed intact."""
+    if not isinstance(splits, dict):
+        return [Problem("splits", DATASET_JSON, "'splits' is not a {split: [sample id]} map.")]
+    out, owner = [], {}
+    for name, ids in splits.items():
+        if not isinstance(ids, list):
+            out.append(Problem("splits", DATASET_JSON, f"split {name!r} is not a list."))
+            continue
+        for sid in ids:
+            try:
+                check_id(sid, f"split {name!r} lists sample id")
+            except DatasetError as e:
+                out.append(Problem("splits", DATASET_JSON, str(e)))
+                continue
+            if sid in owner:
+                out.append(Problem("splits", DATASET_JSON, f"sample {sid!r} is listed in both "
+                                                           f"split {owner[sid]!r} and {name!r}."))
+                continue
+            owner[sid] = name
+            rel = sample_relpath(sid, META_JSON)
+            if rel not in intact:
+                continue    # missing or damaged: named above
+            try:
+                meta = read_json(root / rel)
+            except DatasetError as e:
+                out.append(Problem("damaged", rel, str(e)))
+                continue
+            if not isinstance(meta, dict) or meta.get("split") != name:
+                said = meta.get("split") if isinstance(meta, dict) else None
+                out.append(Problem("splits", rel, f"says split {said!r} but dataset.json lists "
+                                                  f"the sample in {name!r}."))
+    return out
 
 
 def report(problems: list[Problem], root: str | Path = "") -> str:

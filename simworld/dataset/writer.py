@@ -14,11 +14,14 @@ not part of the fingerprint and is removed once dataset.json is in place.
 
 Processes: `DatasetWriter(root)` does no checks and holds no handles, so worker processes can
 construct or unpickle one and write distinct samples in parallel. The main process calls
-`DatasetWriter.create(...)` once to vet the output folder.
+`DatasetWriter.create(...)` once to vet the output folder; it also takes an exclusive
+`flock` on the folder (held by that process until `finalize`), so a second writer of the same
+folder is refused with the holder's PID instead of racing it.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -34,6 +37,44 @@ from .layout import (DATASET_JSON, FORMAT_VERSION, META_JSON, SAMPLES_DIR, SPLIT
 from .manifest import WRITING_MARKER, fingerprint, hash_files
 
 GENERATOR_NAME = "simworld"
+
+_LOCKS: dict[str, int] = {}   # resolved dataset folder -> the descriptor holding its flock
+
+
+def _lock_holder(fd: int) -> str:
+    """The PID holding a flock on the file of `fd`, read from /proc/locks (Linux), or '?'."""
+    st = os.fstat(fd)
+    want = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
+    try:
+        for line in Path("/proc/locks").read_text().splitlines():
+            parts = line.split()
+            if "FLOCK" in parts and len(parts) > 5 and parts[5] == want:
+                return parts[4]
+    except OSError:
+        pass
+    return "?"
+
+
+def lock_folder(root: Path) -> None:
+    """Take the exclusive writer lock of dataset folder `root` (once per process)."""
+    key = str(Path(root).resolve())
+    if key in _LOCKS:
+        return
+    fd = os.open(key, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = _lock_holder(fd)
+        os.close(fd)
+        raise DatasetError(f"{root}: another process (PID {holder}) is writing this dataset; "
+                           f"wait for it to finish or choose another --out.") from None
+    _LOCKS[key] = fd
+
+
+def unlock_folder(root: Path) -> None:
+    fd = _LOCKS.pop(str(Path(root).resolve()), None)
+    if fd is not None:
+        os.close(fd)   # closing the descriptor releases the flock
 
 
 def scenario_digest(scenario: dict) -> str:
@@ -77,6 +118,22 @@ class DatasetWriter:
         digest = scenario_digest(scenario)
         if root.exists() and not root.is_dir():
             raise DatasetError(f"{root}: exists and is not a folder; choose a folder for --out.")
+        if root.is_dir():   # before any check: a second writer must not see a half-made folder
+            lock_folder(root)
+        try:
+            cls._vet(root, digest, resume)
+        except DatasetError:
+            unlock_folder(root)
+            raise
+        root.mkdir(parents=True, exist_ok=True)
+        lock_folder(root)
+        marker = root / WRITING_MARKER
+        if not marker.exists():
+            atomic_write_json(marker, {"format_version": FORMAT_VERSION, "scenario_digest": digest})
+        return cls(root)
+
+    @classmethod
+    def _vet(cls, root: Path, digest: str, resume: bool) -> None:
         if root.is_dir() and any(root.iterdir()):
             found = cls._digest_on_disk(root)
             if found is None:
@@ -88,11 +145,6 @@ class DatasetWriter:
             if found != digest:
                 raise DatasetError(f"{root}: the folder holds a dataset of a different scenario "
                                    f"(or seed), so it cannot be resumed; choose another --out.")
-        root.mkdir(parents=True, exist_ok=True)
-        marker = root / WRITING_MARKER
-        if not marker.exists():
-            atomic_write_json(marker, {"format_version": FORMAT_VERSION, "scenario_digest": digest})
-        return cls(root)
 
     @staticmethod
     def _digest_on_disk(root: Path) -> str | None:
@@ -269,4 +321,5 @@ class DatasetWriter:
             doc[k] = v
         atomic_write_json(self.root / DATASET_JSON, doc)
         (self.root / WRITING_MARKER).unlink(missing_ok=True)
+        unlock_folder(self.root)
         return doc

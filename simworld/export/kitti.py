@@ -118,7 +118,7 @@ def export_kitti(dataset_root: str | Path, out_dir: str | Path) -> dict:
     Returns the simworld_export.json content."""
     root, out = Path(dataset_root), Path(out_dir)
     doc = read_dataset_json(root)
-    metas = [read_meta(root, sid) for split in SPLIT_FILES for sid in doc["splits"].get(split, [])]
+    metas = [read_meta(root, sid, split) for split in SPLIT_FILES for sid in doc["splits"].get(split, [])]
     for m in metas:
         if m["ground"]["model"] != "pinhole":
             raise DatasetError(f"{root}/samples/{m['sample_id']}/meta.json: KITTI export needs "

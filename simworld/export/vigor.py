@@ -164,7 +164,7 @@ def export_vigor(dataset_root: str | Path, out_dir: str | Path, jpeg_quality: in
     doc = read_dataset_json(root)
     order = [(split, sid) for split in ("train", "val", "test_same", "test_cross")
              for sid in doc["splits"].get(split, [])]
-    metas = [read_meta(root, sid) for _, sid in order]
+    metas = [read_meta(root, sid, split) for split, sid in order]
     for m in metas:
         if m["ground"]["model"] != "equirect":
             raise DatasetError(f"{root}/samples/{m['sample_id']}/meta.json: VIGOR export needs "
