@@ -1,3 +1,24 @@
-"""simworld: procedural towns rendered off-screen into paired ground/satellite views."""
+"""simworld: procedural towns rendered off-screen into paired ground/satellite views.
+
+The library API (simworld.api) is available from the top level, imported on first use:
+`simworld.load_town`, `simworld.Town`, `simworld.Pose`, `simworld.Pair`, `simworld.View`,
+`simworld.to_batch`.
+"""
 
 __version__ = "0.1.0"
+
+_API = ("load_town", "Town", "Pose", "Pair", "View", "to_batch")
+
+
+def __getattr__(name: str):
+    if name in _API:   # lazy: `import simworld` stays cheap (the CLI, the pytest plugin)
+        from . import api
+        return getattr(api, name)
+    raise AttributeError(f"module 'simworld' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_API))
+
+
+__all__ = ["__version__", *_API]

@@ -109,14 +109,13 @@ def _chw(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a.transpose(2, 0, 1))
 
 
-def load_resized(root: Path, meta: dict, ground_size, sat_size,
-                 check_hash: bool = False) -> dict[str, np.ndarray]:
-    """One sample's arrays at training size: 'ground' (3, Hg, Wg) and 'sat' (3, S, S) uint8,
-    the labels and depths (H, W) as stored. `check_hash`: each file against meta.json."""
+def resize_sample(read, meta: dict, ground_size, sat_size) -> dict[str, np.ndarray]:
+    """One sample's arrays at training size from `read(field)` (SAMPLE_FILES names, e.g.
+    'ground_rgb'): 'ground' (3, Hg, Wg) and 'sat' (3, S, S) uint8, the labels and depths
+    (H, W) as stored."""
     g, s = meta["ground"], meta["satellite"]
     W, H = ground_size or (g["width"], g["height"])
     S = sat_size or s["size"]
-    read = lambda field: read_array(root, meta, field, check_hash)
     return {  # RGB channels-first, as torch wants them (and as the cache stores them)
         "ground": _chw(resize_rgb(read("ground_rgb"), W, H)),
         "ground_depth": resize_nearest(read("ground_depth"), W, H),
@@ -126,6 +125,13 @@ def load_resized(root: Path, meta: dict, ground_size, sat_size,
         "sat_height": resize_nearest(read("satellite_height"), S, S),
         "sat_semantic": resize_nearest(read("satellite_semantic"), S, S),
     }
+
+
+def load_resized(root: Path, meta: dict, ground_size, sat_size,
+                 check_hash: bool = False) -> dict[str, np.ndarray]:
+    """`resize_sample` of a sample on disk; `check_hash`: each file against meta.json."""
+    return resize_sample(lambda field: read_array(root, meta, field, check_hash), meta,
+                         ground_size, sat_size)
 
 
 def cameras_at(meta: dict, ground_size, sat_size):
@@ -286,37 +292,50 @@ class CrossViewDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict:
         meta = self.metas[i]
-        sid = meta["sample_id"]
         a = self.arrays(i)
-        cam, sat = cameras_at(meta, self.ground_size, self.sat_size)
-        x, y, yaw, z = pose_of(meta)
+        x, y, yaw, _ = pose_of(meta)
         pose_true = np.array([x, y, yaw])
         pose_init = pose_true if self.noise is None else initial_pose(
-            self.experiment_seed, sid, pose_true, self.noise)
-        K = np.asarray(cam.K, np.float32) if cam.model == "pinhole" else np.zeros((3, 3), np.float32)
-        item = {
-            "sample_id": sid,
-            "ground_model": cam.model,
-            "ground": _rgb_tensor(a["ground"]),
-            "K": torch.from_numpy(K),
-            "cam_height": torch.tensor(z, dtype=torch.float32),
-            "ground_depth": torch.from_numpy(np.ascontiguousarray(a["ground_depth"], np.float32))[None],
-            "ground_semantic": torch.from_numpy(np.ascontiguousarray(a["ground_semantic"])),
-            "ground_instance": torch.from_numpy(a["ground_instance"].astype(np.int32)),
-            "sat": _rgb_tensor(a["sat"]),
-            "sat_height": torch.from_numpy(np.ascontiguousarray(a["sat_height"], np.float32))[None],
-            "sat_semantic": torch.from_numpy(np.ascontiguousarray(a["sat_semantic"])),
-            "sat_center": torch.tensor(sat.center, dtype=torch.float32),
-            "sat_mpp": torch.tensor(sat.mpp, dtype=torch.float32),
-            "pose_true": torch.from_numpy(pose_true.astype(np.float32)),
-            "pose_init": torch.from_numpy(np.asarray(pose_init, np.float32)),
-        }
+            self.experiment_seed, meta["sample_id"], pose_true, self.noise)
+        prior = None
         if self.mono is not None:
-            prior = derive_mono_prior(a["ground_depth"], a["ground_instance"], self.experiment_seed, sid, self.mono)
-            item["mono_prior"] = torch.from_numpy(prior)[None]
+            prior = derive_mono_prior(a["ground_depth"], a["ground_instance"],
+                                      self.experiment_seed, meta["sample_id"], self.mono)
+        item = make_item(meta, a, self.ground_size, self.sat_size, pose_init, prior)
         if self.keys is not None:
             item = {k: v for k, v in item.items() if k in self.keys}
         return item
+
+
+def make_item(meta: dict, a: dict[str, np.ndarray], ground_size, sat_size,
+              pose_init: np.ndarray | None = None, mono_prior: np.ndarray | None = None) -> dict:
+    """One batch item (the schema of cross/batch.py) from a sample's meta.json and its
+    `resize_sample` arrays; pose_init (x, y, yaw rad) defaults to the true pose."""
+    cam, sat = cameras_at(meta, ground_size, sat_size)
+    x, y, yaw, z = pose_of(meta)
+    pose_true = np.array([x, y, yaw])
+    pose_init = pose_true if pose_init is None else pose_init
+    K = np.asarray(cam.K, np.float32) if cam.model == "pinhole" else np.zeros((3, 3), np.float32)
+    item = {
+        "sample_id": meta["sample_id"],
+        "ground_model": cam.model,
+        "ground": _rgb_tensor(a["ground"]),
+        "K": torch.from_numpy(K),
+        "cam_height": torch.tensor(z, dtype=torch.float32),
+        "ground_depth": torch.from_numpy(np.ascontiguousarray(a["ground_depth"], np.float32))[None],
+        "ground_semantic": torch.from_numpy(np.ascontiguousarray(a["ground_semantic"])),
+        "ground_instance": torch.from_numpy(a["ground_instance"].astype(np.int32)),
+        "sat": _rgb_tensor(a["sat"]),
+        "sat_height": torch.from_numpy(np.ascontiguousarray(a["sat_height"], np.float32))[None],
+        "sat_semantic": torch.from_numpy(np.ascontiguousarray(a["sat_semantic"])),
+        "sat_center": torch.tensor(sat.center, dtype=torch.float32),
+        "sat_mpp": torch.tensor(sat.mpp, dtype=torch.float32),
+        "pose_true": torch.from_numpy(pose_true.astype(np.float32)),
+        "pose_init": torch.from_numpy(np.asarray(pose_init, np.float32)),
+    }
+    if mono_prior is not None:
+        item["mono_prior"] = torch.from_numpy(mono_prior)[None]
+    return item
 
 
 def _rgb_tensor(a: np.ndarray) -> torch.Tensor:
