@@ -78,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="FILE.html (self-contained)")
     r.add_argument("--split", default=None, help="split to show (default: every evaluated one)")
     r.add_argument("--samples", type=int, default=3, help="samples drawn in detail")
+    r.add_argument("--check", action="store_true",
+                   help="open the page in headless Chromium: every image loads, the metrics "
+                        "table is there, no console error; writes FILE.png (a screenshot)")
     return p
 
 
@@ -134,10 +137,20 @@ def _run(args) -> int:
         return 0
     if args.command == "report":
         from .report import write_report
-        from simworld.config import check_out_file
+        from .report_browser import check_report, find_chromium
+        from simworld.config import ConfigError, check_out_file
         check_out_file(args.out)
+        if args.check and find_chromium() is None:
+            raise ConfigError("--check needs Chromium (Debian's 'chromium' package).")
         path = write_report(args.target, args.out, split=args.split, n_samples=args.samples)
         print(f"wrote {path}")
+        if args.check:
+            c = check_report(path, screenshot=path.with_suffix(".png"))
+            print(f"browser check: {c.images} images, {c.metric_tables} metric tables, page "
+                  f"{c.width}x{c.height} px, screenshot {c.screenshot}")
+            for problem in c.problems:
+                print(f"  problem: {problem}")
+            return 1 if c.problems else 0
         return 0
     return 2
 

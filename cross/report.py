@@ -22,7 +22,7 @@ import torch
 
 from simworld.config import ConfigError
 
-from .evaluation.metrics import METRIC_KEYS, read_predictions
+from .evaluation.metrics import read_predictions
 
 SCALE_COLOURS = ("#e41a1c", "#ff7f00", "#4daf4a", "#377eb8")
 
@@ -47,19 +47,31 @@ def _img(b64: str, alt: str) -> str:
 
 def _fmt(v) -> str:
     if isinstance(v, dict):
-        return " / ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+        return " / ".join(_fmt(x) for x in v.values())
     if isinstance(v, float):
+        if abs(v) < 5e-4:
+            return "0"
         return f"{v:.3g}" if abs(v) < 100 else f"{v:.1f}"
     return html.escape(str(v))
 
 
+# (header, key) of the metrics table; recall dicts print as their values at 1 / 3 / 5 m or deg
+TABLE_COLUMNS = (("setting", "setting"), ("n", "n"), ("median (m)", "loc_median_m"),
+                 ("mean (m)", "loc_mean_m"), ("R@1/3/5 m", "loc_recall"),
+                 ("ori. median (°)", "ori_median_deg"), ("ori. mean (°)", "ori_mean_deg"),
+                 ("R@1/3/5°", "ori_recall"), ("lateral median (m)", "lateral_median_m"),
+                 ("longitudinal median (m)", "longitudinal_median_m"),
+                 ("initial pose median (m)", "init_loc_median_m"),
+                 ("tile centre median (m)", "centre_loc_median_m"), ("samples/s", "fps"))
+
+
 def metrics_table(doc: dict) -> str:
-    keys = ["setting"] + [k for k in METRIC_KEYS] + ["init_loc_median_m", "init_ori_median_deg",
-                                                     "centre_loc_median_m"]
-    head = "".join(f"<th>{k}</th>" for k in keys)
-    rows = "".join("<tr>" + "".join(f"<td>{_fmt(s.get(k))}</td>" for k in keys) + "</tr>"
-                   for s in doc["by_setting"])
-    return f"<table><tr>{head}</tr>{rows}</table>"
+    """One row per evaluated setting (SPEC section 5 metrics), in a horizontally scrolling box
+    so that a narrow window never cuts columns off."""
+    head = "".join(f"<th>{html.escape(h)}</th>" for h, _ in TABLE_COLUMNS)
+    rows = "".join("<tr>" + "".join(f"<td>{_fmt(s.get(k))}</td>" for _, k in TABLE_COLUMNS)
+                   + "</tr>" for s in doc["by_setting"])
+    return f'<div class="scroll"><table class="metrics"><tr>{head}</tr>{rows}</table></div>'
 
 
 def cdf_figures(run_dir: Path, split: str) -> str:
@@ -222,7 +234,9 @@ def sample_panels(run_dir: Path, split: str, n: int, match_m: float = 2.0) -> st
 
 CSS = ("body{font-family:sans-serif;margin:2em;max-width:1500px}table{border-collapse:collapse;"
        "font-size:12px;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 6px}"
-       "th{background:#f0f0f0}img{max-width:100%;display:block;margin:1em 0}")
+       "th{background:#f0f0f0}td{text-align:right;white-space:nowrap}"
+       "td:first-child{text-align:left}.scroll{overflow-x:auto;max-width:100%}"
+       "img{max-width:100%;display:block;margin:1em 0}")
 
 
 def run_section(run_dir: Path, split: str | None, n_samples: int) -> str:
@@ -309,7 +323,9 @@ def write_report(target: str | Path, out: str | Path, split: str | None = None,
             body.append(run_section(first, split, n_samples))
         title = f"experiment {target.name}"
     elif (target / "config.json").is_file():
-        body = [f"<h1>run {html.escape(str(target))}</h1>", run_section(target, split, n_samples)]
+        body = [f"<h1>run {html.escape(target.name)}</h1>",
+                f"<p class='path'>{html.escape(str(target.resolve()))}</p>",
+                run_section(target, split, n_samples)]
         title = f"run {target.name}"
     else:
         raise ConfigError(f"{target}: neither a run folder (config.json) nor an experiment "

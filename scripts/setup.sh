@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # Set up a fresh Debian machine for simworld + cross: headless GL (Mesa EGL, OSMesa fallback),
+# optionally Chromium (the report's browser check),
 # a virtual environment in .venv, the local CPU build of torch, then this package.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,10 +11,19 @@ if command -v apt-get >/dev/null 2>&1; then
   for p in libegl1 libegl-mesa0 libgl1-mesa-dri libgl1 libopengl0 libosmesa6; do
     dpkg -s "$p" >/dev/null 2>&1 || need="$need $p"
   done
+  updated=""
   if [ -n "$need" ]; then
     echo "[setup] apt-get install$need"
-    $SUDO apt-get update -qq
+    $SUDO apt-get update -qq && updated=1
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $need >/dev/null
+  fi
+  # optional: headless Chromium for the report's browser check (cross report --check and
+  # tests/test_report.py, which skip without it)
+  if ! command -v chromium >/dev/null 2>&1 && [ "${SIMWORLD_NO_CHROMIUM:-}" != 1 ]; then
+    echo "[setup] apt-get install chromium (optional: the report's browser check)"
+    { [ -n "$updated" ] || $SUDO apt-get update -qq; } && \
+      DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null 2>&1 \
+      || echo "[setup] chromium could not be installed; the browser checks will be skipped"
   fi
 fi
 
