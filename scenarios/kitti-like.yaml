@@ -33,8 +33,9 @@ satellite:
   # the KITTI protocol, whose loaders (HighlyAccurate) shift the GPS-centred satmap by the
   # +-20 m perturbation. With a tile centred on the camera (the old 2 m), always answering the
   # tile centre is a 1.6 m median localizer and models learn that prior instead of matching
-  # (sweep-tile-offset-short in docs/results.md). The KITTI export re-centres each satmap on
-  # the GPS antenna, so up to ~20 m of its border lies outside the stored tile (black).
+  # (sweep-tile-offset-short in docs/results.md). The KITTI export renders a 1280 px satmap
+  # centred on the GPS antenna from the towns themselves (simworld/export/satmap.py), so the
+  # loader's rotated, shifted crop never reaches a black border.
   center_jitter_m: 20.0
   semi_positives: false
 transients: {probability: 0.5}

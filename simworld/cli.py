@@ -45,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--workers", type=int, default=1,
                    help="processes writing the images (vigor; the bytes do not depend on it)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.add_argument("--satmap", choices=["render", "tile"], default="render",
+                   help="kitti: satmaps rendered from the dataset's towns at 1280 px, no black "
+                        "(default), or the stored tile resampled to 512 px (black beyond it)")
 
     pv = sub.add_parser("preview", help="town overview and a few sample pairs as PNG",
                         description="Write a town overview with sampled poses and a few "
@@ -88,7 +91,7 @@ def _export(a) -> int:
             raise ConfigError("--workers applies to the VIGOR export only; the KITTI export "
                               "writes in one process.")
         from .export.kitti import export_kitti
-        export_kitti(a.dataset, a.out)
+        export_kitti(a.dataset, a.out, satmap=a.satmap, progress=not a.quiet)
     print(f"wrote {a.format} layout to {a.out}")
     return 0
 

@@ -48,7 +48,7 @@ def exported(tmp_path_factory):
         samples[s.sample_id] = s
     write_towns(w, samples.values())
     w.finalize(SCEN, splits, "0.1.0")
-    export_kitti(root, out)
+    export_kitti(root, out, satmap="tile")
     return root, out, samples
 
 
@@ -141,7 +141,7 @@ def test_calib_and_oxts_text_format(exported):
 
 def test_export_is_deterministic(exported, tmp_path):
     root, out, _ = exported
-    export_kitti(root, tmp_path / "again")
+    export_kitti(root, tmp_path / "again", satmap="tile")
     for rel in ("train_files.txt", "test1_files.txt"):
         assert (out / rel).read_bytes() == (tmp_path / "again" / rel).read_bytes()
     r = _all(out)["train_files.txt"][1]

@@ -3,7 +3,7 @@
     OUT/raw_data/<date>/calib_cam_to_cam.txt                 P_rect_02 (and 00, 01, 03)
     OUT/raw_data/<date>/<drive>/image_02/data/<frame>.png    1242 x 375 RGB
     OUT/raw_data/<date>/<drive>/oxts/data/<frame>.txt        30 fields; 0 lat, 1 lon, 5 yaw
-    OUT/satmap/<date>/<drive>/<frame>.png                    512 x 512, north-up, 0.195829 m/px
+    OUT/satmap/<date>/<drive>/<frame>.png                    1280 x 1280, north-up, 0.195829 m/px
     OUT/{train_files, test1_files, test2_files, val_files}.txt
     OUT/simworld_export.json                                 line -> sample id, town offsets
 
@@ -25,8 +25,14 @@ GPS: as HighlyAccurate's utils.py (`CameraGPS_shift_left = [1.08, 0.26]`, used i
 camera - 1.08 forward - 0.26 right (forward (cos yaw, sin yaw), right (sin yaw, -cos yaw)), oxts
 yaw is the camera yaw (radians, 0 = east, CCW), alt is the camera's world z, and the satmap is
 centred on the antenna, so the loader's own shift brings the camera to its centre. The satmap is
-the stored tile resampled (bilinear) at 0.195829 m/px = 156543.03392 cos(49.015 deg) / 2^18 / 2;
-what lies beyond the stored tile is black.
+north-up at 0.195829 m/px = 156543.03392 cos(49.015 deg) / 2^18 / 2 and, by default
+(`satmap='render'`), rendered from the dataset's own towns (`simworld.export.satmap`: the
+stored tile's pixels inside its square, the towns continued by a terrain skirt beyond their
+edge) at 1280 px: HighlyAccurate rotates the satmap by the heading, shifts it by up to +-20 m
+(+ the 1.1 m antenna shift) and crops 512 px, which reaches at most 256 sqrt 2 + 20 sqrt 2 /
+0.195829 + 5.7 = 512.1 px from the centre, so no crop ever leaves the rendered area and no
+pixel is black. `satmap='tile'` resamples the stored tile to 512 px instead (what lies beyond
+it is black; for datasets whose scenario cannot be re-rendered).
 
 Splits: train_files.txt = train, test1_files.txt = test_same, test2_files.txt = test_cross (each
 test line followed by fixed shifts ` sx sy theta` in [-1, 1] drawn from the sample id),
@@ -54,7 +60,8 @@ from ..dataset.reader import read_array, read_dataset_json, read_meta
 from ..geometry import OrthoCamera, ortho_camera_from_meta, scale_intrinsics, wrap_rad
 
 IMAGE_W, IMAGE_H = 1242, 375
-SATMAP_PX = 512
+SATMAP_PX = 512          # satmap='tile': the stored tile resampled (black beyond it)
+SATMAP_RENDER_PX = 1280  # satmap='render': > 2 x 512.1 px, the farthest the loader's crop reaches
 SATMAP_MPP = 156543.03392 * math.cos(math.radians(49.015)) / 2 ** 18 / 2  # 0.195829 m/px
 CAMERA_GPS_SHIFT = (1.08, 0.26)  # forward, right (HighlyAccurate CameraGPS_shift_left)
 CAMERA_DISTANCE = 0.54           # stereo baseline, for P_rect_03
@@ -113,9 +120,13 @@ def oxts_line(lat: float, lon: float, alt: float, yaw: float) -> str:
     return " ".join(vals) + "\n"
 
 
-def export_kitti(dataset_root: str | Path, out_dir: str | Path) -> dict:
-    """Write the HighlyAccurate KITTI layout of the dataset's pinhole samples into out_dir.
+def export_kitti(dataset_root: str | Path, out_dir: str | Path, satmap: str = "render",
+                 progress: bool = False) -> dict:
+    """Write the HighlyAccurate KITTI layout of the dataset's pinhole samples into out_dir;
+    `satmap`: 'render' (default, no black pixels) or 'tile' (see the module docstring).
     Returns the simworld_export.json content."""
+    if satmap not in ("render", "tile"):
+        raise DatasetError(f"satmap must be 'render' or 'tile', got {satmap!r}.")
     root, out = Path(dataset_root), Path(out_dir)
     doc = read_dataset_json(root)
     metas = [read_meta(root, sid, split) for split in SPLIT_FILES for sid in doc["splits"].get(split, [])]
@@ -155,10 +166,16 @@ def export_kitti(dataset_root: str | Path, out_dir: str | Path) -> dict:
         used[dk].add(frame)
         frames[m["sample_id"]] = frame
 
+    renderer = None
+    if satmap == "render":
+        from .satmap import SatelliteRenderer
+        renderer = SatelliteRenderer(root, doc)
+    from tqdm import tqdm
     written_calib = set()
     lines: dict[str, list[str]] = {s: [] for s in SPLIT_FILES}
     samples = {}
-    for m in metas:
+    for m in tqdm(metas, desc="export kitti", unit="sample", disable=not progress,
+                  dynamic_ncols=True):
         sid = m["sample_id"]
         K, key = k_export(m)
         date, drive = drives[drive_key(m) + (dates[key],)]
@@ -179,10 +196,13 @@ def export_kitti(dataset_root: str | Path, out_dir: str | Path) -> dict:
         if not (drive_dir / "oxts" / "dataformat.txt").exists():
             _write(drive_dir / "oxts" / "dataformat.txt",
                                "".join(f"{f}\n" for f in OXTS_FIELDS).encode())
-        src = ortho_camera_from_meta(m["satellite"])
-        satmap = resample_ortho(read_array(root, m, "satellite_rgb"), src,
-                                OrthoCamera(SATMAP_PX, SATMAP_MPP, (gx, gy)))
-        _write(out / "satmap" / date / drive / f"{frames[sid]:010d}.png", encode_png(satmap))
+        if renderer is not None:
+            sat_img = renderer.render(m, OrthoCamera(SATMAP_RENDER_PX, SATMAP_MPP, (gx, gy)))
+        else:
+            sat_img = resample_ortho(read_array(root, m, "satellite_rgb"),
+                                     ortho_camera_from_meta(m["satellite"]),
+                                     OrthoCamera(SATMAP_PX, SATMAP_MPP, (gx, gy)))
+        _write(out / "satmap" / date / drive / f"{frames[sid]:010d}.png", encode_png(sat_img))
         line = rel
         if m["split"] in TEST_SPLITS:
             sx, sy, th = sample_rng(SHIFT_SEED, sid, "export").uniform(-1.0, 1.0, size=3)
@@ -191,8 +211,11 @@ def export_kitti(dataset_root: str | Path, out_dir: str | Path) -> dict:
         samples[rel] = {"sample_id": sid, "town_id": m["town_id"], "split": m["split"]}
     for split, name in SPLIT_FILES.items():
         _write(out / name, "".join(f"{l}\n" for l in lines[split]).encode())
+    if renderer is not None:
+        renderer.close()
     info = {"format": "kitti", "dataset_fingerprint": doc.get("fingerprint"), "origin_latlon": ORIGIN,
-            "satmap_mpp": SATMAP_MPP, "camera_gps_shift_forward_right_m": CAMERA_GPS_SHIFT,
+            "satmap_mpp": SATMAP_MPP, "satmap": satmap,
+            "satmap_px": SATMAP_RENDER_PX if satmap == "render" else SATMAP_PX, "camera_gps_shift_forward_right_m": CAMERA_GPS_SHIFT,
             "towns": {t: {"east_offset_m": town_offset[t]} for t in towns}, "files": samples}
     atomic_write_json(out / EXPORT_JSON, info, durable=False)
     return info
