@@ -56,6 +56,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "again where a run here has the same training config and dataset")
     x.add_argument("--dry-run", action="store_true",
                    help="validate every run's config and list the runs; train nothing")
+    x.add_argument("--executor", choices=["local", "ray"], default="local",
+                   help="local: one run after another here; ray: every run a Ray task with its "
+                        "threads as CPUs (a GPU for cuda runs); --out must be on a filesystem "
+                        "every node sees")
+    x.add_argument("--ray-address", default=None,
+                   help="Ray cluster (e.g. ray://head:10001 or auto; default RAY_ADDRESS, else "
+                        "a local Ray instance)")
     a = sub.add_parser("analyze", help=SUBCOMMANDS["analyze"], description=SUBCOMMANDS["analyze"])
     a.add_argument("run", help="run folder")
     a.add_argument("--data", default=None, help="dataset folder (default: the run's)")
@@ -121,9 +128,12 @@ def _run(args) -> int:
         from .experiment import run_experiment
         from simworld.config import check_out_dir
         check_out_dir(args.out)
-        out = run_experiment(args.experiment, args.out, workers=args.workers,
-                             progress=not args.no_progress, datasets_dir=args.datasets,
-                             reuse_runs=args.reuse_runs)
+        from pathlib import Path
+        out = run_experiment(args.experiment, Path(args.out).resolve(),
+                             workers=args.workers, progress=not args.no_progress,
+                             datasets_dir=args.datasets and Path(args.datasets).resolve(),
+                             reuse_runs=args.reuse_runs,
+                             executor=args.executor, ray_address=args.ray_address)
         print(f"wrote {out}/results.json and {out}/results.md")
         return 0
     if args.command == "analyze":

@@ -622,13 +622,61 @@ def _command(plan: ExperimentPlan) -> str:
     return f"cross experiment {_rel(plan.source, ROOT)} --out {plan.out}{extra}"
 
 
+RUN_EXECUTORS = ("local", "ray")
+
+
+def _execute_task(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
+                  finished: list) -> dict:
+    """The body of one run's Ray task: exactly what the local loop does for it."""
+    return _execute(plan, r, root, fp, False, finished)
+
+
+def _execute_on_ray(plan: ExperimentPlan, jobs: list, finished: list, address: str | None,
+                    progress: bool) -> list[dict]:
+    """Every (run, dataset root, fingerprint) of `jobs` as a Ray task asking for the run's
+    threads as CPUs (and a GPU when its device is cuda, or auto on a cluster with GPUs); rows
+    in plan order. A run's folder is its only output, so its bytes are a local run's; a failed
+    task ends the experiment with its error, and rerunning resumes (done runs are skipped)."""
+    from tqdm import tqdm
+    from simworld.executors import ray_session
+    with ray_session(address) as ray:
+        task = ray.remote(max_retries=0)(_execute_task)
+        plan_ref, finished_ref = ray.put(plan), ray.put(finished)
+        gpus = ray.cluster_resources().get("GPU", 0) > 0
+        refs = []
+        for r, root, fp in jobs:
+            cuda = r.config.device == "cuda" or (r.config.device == "auto" and gpus)
+            refs.append(task.options(num_cpus=r.config.threads or 1, num_gpus=1 if cuda else 0)
+                        .remote(plan_ref, r, root, fp, finished_ref))
+        bar = tqdm(total=len(refs), desc="runs (ray)", unit="run", disable=not progress)
+        pending = list(refs)
+        try:
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                ray.get(ready[0])          # raises the task's error at once
+                bar.update(1)
+        finally:
+            bar.close()
+        return ray.get(refs)
+
+
 def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                    progress: bool = True, datasets_dir: str | Path | None = None,
-                   reuse_runs: list[str | Path] = ()) -> Path:
+                   reuse_runs: list[str | Path] = (), executor: str = "local",
+                   ray_address: str | None = None) -> Path:
     """Run (or resume) experiment `path` into `out`; `reuse_runs`: experiment folders whose
-    finished runs are adopted where a run here would train identically (cross/reuse.py)."""
+    finished runs are adopted where a run here would train identically (cross/reuse.py);
+    `executor`: 'local' (one run after another here) or 'ray' (every run a Ray task on the
+    cluster `ray_address` / RAY_ADDRESS, or a local Ray instance; `out` must then be a path
+    every node sees). Datasets are prepared here first either way."""
     from .analysis.registry import available
     from .reuse import index_finished_runs
+    if executor not in RUN_EXECUTORS:
+        raise ConfigError(f"--executor must be one of {', '.join(RUN_EXECUTORS)}, got "
+                          f"{executor!r}.")
+    if executor == "ray":
+        from simworld.executors import check_executor
+        check_executor("ray")
     t_start = time.perf_counter()
     plan = plan_experiment(path, out, datasets_dir)   # every run's config validated first
     finished = index_finished_runs(list(reuse_runs))
@@ -641,7 +689,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
     prev = out / "results.json"
     if prev.is_file():   # until this invocation finishes, the folder holds an unfinished result
         _atomic_json(prev, dict(_read_json(prev, {}), complete=False, n_planned=len(plan.runs)))
-    rows, datasets = [], []
+    rows, datasets, jobs = [], [], []
     for d in plan.datasets:
         t0 = time.perf_counter()
         root = prepare_dataset(d, workers, progress)
@@ -652,8 +700,12 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                          "scenario_overrides": d.scenario_overrides, "fingerprint": fp,
                          "prepare_s": time.perf_counter() - t0})
         for r in plan.runs:
-            if r.dataset is d:
+            if r.dataset is d and executor == "ray":
+                jobs.append((r, root, fp))
+            elif r.dataset is d:
                 rows.append(_execute(plan, r, root, fp, progress, finished))
+    if jobs:
+        rows = _execute_on_ray(plan, jobs, finished, ray_address, progress)
     runs_s = sum(sum(r["time"].values()) for r in rows)
     doc = {"experiment": exp.name, "experiment_file": _rel(plan.source, ROOT),
            "command": _command(plan), "seeds": list(exp.seeds), "splits": list(exp.splits),

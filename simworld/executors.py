@@ -25,6 +25,7 @@ the same fingerprint.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import socket
@@ -97,14 +98,31 @@ def run_ray(jobs: Sequence, scenario_dict: dict, scenes: dict, out: str | Path, 
     running); otherwise connects to `address` / RAY_ADDRESS, or starts a local instance, and
     shuts it down afterwards. `on_done(1)` is called per finished sample (the progress bar).
     """
-    ray = _ray()
     if not jobs:
         return []
+    with ray_session(address) as ray:
+        return _run_actors(ray, jobs, scenario_dict, scenes, out, workers, on_done)
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None = None):
+    """The Ray module, initialised: the instance already running in this process if there is
+    one (left running), else `address` / RAY_ADDRESS, else a local instance started here and
+    shut down on exit. Shared by generation and `cross experiment --executor ray`."""
+    ray = _ray()
     started = False
     if not ray.is_initialized():
         kw = {"include_dashboard": False} if not (address or os.environ.get("RAY_ADDRESS")) else {}
         ray.init(address=address, log_to_driver=True, **kw)
         started = True
+    try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _run_actors(ray, jobs, scenario_dict, scenes, out, workers, on_done) -> list[str]:
     actors = []
     try:
         # no actor restarts: a failure (a lost node) ends the run; `--resume` continues it
@@ -148,5 +166,3 @@ def run_ray(jobs: Sequence, scenario_dict: dict, scenes: dict, out: str | Path, 
     finally:
         for a in actors:
             ray.kill(a)
-        if started:
-            ray.shutdown()
