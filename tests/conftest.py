@@ -52,3 +52,16 @@ def tiny_pinhole_dataset(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("tiny_pinhole") / "ds"
     generate(ROOT / "scenarios" / "tiny-pinhole.yaml", out, workers=1, progress=False)
     return out
+
+
+@pytest.fixture(scope="module")
+def ray_cluster():
+    """A fresh local Ray cluster with the machine's 2 CPUs (address="local": never an existing
+    one), for the tests of the Ray executors; skipped without Ray."""
+    ray = pytest.importorskip("ray")
+    if ray.is_initialized():
+        ray.shutdown()
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
+             object_store_memory=128 * 1024 ** 2, configure_logging=False)
+    yield ray
+    ray.shutdown()

@@ -15,17 +15,6 @@ ray = pytest.importorskip("ray")
 from simworld.generate import generate  # noqa: E402
 
 
-@pytest.fixture(scope="module")
-def ray_cluster(tmp_path_factory):
-    """A fresh local cluster with the machine's 2 CPUs (address="local": never an existing one)."""
-    if ray.is_initialized():
-        ray.shutdown()
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
-             object_store_memory=128 * 1024 ** 2, configure_logging=False)
-    yield
-    ray.shutdown()
-
-
 def test_ray_executor_same_fingerprint_as_one_worker(ray_cluster, tiny_dataset,
                                                      tiny_scenario_path, tmp_path, capsys):
     # 3 workers asked on 2 CPUs: capped at the cluster's CPU count, with a warning

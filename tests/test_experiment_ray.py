@@ -17,16 +17,6 @@ from cross.train import checkpoint as ckpt  # noqa: E402
 from conftest import ROOT  # noqa: E402
 
 
-@pytest.fixture(scope="module")
-def ray_cluster():
-    if ray.is_initialized():
-        ray.shutdown()
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
-             object_store_memory=128 * 1024 ** 2, configure_logging=False)
-    yield
-    ray.shutdown()
-
-
 def _timeless(doc):
     """A metrics document without its wall-clock figures (samples per second)."""
     if isinstance(doc, dict):
