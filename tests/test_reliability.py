@@ -449,3 +449,37 @@ def test_fifo_and_escaping_symlink_are_refused_not_hung(tiny_dataset, tmp_path):
         read_array(ds, read_meta(ds, sids[0]), "ground_rgb")
     with pytest.raises(DatasetError, match="outside the dataset"):
         read_array(ds, read_meta(ds, sids[1]), "satellite_rgb")
+
+
+# -- the PNG encoding ------------------------------------------------------------------------
+
+def test_unfinished_dataset_of_another_encoding_is_not_resumed(tmp_path):
+    """A dataset started by a version that wrote PNGs at zlib level 6 is not finished by this
+    one (its samples would mix two byte encodings of the same content)."""
+    import json
+    from simworld.dataset.writer import DatasetWriter
+    out = tmp_path / "ds"
+    DatasetWriter.create(out, {"name": "x"})
+    from simworld.dataset import writer
+    writer.unlock_folder(out)
+    marker = out / ".simworld-writing.json"
+    doc = json.loads(marker.read_text())
+    del doc["encoding"]                                   # as the older versions wrote it
+    marker.write_text(json.dumps(doc))
+    before = _tree(out)
+    with pytest.raises(DatasetError, match="encodes PNGs with {'png_zlib_level': 6}"):
+        DatasetWriter.create(out, {"name": "x"}, resume=True)
+    assert _tree(out) == before
+
+
+def test_datasets_of_the_older_encoding_still_verify(tiny_dataset, tmp_path):
+    import json
+    import shutil
+    from simworld.dataset.verify import verify
+    ds = tmp_path / "old"
+    shutil.copytree(tiny_dataset, ds)
+    doc = json.loads((ds / "dataset.json").read_text())
+    assert doc["encoding"] == {"png_zlib_level": 2}
+    del doc["encoding"]                                   # dataset.json of an older version
+    (ds / "dataset.json").write_text(json.dumps(doc))
+    assert verify(ds) == []

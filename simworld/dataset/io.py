@@ -29,7 +29,12 @@ import numpy as np
 from .errors import DatasetError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-PNG_ZLIB_LEVEL = 6
+# zlib level of every PNG (lossless at any level). 2, not 6: ~6x faster to encode for ~10 %
+# more bytes (a vigor-like sample's 9 PNGs: 57 ms at 2, 367 ms at 6, 1.6 s at 9). Datasets
+# written before 2026-12-15 used 6: their bytes, and so fingerprints, differ from a fresh run's,
+# and both verify. `ENCODING` goes into dataset.json and the in-progress marker.
+PNG_ZLIB_LEVEL = 2
+ENCODING = {"png_zlib_level": PNG_ZLIB_LEVEL}
 TEMP_MARK = ".tmp-"
 
 # ---------------------------------------------------------------------------------------------

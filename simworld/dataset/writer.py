@@ -30,8 +30,8 @@ from pathlib import Path
 
 from ..classes import CLASSES
 from .errors import DatasetError
-from .io import (atomic_write_bytes, atomic_write_json, encode_json, encode_npy, encode_png,
-                 fsync_dir, is_temp_name, read_json, sha256_bytes, sha256_file)
+from .io import (ENCODING, atomic_write_bytes, atomic_write_json, encode_json, encode_npy,
+                 encode_png, fsync_dir, is_temp_name, read_json, sha256_bytes, sha256_file)
 from .layout import (DATASET_JSON, FORMAT_VERSION, META_JSON, SAMPLES_DIR, SPLITS, TOWN_FILES,
                      SampleData, check_id, sample_dir, town_dir, town_relpath, validate_meta)
 from .manifest import WRITING_MARKER, fingerprint, hash_files
@@ -129,7 +129,8 @@ class DatasetWriter:
         lock_folder(root)
         marker = root / WRITING_MARKER
         if not marker.exists():
-            atomic_write_json(marker, {"format_version": FORMAT_VERSION, "scenario_digest": digest})
+            atomic_write_json(marker, {"format_version": FORMAT_VERSION, "scenario_digest": digest,
+                                       "encoding": ENCODING})
         return cls(root)
 
     @classmethod
@@ -145,6 +146,14 @@ class DatasetWriter:
             if found != digest:
                 raise DatasetError(f"{root}: the folder holds a dataset of a different scenario "
                                    f"(or seed), so it cannot be resumed; choose another --out.")
+            marker = root / WRITING_MARKER
+            if marker.is_file():   # in progress: its samples must not mix two encodings
+                was = (read_json(marker) or {}).get("encoding", {"png_zlib_level": 6})
+                if was != ENCODING:
+                    raise DatasetError(
+                        f"{root}: this unfinished dataset was started by a simworld that encodes "
+                        f"PNGs with {was}, this one uses {ENCODING}; finish it with that version "
+                        f"or generate into a new --out (the bytes would mix).")
 
     @staticmethod
     def _digest_on_disk(root: Path) -> str | None:
@@ -314,6 +323,7 @@ class DatasetWriter:
             "splits": full,
             "files": files,
             "fingerprint": fingerprint(files),
+            "encoding": ENCODING,
         }
         for k, v in (extra or {}).items():
             if k in doc:
