@@ -15,6 +15,10 @@ from pydantic import Field, model_validator
 
 from simworld.config import StrictModel
 
+# Upper bounds of grid counts: far beyond any use (a 257^3 grid is 17M poses), so a typo is
+# refused at load instead of exhausting memory later.
+MAX_GRID = 257
+
 Backbone = Literal["cnn", "dinov2_vits14", "dinov2_vitb14", "dinov2_vitl14", "efficientnet_lite0"]
 
 
@@ -33,10 +37,10 @@ class ModelConfig(StrictModel):
     # efficientnet_lite0 only: ImageNet weights from the `pretrained` extra's wheel (or the
     # `weights` file); frozen, or fine-tuned with the rest (BatchNorm statistics stay frozen).
     freeze_backbone: bool = False
-    cnn_width: int = Field(32, ge=4)          # channels of the first stage of the cnn encoder
-    feat_dim: int = Field(64, ge=4)           # C, DPT output channels at every stride
-    embed_dim: int = Field(8, ge=1)           # semantic embedding size
-    depth_bins: int = Field(64, ge=2)         # D, uniform in log depth
+    cnn_width: int = Field(32, ge=4, le=1024)          # channels of the first stage of the cnn encoder
+    feat_dim: int = Field(64, ge=4, le=4096)           # C, DPT output channels at every stride
+    embed_dim: int = Field(8, ge=1, le=1024)           # semantic embedding size
+    depth_bins: int = Field(64, ge=2, le=4096)         # D, uniform in log depth
     depth_min_m: float = Field(1.0, gt=0)
     depth_max_m: float = Field(100.0, gt=0)
     logvar_clamp: float = Field(10.0, gt=0)   # log-variance clamped to [-c, c]
@@ -47,7 +51,7 @@ class ModelConfig(StrictModel):
     # (scale 0.5 in log depth), so training starts near a plausible metric scale; None: the
     # default initialisation (a near-uniform softmax, ~21 m over 1-100 m).
     depth_init_m: Optional[float] = Field(None, gt=0)
-    num_nodes: int = Field(256, ge=4)         # N over the 4 scales (N/4 per scale)
+    num_nodes: int = Field(256, ge=4, le=65536)         # N over the 4 scales (N/4 per scale)
     nms_radius: Optional[int] = Field(None, ge=0)   # None: max(1, h // 64) of each map
     # Nodes whose predicted horizontal range exceeds this (sky, far facades: no tile can
     # confirm them) are picked only when nothing else is left. None: no range limit (paper).
@@ -91,16 +95,16 @@ class HypothesisConfig(StrictModel):
     """Pose hypotheses around a centre: a regular (x, y, yaw) grid or random perturbations."""
 
     mode: Literal["grid", "random"] = "grid"
-    n_xy: int = Field(17, ge=1)       # grid steps per translation axis (odd keeps the centre)
-    n_yaw: int = Field(17, ge=1)      # grid steps in yaw
+    n_xy: int = Field(17, ge=1, le=MAX_GRID)       # grid steps per translation axis (odd keeps the centre)
+    n_yaw: int = Field(17, ge=1, le=MAX_GRID)      # grid steps in yaw
     max_xy_m: float = Field(20.0, ge=0)
     max_yaw_deg: float = Field(180.0, ge=0, le=180)
-    n_random: int = Field(4912, ge=1)  # negatives in `random` mode
+    n_random: int = Field(4912, ge=1, le=1_000_000)  # negatives in `random` mode
     # Full supervision: n_local more negatives drawn uniformly within +-local_xy_m and
     # +-local_yaw_deg of the true pose, so the ranking also sees wrong poses close to the
     # truth (a 9-step grid over +-20 m has none closer than 5 m). 0: none (the paper). The
     # pose-regression ablations (model.regression) do not rank, so they ignore it.
-    n_local: int = Field(0, ge=0)
+    n_local: int = Field(0, ge=0, le=1_000_000)
     local_xy_m: float = Field(3.0, ge=0)
     local_yaw_deg: float = Field(15.0, ge=0, le=180)
 
@@ -130,7 +134,7 @@ class LossConfig(StrictModel):
     mono_scale_weight: float = Field(0.0, ge=0)
     # model.regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
-    chunk_size: int = Field(2048, ge=1)     # hypotheses scored at once
+    chunk_size: int = Field(2048, ge=1, le=10_000_000)     # hypotheses scored at once
     checkpoint_chunks: bool = False         # recompute chunks in backward (bounded memory)
 
 
@@ -138,23 +142,23 @@ class SearchConfig(StrictModel):
     """Inference: exhaustive grid argmax or coarse-to-fine search around the initial pose."""
 
     search: Literal["exhaustive", "c2f"] = "exhaustive"
-    n_xy: int = Field(33, ge=1)
-    n_yaw: int = Field(129, ge=1)
+    n_xy: int = Field(33, ge=1, le=MAX_GRID)
+    n_yaw: int = Field(129, ge=1, le=MAX_GRID)
     max_xy_m: float = Field(20.0, ge=0)
     max_yaw_deg: float = Field(180.0, ge=0, le=180)
     # c2f: a coarse grid of (c2f_coarse_xy, c2f_coarse_yaw) over the full range, then
     # `c2f_levels` finer grids of (c2f_fine_xy, c2f_fine_yaw) spanning +-1 previous step around
     # each of the `c2f_topk` best hypotheses of the level before.
-    c2f_coarse_xy: int = Field(9, ge=1)
-    c2f_coarse_yaw: int = Field(33, ge=1)
-    c2f_fine_xy: int = Field(5, ge=1)
-    c2f_fine_yaw: int = Field(5, ge=1)
-    c2f_levels: int = Field(3, ge=0)   # 3: c2f ends finer than the 33-step exhaustive grid
-    c2f_topk: int = Field(3, ge=1)
+    c2f_coarse_xy: int = Field(9, ge=1, le=MAX_GRID)
+    c2f_coarse_yaw: int = Field(33, ge=1, le=MAX_GRID)
+    c2f_fine_xy: int = Field(5, ge=1, le=MAX_GRID)
+    c2f_fine_yaw: int = Field(5, ge=1, le=MAX_GRID)
+    c2f_levels: int = Field(3, ge=0, le=12)   # 3: c2f ends finer than the 33-step exhaustive grid
+    c2f_topk: int = Field(3, ge=1, le=1024)
     # Seed the first refinement with the topk best local maxima of the coarse score map (one
     # seed per basin) rather than the topk best coarse cells.
     c2f_peaks: bool = False
-    chunk_size: int = Field(4096, ge=1)
+    chunk_size: int = Field(4096, ge=1, le=10_000_000)
 
     @property
     def max_yaw_rad(self) -> float:

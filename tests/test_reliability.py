@@ -94,7 +94,9 @@ def test_counts_are_strict(tmp_path, value, words):
 
 
 @pytest.mark.parametrize("key,value", [("optim.lr", ".inf"), ("optim.weight_decay", ".nan"),
-                                       ("data.ground_size", "[true, 16]")])
+                                       ("data.ground_size", "[true, 16]"),
+                                       ("optim.max_steps", "100000000000000000000"),
+                                       ("optim.batch_size", "true")])
 def test_float_settings_are_finite_and_typed(tmp_path, key, value):
     doc = yaml.safe_load(TRAIN_TINY.read_text())
     section, leaf = key.split(".")
@@ -215,6 +217,17 @@ def test_damaged_checkpoint_is_one_sentence(tiny_run, tiny_dataset, tmp_path, da
              "--max-samples", "1")
     _one_sentence(r, str(best), "not a checkpoint this tool wrote")
     assert "weights_only" not in r.stderr
+
+
+def test_truncated_latest_is_one_sentence_on_resume(tiny_run, tiny_dataset, tmp_path):
+    import shutil
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    latest = run / "latest.pt"
+    latest.write_bytes(latest.read_bytes()[:1000])
+    r = _cli("cross", "train", str(TRAIN_TINY), "--data", str(tiny_dataset), "--out", str(run),
+             "--resume")
+    _one_sentence(r, str(latest), "not a checkpoint this tool wrote")
 
 
 def test_nonfinite_weights_are_never_saved_nor_evaluated(tiny_run, tiny_dataset, tmp_path):

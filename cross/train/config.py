@@ -26,6 +26,8 @@ from simworld.dataset.derive import MonoPriorConfig
 
 from ..config import LossConfig, ModelConfig, SearchConfig
 
+MAX_STEPS = 100_000_000   # step counts beyond this are typos (bounds every step-valued count)
+
 Supervision = Literal["full", "weak_2dof", "weak_3dof"]
 
 
@@ -38,7 +40,7 @@ class AugmentConfig(StrictModel):
 
 class DataConfig(StrictModel):
     ground_size: tuple[int, int] = (256, 128)      # (W, H) of the ground tensor, multiples of 8
-    sat_size: int = Field(128, ge=8)               # S, multiple of 8
+    sat_size: int = Field(128, ge=8, le=4096)               # S, multiple of 8
     train_split: str = "train"
     val_split: str = "val"
     # Noise of the initial pose given with every training sample (the weak labels).
@@ -50,7 +52,7 @@ class DataConfig(StrictModel):
     mono_prior: Optional[MonoPriorConfig] = MonoPriorConfig()   # null: no monocular guidance
     cache: bool = True                  # HDF5 cache of the resized splits
     cache_dir: Optional[str] = None     # default: the run folder
-    num_workers: int = Field(0, ge=0)   # DataLoader workers
+    num_workers: int = Field(0, ge=0, le=256)   # DataLoader workers
     augment: AugmentConfig = AugmentConfig()
 
     @model_validator(mode="after")
@@ -67,15 +69,15 @@ class OptimConfig(StrictModel):
     lr: float = Field(1e-4, gt=0)
     weight_decay: float = Field(0.01, ge=0)
     betas: tuple[float, float] = (0.9, 0.999)
-    warmup_steps: int = Field(500, ge=0)       # linear warm-up from 0, then cosine to min_lr
+    warmup_steps: int = Field(500, ge=0, le=MAX_STEPS)       # linear warm-up from 0, then cosine to min_lr
     min_lr_ratio: float = Field(0.0, ge=0, le=1)
     grad_clip: Optional[float] = Field(1.0, gt=0)
-    batch_size: int = Field(8, ge=1)           # global batch (split over DDP processes)
+    batch_size: int = Field(8, ge=1, le=65536)   # global batch (split over DDP processes)
     # Length of the schedule: max_steps if given, else epochs x (train samples // batch).
     # `--max-steps N` stops at step N without changing the schedule (so --resume continues it).
-    max_steps: Optional[int] = Field(None, ge=1)
-    epochs: int = Field(20, ge=1)
-    log_every: int = Field(1, ge=1)
+    max_steps: Optional[int] = Field(None, ge=1, le=MAX_STEPS)
+    epochs: int = Field(20, ge=1, le=1_000_000)
+    log_every: int = Field(1, ge=1, le=MAX_STEPS)
 
 
 class EvalSetting(StrictModel):
@@ -127,9 +129,9 @@ class EvalConfig(StrictModel):
         min_length=1)
     search: SearchConfig = SearchConfig()     # grid sizes / c2f shape shared by all settings
     noise_seed: int = Field(0, ge=0)          # experiment seed of the evaluation initial poses
-    batch_size: int = Field(4, ge=1)
+    batch_size: int = Field(4, ge=1, le=65536)
     # Validation (best checkpoint on its median localization error).
-    val_every: int = Field(0, ge=0)           # steps; 0: only at the end
+    val_every: int = Field(0, ge=0, le=MAX_STEPS)           # steps; 0: only at the end
     val_setting: Optional[EvalSetting] = None  # null: the first setting, searched c2f
     val_max_samples: Optional[int] = Field(64, ge=1)
 
@@ -149,7 +151,7 @@ class TrainConfig(StrictModel):
     seed: int = Field(0, ge=0)
     device: Literal["auto", "cpu", "cuda"] = "auto"
     threads: Optional[int] = Field(None, ge=1)   # torch intra-op threads; null: torch default
-    checkpoint_every: int = Field(0, ge=0)       # steps; 0: at every validation and the end
+    checkpoint_every: int = Field(0, ge=0, le=MAX_STEPS)       # steps; 0: at every validation and the end
     tensorboard: bool = True                     # only if tensorboard is installed
 
     @model_validator(mode="after")
