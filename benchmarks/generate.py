@@ -81,7 +81,7 @@ def main() -> None:
 
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start")
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="simworld-bench-"))
-    gen_rows, load_rows = [], []
+    gen_rows, load_rows, stage_rows = [], [], []
     try:
         for scen, limit in zip(args.scenarios, limits):
             path = ROOT / "scenarios" / f"{scen}.yaml"
@@ -96,6 +96,8 @@ def main() -> None:
                     total = t["towns_s"] + t["render_s"]
                     gen_rows.append((scen, executor, w, t["rendered"], t["towns_s"], t["render_s"],
                                      t["rendered"] / t["render_s"], t["rendered"] / total))
+                    stage_rows.append((scen, executor, w, t["rendered"], t["stages"],
+                                       t["rendered"] / t["render_s"]))
                     prints.add(doc["fingerprint"])
                     first = first or out
                     print("  " + _fmt_gen(gen_rows[-1]), flush=True)
@@ -130,6 +132,12 @@ def main() -> None:
     print(_GEN_HEAD)
     for r in gen_rows:
         print(_fmt_gen(r))
+    print("\nstages (simworld.stages: seconds summed over every process; towns, town files and "
+          "plan per run, the rest per sample). render-bound = workers / render s per sample, "
+          "the rate if rendering were all a worker did; ratio = samples/s / render-bound")
+    print(_STAGE_HEAD)
+    for r in stage_rows:
+        print(_fmt_stages(r))
     if load_rows:
         print("\nloader (CrossViewDataset, train split, batch "
               f"{args.batch}; DataLoader workers 0 and 2)")
@@ -142,6 +150,20 @@ _GEN_HEAD = (f"{'scenario':<11} {'executor':<8} {'workers':>7} {'samples':>7} {'
              f"{'render+write s':>14} {'samples/s':>9} {'end-to-end':>10}")
 _LOAD_HEAD = (f"{'scenario':<11} {'samples':>7} {'size':<13} {'source':<7} {'workers':>7} "
               f"{'samples/s':>9}")
+
+
+_STAGE_HEAD = (f"{'scenario':<11} {'executor':<8} {'workers':>7} {'towns s':>8} {'files s':>8} "
+               f"{'plan s':>7} {'render':>8} {'encode':>8} {'hash':>8} {'write':>8} "
+               f"{'render-bound/s':>14} {'ratio':>6}")
+
+
+def _fmt_stages(r) -> str:
+    scen, ex, w, n, st, sps = r
+    per = {k: st.get(k, 0.0) / max(1, n) for k in ("render", "encode", "hash", "write")}
+    bound = w / per["render"] if per["render"] > 0 else float("nan")
+    return (f"{scen:<11} {ex:<8} {w:>7} {st.get('towns', 0):>8.1f} {st.get('town_files', 0):>8.1f} "
+            f"{st.get('plan', 0):>7.1f} {per['render']:>8.3f} {per['encode']:>8.3f} "
+            f"{per['hash']:>8.3f} {per['write']:>8.3f} {bound:>14.2f} {sps / bound:>6.2f}")
 
 
 def _fmt_gen(r) -> str:

@@ -32,6 +32,7 @@ import socket
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from . import stages
 from .config import ConfigError
 
 EXECUTORS = ("process", "ray")
@@ -81,8 +82,9 @@ class _RenderWorker:
         self.scenes = None
         return None
 
-    def run(self, job) -> str:
-        return self.writer.write_sample(self.renderer.render(job))
+    def run(self, job) -> tuple[str, dict]:
+        from . import stages
+        return self.writer.write_sample(self.renderer.render(job)), stages.take()
 
     def close(self) -> None:
         if self.renderer is not None:
@@ -156,7 +158,9 @@ def _run_actors(ray, jobs, scenario_dict, scenes, out, workers, on_done) -> list
                 free.append(a)
                 continue
             a = running.pop(ref)
-            done.append(ray.get(ref))
+            sid, spent = ray.get(ref)
+            stages.add(spent)
+            done.append(sid)
             free.append(a)
             if on_done is not None:
                 on_done(1)

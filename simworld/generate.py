@@ -23,7 +23,9 @@ from .classes import VEHICLE
 from .config import ConfigError, check_out_dir
 from .geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
 from .sampling import SamplePlan, check_tiles_fit, limit_plan, ortho_for, plan_scenario, town_config, town_slots
+from . import stages
 from .scenario import SPLITS, Scenario, load_scenario
+from .stages import stage
 from .scene import SceneObject
 
 # The camera itself must not stand inside a vehicle of its own capture.
@@ -138,18 +140,20 @@ class SampleRenderer:
         from .render import sample_appearance
 
         s, p = self.scenario, job.plan
-        r = self._renderer(job.town_id)
         app_g = sample_appearance(s.appearance, "ground", p.rng("appearance_ground"))
         app_s = sample_appearance(s.appearance, "satellite", p.rng("appearance_satellite"))
-        r.set_transients(job.ground_vehicles)
-        if isinstance(self.camera, PinholeCamera):
-            g = r.render_pinhole(self.camera, p.T_world_cam, app_g)
-        else:
-            g = r.render_equirect(self.camera, p.T_world_cam, app_g)
-        r.set_transients(self.scenes[job.town_id].satellite_vehicles)
-        sat_cam = ortho_for(p, s.satellite.size)
-        sv = r.render_ortho(sat_cam, app_s)
-        semis = [r.render_ortho(ortho_for(p, s.satellite.size, c), app_s).rgb for c in p.semi_centers]
+        with stage("render"):
+            r = self._renderer(job.town_id)
+            r.set_transients(job.ground_vehicles)
+            if isinstance(self.camera, PinholeCamera):
+                g = r.render_pinhole(self.camera, p.T_world_cam, app_g)
+            else:
+                g = r.render_equirect(self.camera, p.T_world_cam, app_g)
+            r.set_transients(self.scenes[job.town_id].satellite_vehicles)
+            sat_cam = ortho_for(p, s.satellite.size)
+            sv = r.render_ortho(sat_cam, app_s)
+            semis = [r.render_ortho(ortho_for(p, s.satellite.size, c), app_s).rgb
+                     for c in p.semi_centers]
         x, y, z, yaw = p.pose
         meta = build_meta(
             p.sample_id, job.town_id, p.split, self.camera, x, y, z, float(np.degrees(yaw)),
@@ -170,9 +174,9 @@ def _worker_init(scenario_dict: dict, scenes: dict, out: str):
     _WORKER["writer"] = DatasetWriter(out)
 
 
-def _worker_run(job: SampleJob) -> str:
+def _worker_run(job: SampleJob) -> tuple[str, dict]:
     sample = _WORKER["renderer"].render(job)
-    return _WORKER["writer"].write_sample(sample)
+    return _WORKER["writer"].write_sample(sample), stages.take()
 
 
 # ------------------------------------------------------------------------------------ driver
@@ -222,14 +226,18 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
     writer = DatasetWriter.create(out, resolved, resume=resume)
 
     t0 = time.perf_counter()
-    towns = build_towns(scenario, progress)
-    for town in towns:
-        files = town_files(town)
-        if not (resume and writer.has_town_files(town.town_id, files)):
-            writer.write_town_files(town.town_id, files)
-    plans = limit_plan(plan_scenario(scenario, towns), limit)
-    jobs = make_jobs(scenario, towns, plans)
-    todo = [j for j in jobs if not (resume and writer.is_complete(j.plan.sample_id))]
+    stages.take()   # this call's stage totals start here
+    with stages.stage("towns"):
+        towns = build_towns(scenario, progress)
+    with stages.stage("town_files"):   # USD and town.json
+        for town in towns:
+            files = town_files(town)
+            if not (resume and writer.has_town_files(town.town_id, files)):
+                writer.write_town_files(town.town_id, files)
+    with stages.stage("plan"):
+        plans = limit_plan(plan_scenario(scenario, towns), limit)
+        jobs = make_jobs(scenario, towns, plans)
+        todo = [j for j in jobs if not (resume and writer.is_complete(j.plan.sample_id))]
     t_towns = time.perf_counter() - t0
 
     bar = tqdm(total=len(todo), desc="samples", unit="sample", disable=not progress,
@@ -256,7 +264,8 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
         scenes = {t.town_id: render_scene(t) for t in towns if t.town_id in needed}
         with ctx.Pool(workers, initializer=_worker_init,
                       initargs=(resolved, scenes, str(out))) as pool:
-            for _ in pool.imap_unordered(_worker_run, todo, chunksize=1):
+            for _, spent in pool.imap_unordered(_worker_run, todo, chunksize=1):
+                stages.add(spent)
                 bar.update(1)
     bar.close()
     t_render = time.perf_counter() - t1
@@ -269,7 +278,8 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
                           extra={"libraries": library_versions(), "towns": towns_doc,
                                  "limit": limit})
     doc["_timing"] = {"towns_s": t_towns, "render_s": t_render, "rendered": len(todo),
-                      "samples_per_s": len(todo) / t_render if t_render > 0 else 0.0}
+                      "samples_per_s": len(todo) / t_render if t_render > 0 else 0.0,
+                      "stages": stages.take()}   # seconds summed over every process
     return doc
 
 

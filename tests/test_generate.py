@@ -190,3 +190,15 @@ def test_town_too_small_for_its_tiles_is_refused_before_work(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2 and "towns.cross_area.0.size_m" in r.stderr, r.stderr
     assert not out.exists()
+
+
+def test_stage_times_cover_every_process(tmp_path):
+    """The per-stage totals (simworld.stages) include what the worker processes spent: with two
+    workers the render, encode and write stages are non-zero in the driver's report."""
+    from simworld.stages import STAGES
+    doc = generate(ROOT / "scenarios/tiny.yaml", tmp_path / "ds", workers=2, limit=4,
+                   progress=False)
+    st = doc["_timing"]["stages"]
+    assert set(st) <= set(STAGES)
+    assert all(st.get(k, 0) > 0 for k in ("towns", "render", "encode", "write")), st
+    assert st["render"] < 2 * doc["_timing"]["render_s"] + 1e-9   # 2 workers at most

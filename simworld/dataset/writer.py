@@ -29,6 +29,7 @@ import shutil
 from pathlib import Path
 
 from ..classes import CLASSES
+from ..stages import stage
 from .errors import DatasetError
 from .io import (ENCODING, atomic_write_bytes, atomic_write_json, encode_json, encode_npy,
                  encode_png, fsync_dir, is_temp_name, read_json, sha256_bytes, sha256_file)
@@ -90,10 +91,12 @@ def encode_sample(sample: SampleData) -> dict[str, bytes]:
     """{file name: bytes} of a sample in write order, meta.json (with `files` hashes) last."""
     sample.validate()
     out: dict[str, bytes] = {}
-    for spec, array in sample.arrays().values():
-        out[spec.name] = encode_npy(array) if spec.kind == "f32" else encode_png(array)
+    with stage("encode"):
+        for spec, array in sample.arrays().values():
+            out[spec.name] = encode_npy(array) if spec.kind == "f32" else encode_png(array)
     meta = {k: v for k, v in sample.meta.items() if k != "files"}
-    meta["files"] = {name: sha256_bytes(b) for name, b in out.items()}
+    with stage("hash"):
+        meta["files"] = {name: sha256_bytes(b) for name, b in out.items()}
     out[META_JSON] = encode_json(meta)
     return out
 
@@ -193,7 +196,10 @@ class DatasetWriter:
         files already holding exactly the new bytes (hash-checked) are kept, not rewritten.
         """
         files = encode_sample(sample)
-        sid = sample.sample_id
+        with stage("write"):
+            return self._write_files(sample.sample_id, files)
+
+    def _write_files(self, sid: str, files: dict[str, bytes]) -> str:
         d = sample_dir(self.root, sid)
         d.mkdir(parents=True, exist_ok=True)
         (d / META_JSON).unlink(missing_ok=True)
