@@ -4,13 +4,13 @@
 # `simworld generate scenarios/vigor-like.yaml --limit 2000`).
 # Shrunk from the paper: 128x64 panoramas (paper ~1022x511) and 128 px tiles (paper 640), a
 # frozen ImageNet EfficientNet-Lite0 instead of the frozen DINOv2 (both frozen encoders under a
-# trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 12 training grid
+# trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 9 training grid
 # around the noisy
 # translation with the true yaw (paper 17^3; the score is max-pooled over translation, the yaw
 # ranked).
 # The recipe's other levers (docs/recipe.md): the structure head reads the ray elevation and
-# starts at ~8 m depth, the mono loss weighs 1 (mean over pixels) and anchors the log-scale to
-# the prior's, nodes beyond 30 m are picked last, and batches are augmented exactly (panorama
+# starts at ~8 m depth, the mono loss weighs 1 (mean over pixels; no scale anchor here), nodes
+# beyond 30 m are picked last, and batches are augmented exactly (panorama
 # roll with the yaw, tile quarter turns with the poses). Local negatives need the true pose, so
 # weak supervision has none.
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
@@ -30,9 +30,10 @@ model:
   node_max_range_m: 30.0
 loss:
   supervision: weak_2dof
-  hypotheses: {mode: grid, n_xy: 9, n_yaw: 12, max_xy_m: 20.0, max_yaw_deg: 180.0}
+  # 9 yaw steps and no scale anchor: with 12 and the anchor (the full recipe's) validation
+  # was 13.4 / 11.2 m at steps 250 / 500 against 10.1 / 6.9 m (docs/recipe.md, w2 vs w5)
+  hypotheses: {mode: grid, n_xy: 9, n_yaw: 9, max_xy_m: 20.0, max_yaw_deg: 180.0}
   mono_weight: 1.0
-  mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
 data:
   ground_size: [128, 64]
   sat_size: 128
