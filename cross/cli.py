@@ -76,10 +76,13 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--no-progress", action="store_true")
     m = sub.add_parser("summarize", help=SUBCOMMANDS["summarize"],
                        description=SUBCOMMANDS["summarize"])
-    m.add_argument("experiments", nargs="+", metavar="EXP_DIR", help="finished experiment folders")
+    m.add_argument("experiments", nargs="*", metavar="EXP_DIR", help="finished experiment folders")
     m.add_argument("--out", required=True, help="markdown file (figures go to a folder beside it)")
     m.add_argument("--note", action="append", default=[], metavar="TEXT",
                    help="a caveat printed under the header (repeatable)")
+    m.add_argument("--claims", default=None, metavar="CLAIMS_YAML",
+                   help="write the claims table of this file (scenarios/claims.yaml) instead: "
+                        "each paper claim, the testbed's figures and a verdict")
     r = sub.add_parser("report", help=SUBCOMMANDS["report"], description=SUBCOMMANDS["report"])
     r.add_argument("target", help="run folder or experiment folder")
     r.add_argument("--out", required=True, help="FILE.html (self-contained)")
@@ -142,7 +145,14 @@ def _run(args) -> int:
         from .summary import summarize
         from simworld.config import check_out_file
         check_out_file(args.out)
-        path = summarize(args.experiments, args.out, notes=args.note)
+        if not args.experiments and not args.claims:
+            from simworld.config import ConfigError
+            raise ConfigError("summarize needs at least one experiment folder (or --claims).")
+        if args.claims:
+            from .summary import summarize_claims
+            path = summarize_claims(args.experiments, args.claims, args.out)
+        else:
+            path = summarize(args.experiments, args.out, notes=args.note)
         print(f"wrote {path}")
         return 0
     if args.command == "report":

@@ -75,6 +75,21 @@ def experiment_figures(exp_dir: Path, doc: dict) -> list[tuple[str, Path, str]]:
     return out
 
 
+def summarize_claims(exp_dirs: list[str | Path], claims_path: str | Path,
+                     out: str | Path) -> Path:
+    """Write the claims document `out` (cross/claims.py) from the finished experiments."""
+    from .claims import check_claims_file, claims_markdown, load_claims
+    claims = load_claims(claims_path)
+    check_claims_file(claims, str(claims_path))
+    docs = {d["experiment"]: d for d in (load_experiment(Path(p)) for p in exp_dirs)}
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    tmp.write_text(claims_markdown(claims, docs, str(claims_path)))
+    os.replace(tmp, out)
+    return out
+
+
 def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | None = None,
               notes: list[str] = ()) -> Path:
     """Write the document `out` (and its figure folder next to it); returns `out`. `notes`:

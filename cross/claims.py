@@ -1,0 +1,155 @@
+"""The paper's claims, tested: `cross summarize EXP_DIR ... --claims scenarios/claims.yaml
+--out docs/claims.md`.
+
+A claims file lists, per claim of ../shared/paper/cross-paper.tex, its words, the table it
+comes from, the two rows it compares (e.g. +3DGA -> +SAM) with the paper's figures, and where
+the testbed measures the same comparison: an experiment (by name), dataset, split, evaluation
+setting, metric and the two row labels. `claims_markdown` reads the experiments' results.json
+rows and gives each claim the testbed's figures (mean ± std over seeds) and a verdict:
+
+- **holds**: same direction as the paper, the change beyond the spread (the sum of the two
+  stds) and within a factor 2 of the paper's change;
+- **holds in order, not in size**: same direction, beyond the spread, more than a factor 2
+  off the paper's change;
+- **does not hold**: the opposite direction, beyond the spread;
+- **inconclusive**: the change is within the spread, or a side has fewer than 2 seeds;
+- **not run**: the experiment is not among the given folders (or lacks the rows).
+
+Each claim's `why` is a sentence of the claims file in which `{explain}` is replaced by a
+figure read the same way from another experiment (an oracle swap, a sweep), so the explanation
+follows the measurements too. Nothing in docs/claims.md is typed by hand.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Literal, Optional
+
+from pydantic import Field
+
+from simworld.config import ConfigError, StrictModel, load_config
+
+from .results import _cell, grouped, grouped_analyses, mean_std
+
+
+class Measure(StrictModel):
+    """Where a figure lives in an experiment's rows: an evaluation metric (`setting`,
+    `metric`), or with `analysis` a metric of one of that analysis's rows (`row`)."""
+    experiment: str
+    dataset: str
+    split: str = "test_same"
+    setting: Optional[str] = None      # evaluation setting name; None: the first one
+    metric: str = "loc_median_m"
+    analysis: Optional[str] = None     # e.g. depth, semantics, geometry, oracle
+    row: Optional[str] = None          # the analysis row, e.g. model, trained, ground_to_ground
+    label: Optional[str] = None        # row label (variant / grid label), for `explain`
+
+
+class Side(StrictModel):
+    label: str                         # the testbed's row label
+    paper: float                       # the paper's figure for this row
+    name: str                          # how the paper names the row ("+3DGA")
+    setting: Optional[str] = None      # overrides the measure's (sides at two noise levels)
+    row: Optional[str] = None          # overrides the measure's (two rows of one analysis)
+
+
+class Claim(StrictModel):
+    id: str = Field(pattern=r"^[a-z0-9-]+$")
+    words: str                         # the paper's words
+    table: str                         # e.g. tab:ablation
+    measure: Measure
+    before: Side
+    after: Side
+    better: Literal["lower", "higher"] = "lower"
+    unit: str = "m"
+    why: str = ""                      # may hold {explain}
+    explain: Optional[Measure] = None
+
+
+class ClaimsFile(StrictModel):
+    claims: list[Claim] = Field(min_length=1)
+
+
+def load_claims(path: str | Path) -> ClaimsFile:
+    return load_config(ClaimsFile, path)
+
+
+def _side(docs: dict[str, dict], m: Measure, side: Side) -> tuple[float, float, int] | None:
+    upd = {k: v for k, v in (("setting", side.setting), ("row", side.row)) if v is not None}
+    return _figure(docs, m.model_copy(update=upd), side.label)
+
+
+def _figure(docs: dict[str, dict], m: Measure, label: str) -> tuple[float, float, int] | None:
+    """(mean, std, seeds) of `m.metric` for row `label`, or None when not measured."""
+    doc = docs.get(m.experiment)
+    if doc is None:
+        return None
+    if m.analysis is not None:
+        per = grouped_analyses(doc["rows"]).get((m.dataset, m.analysis, m.split), {})
+        vals = ((per.get(label) or {}).get(m.row or "") or {}).get(m.metric)
+        out = mean_std(vals or [])
+        return out if out[2] else None
+    groups = grouped(doc["rows"])
+    keys = [k for k in groups if k[0] == m.dataset and k[1] == m.split
+            and (m.setting is None or k[2] == m.setting)]
+    if not keys or label not in groups[keys[0]]:
+        return None
+    vals = [s.get(m.metric) for s in groups[keys[0]][label]]
+    out = mean_std(vals)
+    return out if out[2] else None
+
+
+def verdict(before: tuple[float, float, int], after: tuple[float, float, int],
+            paper_before: float, paper_after: float) -> str:
+    """See the module docstring (direction and size against the paper's change)."""
+    if min(before[2], after[2]) < 2:
+        return "inconclusive (one seed)"
+    d, D = after[0] - before[0], paper_after - paper_before
+    if abs(d) <= before[1] + after[1]:
+        return "inconclusive (spread overlaps)"
+    if D == 0 or math.copysign(1, d) != math.copysign(1, D):
+        return "does not hold"
+    ratio = abs(d) / abs(D)
+    return "holds" if 0.5 <= ratio <= 2.0 else "holds in order, not in size"
+
+
+def _fmt(x: tuple[float, float, int] | None, unit: str) -> str:
+    return "n/a" if x is None else f"{_cell(*x)} {unit}"
+
+
+def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str) -> str:
+    """The claims table; `docs`: {experiment name: results.json} of the given folders."""
+    lines = ["| claim (the paper's words) | table | paper | testbed (mean ± std, seeds) | verdict "
+             "| why |", "|---|---|---|---|---|---|"]
+    counts: dict[str, int] = {}
+    for c in claims.claims:
+        a, b = _side(docs, c.measure, c.before), _side(docs, c.measure, c.after)
+        v = "not run" if a is None or b is None else verdict(a, b, c.before.paper, c.after.paper)
+        counts[v] = counts.get(v, 0) + 1
+        explain = "n/a"
+        if c.explain is not None:
+            e = _figure(docs, c.explain, c.explain.label or "")
+            explain = _fmt(e, c.unit)
+        why = c.why.replace("{explain}", explain) if v != "not run" else \
+            f"run `{c.measure.experiment}` (scenarios/experiments/{c.measure.experiment}.yaml)"
+        lines.append(
+            f"| {c.words} | {c.table} | {c.before.name} {c.before.paper:g} → {c.after.name} "
+            f"{c.after.paper:g} {c.unit} | {c.before.name} {_fmt(a, c.unit)} → {c.after.name} "
+            f"{_fmt(b, c.unit)} | **{v}** | {why} |")
+    head = ["# The paper's claims, tested", "",
+            f"Generated by `cross summarize ... --claims {source}` from the experiment folders; "
+            "do not edit by hand. Each row compares two rows of one of the paper's tables with "
+            "the same two configurations on the testbed (test splits, mean ± std over seeds). "
+            "Verdicts: holds (same direction, beyond the spread, within 2x of the paper's "
+            "change), holds in order, not in size, does not hold (opposite direction beyond the "
+            "spread), inconclusive (within the spread, or one seed), not run (cross/claims.py).",
+            "", "Tally: " + ", ".join(f"{k}: {n}" for k, n in sorted(counts.items())), ""]
+    return "\n".join(head + lines) + "\n"
+
+
+def check_claims_file(claims: ClaimsFile, source: str) -> None:
+    ids = [c.id for c in claims.claims]
+    dup = next((i for i in ids if ids.count(i) > 1), None)
+    if dup is not None:
+        raise ConfigError(f"{source}: claim id '{dup}' appears twice.")
