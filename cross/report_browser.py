@@ -74,8 +74,9 @@ def find_chromium() -> str | None:
 
 
 def _run(browser: str, args: list[str], timeout: float) -> subprocess.CompletedProcess:
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-             "--no-first-run", "--disable-extensions", f"--window-size={WINDOW[0]},{WINDOW[1]}"]
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+             "--hide-scrollbars", "--no-first-run", "--disable-extensions",
+             f"--window-size={WINDOW[0]},{WINDOW[1]}"]
     with tempfile.TemporaryDirectory() as profile:   # a fresh profile: nothing cached
         return subprocess.run([browser, *flags, f"--user-data-dir={profile}", *args],
                               capture_output=True, text=True, timeout=timeout)
