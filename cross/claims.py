@@ -1,4 +1,4 @@
-"""The paper's claims, tested: `cross summarize EXP_DIR ... --claims scenarios/claims.yaml
+"""The paper's claims, tested: `cross summarize EXP_DIR ... --claims scenarios/claims/cross-paper.yaml
 --out docs/claims.md`.
 
 A claims file lists, per claim of ../shared/paper/cross-paper.tex, its words, the table it

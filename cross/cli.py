@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--note", action="append", default=[], metavar="TEXT",
                    help="a caveat printed under the header (repeatable)")
     m.add_argument("--claims", default=None, metavar="CLAIMS_YAML",
-                   help="write the claims table of this file (scenarios/claims.yaml) instead: "
+                   help="write the claims table of this file (scenarios/claims/cross-paper.yaml) instead: "
                         "each paper claim, the testbed's figures and a verdict")
     r = sub.add_parser("report", help=SUBCOMMANDS["report"], description=SUBCOMMANDS["report"])
     r.add_argument("target", help="run folder or experiment folder")

@@ -77,7 +77,7 @@ def test_analysis_measures_and_sides_with_their_own_rows():
 
 
 def test_shipped_claims_file_loads_and_names_shipped_experiments():
-    claims = load_claims(ROOT / "scenarios" / "claims.yaml")
+    claims = load_claims(ROOT / "scenarios" / "claims" / "cross-paper.yaml")
     shipped = {p.stem for p in (ROOT / "scenarios" / "experiments").glob("*.yaml")}
     assert len(claims.claims) >= 10
     for c in claims.claims:

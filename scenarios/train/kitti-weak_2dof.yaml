@@ -1,12 +1,12 @@
 # kitti-like, 2-DoF weak supervision (true yaw, noisy translation): the CPU recipe of
-# kitti-full.yaml (docs/recipe.md), untested on kitti-like weak labels (scenarios/kitti-like.yaml,
+# kitti-full.yaml (docs/recipe.md) without the scale anchor, untested on kitti-like weak labels (scenarios/kitti-like.yaml,
 # e.g. `simworld generate scenarios/kitti-like.yaml --limit 1500`). Shrunk from the paper: 160x48
 # front images (paper 1024 wide) and 128 px tiles (paper 512), a frozen ImageNet
 # EfficientNet-Lite0 instead of the frozen DINOv2 (both frozen encoders under a trained DPT
 # decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 9 training grid around the noisy
 # translation with the true yaw (paper 17^3; the score is max-pooled over translation, the yaw
 # ranked). The recipe's other levers: the structure head reads the ray elevation and starts at ~8
-# m depth, the mono loss weighs 1 (mean over pixels) and anchors the log-scale to the prior's,
+# m depth, the mono loss weighs 1 (mean over pixels; no scale anchor),
 # nodes beyond 30 m are picked last, and batches are augmented exactly (tile quarter turns with
 # the poses). Local negatives need the true pose, so weak supervision has none.
 name: kitti-weak_2dof
@@ -27,7 +27,7 @@ loss:
   supervision: weak_2dof
   hypotheses: {mode: grid, n_xy: 9, n_yaw: 9, max_xy_m: 20.0, max_yaw_deg: 180.0}
   mono_weight: 1.0
-  mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
+  # no scale anchor under 2-DoF weak supervision: it hurt on vigor-like (docs/recipe.md, w5)
 data:
   ground_size: [160, 48]
   sat_size: 128
