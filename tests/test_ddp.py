@@ -43,12 +43,17 @@ def _worker(rank, world, port, cfg_json, data, cache_dir, out_path):
     from cross.train.config import config_from_json
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port))
     dist.init_process_group("gloo", rank=rank, world_size=world)
+    done = False
     try:
         loss, grads = _grads(config_from_json(cfg_json, "cfg"), data, cache_dir, rank, world)
         if rank == 0:
             torch.save({"loss": loss, "grads": grads}, out_path)
+        dist.barrier()   # both finished before either tears down (rank 0 hosts the TCP store)
+        done = True
     finally:
         dist.destroy_process_group()
+    if done:   # skip the interpreter's teardown, where gloo's threads can abort a finished
+        os._exit(0)   # process (SIGABRT "terminate called without an active exception", CI)
 
 
 # random hypotheses: every process draws the global batch's block and keeps its rows
