@@ -26,9 +26,9 @@ import math
 from pathlib import Path
 from typing import Literal, Optional
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
-from simworld.config import ConfigError, StrictModel, load_config
+from simworld.config import StrictModel, load_config
 
 from .results import _cell, grouped, grouped_analyses, mean_std
 
@@ -69,6 +69,14 @@ class Claim(StrictModel):
 
 class ClaimsFile(StrictModel):
     claims: list[Claim] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _unique_ids(self):
+        ids = [c.id for c in self.claims]
+        dup = next((i for i in ids if ids.count(i) > 1), None)
+        if dup is not None:
+            raise ValueError(f"claim id '{dup}' appears twice")
+        return self
 
 
 def load_claims(path: str | Path) -> ClaimsFile:
@@ -146,10 +154,3 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str) -> s
             "spread), inconclusive (within the spread, or one seed), not run (cross/claims.py).",
             "", "Tally: " + ", ".join(f"{k}: {n}" for k, n in sorted(counts.items())), ""]
     return "\n".join(head + lines) + "\n"
-
-
-def check_claims_file(claims: ClaimsFile, source: str) -> None:
-    ids = [c.id for c in claims.claims]
-    dup = next((i for i in ids if ids.count(i) > 1), None)
-    if dup is not None:
-        raise ConfigError(f"{source}: claim id '{dup}' appears twice.")

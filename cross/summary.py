@@ -78,16 +78,20 @@ def experiment_figures(exp_dir: Path, doc: dict) -> list[tuple[str, Path, str]]:
 def summarize_claims(exp_dirs: list[str | Path], claims_path: str | Path,
                      out: str | Path) -> Path:
     """Write the claims document `out` (cross/claims.py) from the finished experiments."""
-    from .claims import check_claims_file, claims_markdown, load_claims
+    from .claims import claims_markdown, load_claims
     claims = load_claims(claims_path)
-    check_claims_file(claims, str(claims_path))
     docs = {d["experiment"]: d for d in (load_experiment(Path(p)) for p in exp_dirs)}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    tmp.write_text(claims_markdown(claims, docs, str(claims_path)))
-    os.replace(tmp, out)
+    _write_text(out, claims_markdown(claims, docs, str(claims_path)))
     return out
+
+
+def _write_text(out: Path, text: str) -> None:
+    """`out` replaced atomically (a reader never sees half a document)."""
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    tmp.write_text(text)
+    os.replace(tmp, out)
 
 
 def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | None = None,
@@ -132,7 +136,5 @@ def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | Non
                 copied[digest] = target / name
             figures.append((caption, os.path.relpath(copied[digest], out.parent)))
         parts += [results_markdown(doc, level=2, figures=figures), ""]
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    tmp.write_text("\n".join(parts))
-    os.replace(tmp, out)
+    _write_text(out, "\n".join(parts))
     return out

@@ -139,14 +139,11 @@ class Town:
     def _render_with(self, size: int):
         """The renderer, rebuilt once if a camera needs a larger framebuffer."""
         if self._renderer is None or size > self._renderer_size:
-            from .generate import render_scene
-            from .render import RenderOptions, make_renderer
+            from .generate import capture_renderer, render_scene
             self.close()
-            rs = render_scene(self.town)
             self._renderer_size = max(size, 64)
-            opts = RenderOptions(max_width=self._renderer_size, max_height=self._renderer_size)
-            self._renderer = make_renderer(rs.scene, self.scenario.render.backend, opts)
-            self._renderer.set_transients(rs.satellite_vehicles)   # one capture for both views
+            self._renderer = capture_renderer(render_scene(self.town),
+                                              self.scenario.render.backend, self._renderer_size)
         return self._renderer
 
     def _appearance(self, view: str, appearance_seed: int):

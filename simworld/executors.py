@@ -83,7 +83,6 @@ class _RenderWorker:
         return None
 
     def run(self, job) -> tuple[str, dict]:
-        from . import stages
         return self.writer.write_sample(self.renderer.render(job)), stages.take()
 
     def close(self) -> None:

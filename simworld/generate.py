@@ -25,7 +25,6 @@ from .geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
 from .sampling import SamplePlan, check_tiles_fit, limit_plan, ortho_for, plan_scenario, town_config, town_slots
 from . import stages
 from .scenario import SPLITS, Scenario, load_scenario
-from .stages import stage
 from .scene import SceneObject
 
 # The camera itself must not stand inside a vehicle of its own capture.
@@ -111,6 +110,21 @@ def render_scene(town) -> RenderScene:
     return RenderScene(town.scene.with_transients(every), sat)
 
 
+def capture_renderer(rs: RenderScene, backend: str, size: int, extra: list[SceneObject] = ()):
+    """A renderer of `rs` (`render_scene(town)`) with framebuffers of `size` px and the
+    satellite capture's vehicles shown (one capture for ground and satellite views alike),
+    `extra` objects added: what in-memory pairs (simworld.api) and re-rendered export views
+    (simworld.export.satmap) render with."""
+    from .render import RenderOptions, make_renderer
+    from .scene import Scene
+    scene = Scene(rs.scene.objects + list(extra), rs.scene.textures, rs.scene.bounds) \
+        if extra else rs.scene
+    size = max(size, 64)
+    r = make_renderer(scene, backend, RenderOptions(max_width=size, max_height=size))
+    r.set_transients(rs.satellite_vehicles)
+    return r
+
+
 class SampleRenderer:
     """Renders jobs into SampleData; keeps one renderer per town (built on first use)."""
 
@@ -142,7 +156,7 @@ class SampleRenderer:
         s, p = self.scenario, job.plan
         app_g = sample_appearance(s.appearance, "ground", p.rng("appearance_ground"))
         app_s = sample_appearance(s.appearance, "satellite", p.rng("appearance_satellite"))
-        with stage("render"):
+        with stages.stage("render"):
             r = self._renderer(job.town_id)
             r.set_transients(job.ground_vehicles)
             if isinstance(self.camera, PinholeCamera):

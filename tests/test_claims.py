@@ -107,3 +107,14 @@ def test_summarize_claims_cli(tmp_path):
     text = out.read_text()
     assert "**holds**" in text and "oracle gives n/a" in text
     assert "+3DGA 8.000 ± 1.000 (3) m → +SAM 4.000 ± 0.500 (3) m" in text
+
+
+def test_duplicate_claim_ids_are_one_sentence(tmp_path):
+    import yaml
+    from simworld.config import ConfigError
+    doc = yaml.safe_load((ROOT / "scenarios" / "claims" / "cross-paper.yaml").read_text())
+    doc["claims"].append(doc["claims"][0])
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match="claim id 'ablation-3dga' appears twice"):
+        load_claims(p)

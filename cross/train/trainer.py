@@ -34,6 +34,8 @@ import torch
 
 from simworld.config import ConfigError, check_out_dir
 from simworld.dataset.errors import DatasetError
+from simworld.dataset.layout import DATASET_JSON
+from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.reader import read_dataset_json, split_ids
 
 from ..models.cross_model import CrossModel
@@ -107,18 +109,15 @@ def build_optimizer(cfg: TrainConfig, model: torch.nn.Module) -> torch.optim.Opt
     return torch.optim.AdamW(params, lr=o.lr, weight_decay=o.weight_decay, betas=o.betas)
 
 
-def check_run_dir(run_dir: Path, data_root: Path, resume: bool) -> None:
+def check_run_dir(run_dir: Path, resume: bool) -> None:
     """Refuse a run folder that would damage something: inside a dataset (or a dataset
     itself), or an existing run's folder without `resume` (its logs would be overwritten)."""
     check_out_dir(run_dir)
-    run, data = run_dir.resolve(), data_root.resolve()
-    if run == data or data in run.parents:
-        raise ConfigError(f"--out {run_dir}: lies inside the dataset {data_root}; a run folder "
-                          f"must be outside every dataset (nothing is written into one).")
-    for d in (run, *run.parents):
-        if (d / "dataset.json").is_file() or (d / ".simworld-writing.json").is_file():
+    run = run_dir.resolve()
+    for d in (run, *run.parents):   # the training dataset among them, if --out is in it
+        if (d / DATASET_JSON).is_file() or (d / WRITING_MARKER).is_file():
             raise ConfigError(f"--out {run_dir}: lies inside the dataset {d}; a run folder "
-                              f"must be outside every dataset.")
+                              f"must be outside every dataset (nothing is written into one).")
     held = [n for n in (ckpt.LATEST, ckpt.BEST, LOG, VAL_LOG, CONFIG_JSON, RUN_JSON)
             if (run_dir / n).exists()]
     if held and not resume:
@@ -187,7 +186,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
     if max_steps is not None and max_steps < 1:
         raise ConfigError(f"--max-steps must be at least 1, got {max_steps}.")
     doc = check_dataset(cfg, data_root)
-    check_run_dir(run_dir, data_root, resume)
+    check_run_dir(run_dir, resume)
     latest = run_dir / ckpt.LATEST
     info = init_from_env("cuda" if cfg.device != "cpu" and torch.cuda.is_available() else "cpu")
     device = select_device(cfg.device, info)

@@ -29,8 +29,8 @@ import numpy as np
 from .errors import DatasetError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-# zlib level of every PNG (lossless at any level). 2, not 6: ~6x faster to encode for ~10 %
-# more bytes (a vigor-like sample's 9 PNGs: 57 ms at 2, 367 ms at 6, 1.6 s at 9). Datasets
+# zlib level of every PNG (lossless at any level). 2, not 6: ~4x faster to encode for ~11 %
+# more bytes (a vigor-like sample's 9 PNGs on 2 busy cores: 110 ms at 2, 481 ms at 6). Datasets
 # written before 2026-12-15 used 6: their bytes, and so fingerprints, differ from a fresh run's,
 # and both verify. `ENCODING` goes into dataset.json and the in-progress marker.
 PNG_ZLIB_LEVEL = 2
@@ -238,9 +238,11 @@ def decode_png(data: bytes, source: str | Path = "<bytes>") -> np.ndarray:
     return img
 
 
-def read_png(path: str | Path, dtype=None, ndim: int | None = None) -> np.ndarray:
-    """Read a PNG written by `encode_png`. dtype / ndim, if given, are checked (DatasetError)."""
-    img = decode_png(read_bytes(path), path)
+def read_png(path: str | Path, dtype=None, ndim: int | None = None,
+             data: bytes | None = None) -> np.ndarray:
+    """Read a PNG written by `encode_png`. dtype / ndim, if given, are checked (DatasetError);
+    `data`: the file's bytes when the caller has already read them."""
+    img = decode_png(read_bytes(path) if data is None else data, path)
     if dtype is not None and img.dtype != np.dtype(dtype):
         raise DatasetError(f"{path}: expected a {np.dtype(dtype)} image, got {img.dtype}.")
     if ndim is not None and img.ndim != ndim:
@@ -248,9 +250,10 @@ def read_png(path: str | Path, dtype=None, ndim: int | None = None) -> np.ndarra
     return img
 
 
-def read_npy(path: str | Path, dtype=np.float32) -> np.ndarray:
-    """Read a .npy array (no pickles); DatasetError naming the file if missing or damaged."""
-    data = read_bytes(path)
+def read_npy(path: str | Path, dtype=np.float32, data: bytes | None = None) -> np.ndarray:
+    """Read a .npy array (no pickles); DatasetError naming the file if missing or damaged;
+    `data`: the file's bytes when the caller has already read them."""
+    data = read_bytes(path) if data is None else data
     try:
         arr = np.load(io.BytesIO(data), allow_pickle=False)
     except Exception as e:  # numpy raises ValueError/OSError/EOFError variously

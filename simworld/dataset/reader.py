@@ -29,19 +29,37 @@ def read_dataset_json(root: str | Path) -> dict:
     doc = read_json(path)
     if not isinstance(doc, dict) or not isinstance(doc.get("splits"), dict):
         raise DatasetError(f"{path}: has no 'splits' object.")
-    owner: dict[str, str] = {}
-    for name, ids in doc["splits"].items():
+    for name in doc["splits"]:
         if name not in SPLITS:
             raise DatasetError(f"{path}: unknown split {name!r}; expected {list(SPLITS)}.")
-        if not isinstance(ids, list):
-            raise DatasetError(f"{path}: split {name!r} is not a list of sample ids.")
-        for sid in ids:
-            check_id(sid, f"{path}: split {name!r} lists sample id")
-            if sid in owner:
-                raise DatasetError(f"{path}: sample {sid!r} is listed in both split "
-                                   f"{owner[sid]!r} and {name!r}.")
-            owner[sid] = name
+    problems, _ = split_problems(doc["splits"])
+    if problems:
+        raise DatasetError(f"{path}: {problems[0]}")
     return doc
+
+
+def split_problems(splits: dict) -> tuple[list[str], dict[str, str]]:
+    """(sentences, owner) for dataset.json's split lists: a split that is not a list, an id
+    that is not a plain sample id, an id listed in two splits; owner = {sample id: split} of
+    the ids that passed. Shared by the readers (which raise the first) and `verify`."""
+    problems: list[str] = []
+    owner: dict[str, str] = {}
+    for name, ids in splits.items():
+        if not isinstance(ids, list):
+            problems.append(f"split {name!r} is not a list of sample ids.")
+            continue
+        for sid in ids:
+            try:
+                check_id(sid, f"split {name!r} lists sample id")
+            except DatasetError as e:
+                problems.append(str(e))
+                continue
+            if sid in owner:
+                problems.append(f"sample {sid!r} is listed in both split {owner[sid]!r} and "
+                                f"{name!r}.")
+                continue
+            owner[sid] = name
+    return problems, owner
 
 
 def split_ids(doc: dict, split: str, root: str | Path = "") -> list[str]:
@@ -74,13 +92,15 @@ def read_array(root: str | Path, meta: dict, field: str, check_hash: bool = Fals
     spec = SAMPLE_FILES[field]
     path = sample_path(root, meta["sample_id"], spec.name)
     check_inside(root, path)
-    if check_hash:
+    data = None
+    if check_hash:   # the bytes hashed are the bytes decoded: the file is read once
         want = (meta.get("files") or {}).get(spec.name)
-        if want is not None and sha256_bytes(read_bytes(path)) != want:
+        data = read_bytes(path)
+        if want is not None and sha256_bytes(data) != want:
             raise DatasetError(f"{path}: its sha256 differs from the one in meta.json (the "
                                f"file was changed after it was written).")
     if spec.kind == "f32":
-        a = read_npy(path, np.float32)
+        a = read_npy(path, np.float32, data)
         lo, hi = VALUE_RANGE.get(field, (-np.inf, np.inf))
         bad = ~np.isfinite(a) | (a < lo) | (a > hi)
         if bad.any():
@@ -89,7 +109,7 @@ def read_array(root: str | Path, meta: dict, field: str, check_hash: bool = Fals
                                f"{hi:g}] or not finite (e.g. {v!r}); refused.")
     else:
         dtype, ndim = _KIND_READ[spec.kind]
-        a = read_png(path, dtype, ndim)
+        a = read_png(path, dtype, ndim, data)
     if spec.view == "ground":
         want = (meta["ground"]["height"], meta["ground"]["width"])
     else:

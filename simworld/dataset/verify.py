@@ -16,7 +16,8 @@ from pathlib import Path
 
 from .errors import DatasetError
 from .io import check_inside, read_json, sha256_file
-from .layout import DATASET_JSON, FORMAT_VERSION, META_JSON, SPLITS, check_id, sample_relpath
+from .layout import DATASET_JSON, FORMAT_VERSION, META_JSON, SPLITS, sample_relpath
+from .reader import split_problems
 from .manifest import fingerprint, list_files
 
 REQUIRED_KEYS = ("format_version", "generator", "scenario", "classes", "splits", "files",
@@ -84,37 +85,25 @@ def verify(root: str | Path) -> list[Problem]:
 
 
 def _split_problems(root: Path, splits, intact: dict[str, str]) -> list[Problem]:
-    """Problems of the split assignment; meta.json files are read only if they hashed intact."""
+    """Problems of the split assignment (`reader.split_problems`, then each listed sample's
+    meta.json against its split; meta files are read only if they hashed intact)."""
     if not isinstance(splits, dict):
         return [Problem("splits", DATASET_JSON, "'splits' is not a {split: [sample id]} map.")]
-    out, owner = [], {}
-    for name, ids in splits.items():
-        if not isinstance(ids, list):
-            out.append(Problem("splits", DATASET_JSON, f"split {name!r} is not a list."))
+    sentences, owner = split_problems(splits)
+    out = [Problem("splits", DATASET_JSON, s) for s in sentences]
+    for sid, name in owner.items():
+        rel = sample_relpath(sid, META_JSON)
+        if rel not in intact:
+            continue    # missing or damaged: named above
+        try:
+            meta = read_json(root / rel)
+        except DatasetError as e:
+            out.append(Problem("damaged", rel, str(e)))
             continue
-        for sid in ids:
-            try:
-                check_id(sid, f"split {name!r} lists sample id")
-            except DatasetError as e:
-                out.append(Problem("splits", DATASET_JSON, str(e)))
-                continue
-            if sid in owner:
-                out.append(Problem("splits", DATASET_JSON, f"sample {sid!r} is listed in both "
-                                                           f"split {owner[sid]!r} and {name!r}."))
-                continue
-            owner[sid] = name
-            rel = sample_relpath(sid, META_JSON)
-            if rel not in intact:
-                continue    # missing or damaged: named above
-            try:
-                meta = read_json(root / rel)
-            except DatasetError as e:
-                out.append(Problem("damaged", rel, str(e)))
-                continue
-            if not isinstance(meta, dict) or meta.get("split") != name:
-                said = meta.get("split") if isinstance(meta, dict) else None
-                out.append(Problem("splits", rel, f"says split {said!r} but dataset.json lists "
-                                                  f"the sample in {name!r}."))
+        if not isinstance(meta, dict) or meta.get("split") != name:
+            said = meta.get("split") if isinstance(meta, dict) else None
+            out.append(Problem("splits", rel, f"says split {said!r} but dataset.json lists "
+                                              f"the sample in {name!r}."))
     return out
 
 

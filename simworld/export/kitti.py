@@ -215,7 +215,8 @@ def export_kitti(dataset_root: str | Path, out_dir: str | Path, satmap: str = "r
         renderer.close()
     info = {"format": "kitti", "dataset_fingerprint": doc.get("fingerprint"), "origin_latlon": ORIGIN,
             "satmap_mpp": SATMAP_MPP, "satmap": satmap,
-            "satmap_px": SATMAP_RENDER_PX if satmap == "render" else SATMAP_PX, "camera_gps_shift_forward_right_m": CAMERA_GPS_SHIFT,
+            "satmap_px": SATMAP_RENDER_PX if satmap == "render" else SATMAP_PX,
+            "camera_gps_shift_forward_right_m": CAMERA_GPS_SHIFT,
             "towns": {t: {"east_offset_m": town_offset[t]} for t in towns}, "files": samples}
     atomic_write_json(out / EXPORT_JSON, info, durable=False)
     return info

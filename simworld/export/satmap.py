@@ -24,7 +24,7 @@ import numpy as np
 from ..classes import TERRAIN
 from ..dataset.errors import DatasetError
 from ..geometry import OrthoCamera
-from ..scene import Scene, SceneObject
+from ..scene import SceneObject
 
 SKIRT_M = 400.0   # beyond the town edge: more than any satmap reaches from a camera inside
 
@@ -73,8 +73,7 @@ class SatelliteRenderer:
         self._renderers: dict[tuple[str, int], object] = {}
 
     def _renderer(self, town_id: str, size: int):
-        from ..generate import render_scene
-        from ..render import RenderOptions, make_renderer
+        from ..generate import capture_renderer, render_scene
         key = (town_id, size)
         if key not in self._renderers:
             if town_id not in self.towns:
@@ -86,10 +85,7 @@ class SatelliteRenderer:
             z = float(terrain.world_vertices()[:, 2].min()) - 0.05
             ring = skirt(town.bounds, z, max(o.instance_id for o in rs.scene.objects) + 1,
                          terrain.rgb, terrain.texture)
-            scene = Scene(rs.scene.objects + [ring], rs.scene.textures, rs.scene.bounds)
-            r = make_renderer(scene, self.backend, RenderOptions(max_width=size, max_height=size))
-            r.set_transients(rs.satellite_vehicles)
-            self._renderers[key] = r
+            self._renderers[key] = capture_renderer(rs, self.backend, size, [ring])
         return self._renderers[key]
 
     def render(self, meta: dict, camera: OrthoCamera) -> np.ndarray:
@@ -100,7 +96,7 @@ class SatelliteRenderer:
                                f"its scenario; its satellite appearance cannot be redrawn.")
         app = sample_appearance(self.scenario.appearance, "satellite",
                                 plan.rng("appearance_satellite"))
-        return self._renderer(meta["town_id"], max(camera.size, 64)).render_ortho(camera, app).rgb
+        return self._renderer(meta["town_id"], camera.size).render_ortho(camera, app).rgb
 
     def close(self) -> None:
         for r in self._renderers.values():
