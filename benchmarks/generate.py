@@ -12,7 +12,7 @@ folder (--limit samples equal the full run's, so any subset is representative). 
 `samples/s` is rendered samples per render+write second, `end-to-end` per total second.
 Runs with different worker counts / executors must give one fingerprint (checked).
 
-The loader part times `CrossViewDataset` (simworld.dataset.loader) over the train split of each
+The loader part times `CrossViewDataset` (cross.data.loader) over the train split of each
 scenario's dataset at a training resolution, from the PNG folders and from its HDF5 cache, with
 0 and 2 DataLoader workers, using `throughput` from benchmarks/loader.py (which benchmarks
 the loader at larger sizes on a synthetic dataset). With `--executors ...,ray` a local Ray
@@ -67,7 +67,7 @@ def main() -> None:
 
     import torch
 
-    from simworld.dataset.loader import CrossViewDataset
+    from cross.data.loader import CrossViewDataset
     from simworld.generate import generate
 
     torch.set_num_threads(1)

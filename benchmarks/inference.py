@@ -44,7 +44,8 @@ def _maxrss_mb() -> float:
 
 
 def _search_cfg(config: Path, name: str, ori: float):
-    from cross.train.config import EvalSetting, load_train_config, search_config
+    from cross.evaluation.config import EvalSetting, search_config
+    from cross.train.config import load_train_config
     cfg = load_train_config(config)
     base = cfg.eval.search
     if name == "c2f-cells":
@@ -58,7 +59,7 @@ def _job_speed(args) -> dict:
     config, name, ori, pairs, threads = args
     import torch
     torch.set_num_threads(threads)
-    from cross.inference import model_score_fn, search
+    from cross.models.inference import model_score_fn, search
     from cross.models.cross_model import CrossModel
     cfg, scfg = _search_cfg(config, name, ori)
     torch.manual_seed(0)
@@ -101,9 +102,9 @@ def _job_error(args) -> dict:
     from test_cross_rendered import oracle_score_fn
 
     from cross.evaluation.metrics import pose_errors
-    from cross.inference import search
-    from simworld.dataset.derive import NoiseSetting
-    from simworld.dataset.loader import CrossViewDataset, collate
+    from cross.models.inference import search
+    from cross.data.derive import NoiseSetting
+    from cross.data.loader import CrossViewDataset, collate
     cfg, scfg = _search_cfg(config, name, ori)
     ds = CrossViewDataset(dataset, "test_same", ground_size=tuple(cfg.data.ground_size),
                           sat_size=cfg.data.sat_size, experiment_seed=0,

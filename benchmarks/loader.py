@@ -5,7 +5,7 @@
 
 Builds a synthetic dataset (simworld.dataset.synthetic) of N samples at the stored sizes in a
 temporary folder, then times full passes of a DataLoader at the training sizes: every key, and
-only the keys cross/batch.py reads (`keys=BATCH_KEYS`, less to ship from worker processes).
+only the keys cross/data/batch.py reads (`keys=BATCH_KEYS`, less to ship from worker processes).
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader
 
-from simworld.dataset.derive import MonoPriorConfig, NoiseSetting
-from simworld.dataset.loader import BATCH_KEYS, CrossViewDataset, collate
+from cross.data.derive import MonoPriorConfig, NoiseSetting
+from cross.data.loader import BATCH_KEYS, CrossViewDataset, collate
 from simworld.dataset.synthetic import make_sample, write_towns
 from simworld.dataset.writer import DatasetWriter
 

@@ -29,15 +29,10 @@ PAIRS = {
 
 
 def _scene():
-    try:
-        from simworld.town.build import build_town
-        from simworld.town.config import TownConfig
-        town = build_town(TownConfig(), 0)
-        return town.scene, town.ground_height, "build_town(TownConfig(), seed=0)"
-    except Exception as e:  # town module missing or broken: say so, use the synthetic scene
-        from simworld.render.testscene import make_test_scene
-        return make_test_scene(40), (lambda x, y: np.zeros_like(np.asarray(x, float))), \
-            f"synthetic test scene (build_town unavailable: {type(e).__name__})"
+    from simworld.town.build import build_town
+    from simworld.town.config import TownConfig
+    town = build_town(TownConfig(), 0)
+    return town.scene, town.ground_height, "build_town(TownConfig(), seed=0)"
 
 
 def _worker(args):

@@ -48,7 +48,8 @@ def one(config: str, steps: int, data: str | None) -> dict:
     import torch
     from cross.train.checkpoint import lr_at
     from cross.train.config import load_train_config
-    from cross.train.data import to_device, train_dataset, train_loader
+    from cross.data.datasets import to_device
+    from cross.train.data import train_dataset, train_loader
     from cross.train.distributed import DistInfo, step_loss
     from cross.train.trainer import build_model, build_optimizer, select_device
     cfg = load_train_config(config)

@@ -21,11 +21,11 @@ from importlib import import_module
 # Lazy exports: `import cross.cli` (the console script) must not pay for importing torch.
 _EXPORTS = {
     "CrossModel": "cross.models.cross_model",
-    "HypothesisConfig": "cross.config", "LossConfig": "cross.config",
-    "ModelConfig": "cross.config", "SearchConfig": "cross.config",
-    "SearchResult": "cross.inference", "localize": "cross.inference",
-    "search_c2f": "cross.inference", "search_exhaustive": "cross.inference",
-    "training_loss": "cross.losses",
+    "HypothesisConfig": "cross.models.config", "LossConfig": "cross.models.config",
+    "ModelConfig": "cross.models.config", "SearchConfig": "cross.models.config",
+    "SearchResult": "cross.models.inference", "localize": "cross.models.inference",
+    "search_c2f": "cross.models.inference", "search_exhaustive": "cross.models.inference",
+    "training_loss": "cross.models.losses", "to_batch": "cross.data.pairs",
 }
 __all__ = sorted(_EXPORTS)
 

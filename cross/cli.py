@@ -96,8 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _run(args) -> int:
     if args.command == "train":
-        from .train.config import load_train_config
-        from .train.trainer import train
+        from cross.train.config import load_train_config
+        from cross.train.trainer import train
         cfg = load_train_config(args.config)
         res = train(cfg, args.data, args.out, resume=args.resume, max_steps=args.max_steps,
                     progress=not args.no_progress)
@@ -108,7 +108,7 @@ def _run(args) -> int:
                   f"median localization error {best}")
         return 0
     if args.command == "eval":
-        from .evaluation.runner import evaluate_run
+        from cross.train.run_folder import evaluate_run
         if args.max_samples is not None and args.max_samples < 1:
             from simworld.config import ConfigError
             raise ConfigError(f"--max-samples must be at least 1, got {args.max_samples}.")
@@ -122,13 +122,13 @@ def _run(args) -> int:
         print(f"wrote {args.run}/metrics-{args.split}.json")
         return 0
     if args.command == "experiment" and args.dry_run:
-        from .experiment import describe_plan, plan_experiment
-        from .reuse import index_finished_runs
+        from cross.experiments.experiment import describe_plan, plan_experiment
+        from cross.experiments.reuse import index_finished_runs
         print(describe_plan(plan_experiment(args.experiment, args.out, args.datasets),
                             index_finished_runs(args.reuse_runs)))
         return 0
     if args.command == "experiment":
-        from .experiment import run_experiment
+        from cross.experiments.experiment import run_experiment
         from simworld.config import check_out_dir
         check_out_dir(args.out)
         from pathlib import Path
@@ -142,22 +142,22 @@ def _run(args) -> int:
     if args.command == "analyze":
         return _analyze(args)
     if args.command == "summarize":
-        from .summary import summarize
+        from cross.experiments.summary import summarize
         from simworld.config import check_out_file
         check_out_file(args.out)
         if not args.experiments and not args.claims:
             from simworld.config import ConfigError
             raise ConfigError("summarize needs at least one experiment folder (or --claims).")
         if args.claims:
-            from .summary import summarize_claims
+            from cross.experiments.summary import summarize_claims
             path = summarize_claims(args.experiments, args.claims, args.out)
         else:
             path = summarize(args.experiments, args.out, notes=args.note)
         print(f"wrote {path}")
         return 0
     if args.command == "report":
-        from .report import write_report
-        from .report_browser import check_report, find_chromium
+        from cross.experiments.report import write_report
+        from cross.experiments.report_browser import check_report, find_chromium
         from simworld.config import ConfigError, check_out_file
         check_out_file(args.out)
         if args.check and find_chromium() is None:
@@ -180,8 +180,8 @@ def _analyze(args) -> int:
 
     from simworld.config import ConfigError
 
-    from .analysis.registry import analyze, check_names, doc_path
-    from .evaluation.runner import run_data
+    from cross.analysis.registry import analyze, check_names, doc_path
+    from cross.train.run_folder import run_data
     names = [n.strip() for n in args.what.split(",") if n.strip()]
     if not names:
         raise ConfigError("--what names no analysis.")
@@ -228,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr)
         return 2
     except Exception as e:
-        from .train.trainer import TrainingError
+        from cross.train.trainer import TrainingError
         if isinstance(e, TrainingError):
             print(f"cross {args.command}: {e}", file=sys.stderr)
             return 1

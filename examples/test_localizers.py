@@ -68,8 +68,9 @@ def test_cross_oracle_localizes(simworld_pairs):
     torch = pytest.importorskip("torch")
     import simworld
     from cross.analysis.oracle import apply_swaps
-    from cross.config import SearchConfig
-    from cross.inference import localize
+    from cross.data.pairs import to_batch
+    from cross.models.config import SearchConfig
+    from cross.models.inference import localize
     from cross.models.cross_model import CrossModel
     from cross.train.config import load_train_config
 
@@ -79,7 +80,7 @@ def test_cross_oracle_localizes(simworld_pairs):
     model = CrossModel(cfg.model.model_copy(update={"num_nodes": 128})).eval()
     init = [(p.satellite.camera.center[0], p.satellite.camera.center[1],
              math.radians(p.pose.yaw_deg)) for p in pairs]
-    batch = simworld.to_batch(pairs, ground_size=(128, 64), sat_size=128, pose_init=init)
+    batch = to_batch(pairs, ground_size=(128, 64), sat_size=128, pose_init=init)
     search = SearchConfig(search="exhaustive", n_xy=33, n_yaw=1, max_xy_m=8.0, max_yaw_deg=0.0)
     with torch.no_grad():
         prep = apply_swaps(model.prepare(batch), batch, {"depth", "semantics", "reliability"})

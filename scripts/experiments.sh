@@ -6,7 +6,7 @@
 # EXPERIMENTS="semantics structure" picks a subset; OUT (default exp) is the output root.
 # SHORT=1 runs the session-sized cuts instead (supervision-short first, then every *-short.yaml;
 # ~5 h). Each experiment adopts the finished runs of the ones before it that train identically
-# (--reuse-runs, cross/reuse.py), so e.g. the full-supervision runs train once.
+# (--reuse-runs, cross/experiments/reuse.py), so e.g. the full-supervision runs train once.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . .venv/bin/activate

@@ -2,17 +2,17 @@
 
 The library API (simworld.api) is available from the top level, imported on first use:
 `simworld.load_town`, `simworld.Town`, `simworld.Pose`, `simworld.Pair`, `simworld.View`,
-`simworld.to_batch`.
+(`cross.to_batch` turns pairs into the batch CROSS consumes).
 """
 
-__version__ = "0.1.0"
+from simworld.version import __version__
 
-_API = ("load_town", "Town", "Pose", "Pair", "View", "to_batch")
+_API = ("load_town", "Town", "Pose", "Pair", "View")
 
 
 def __getattr__(name: str):
     if name in _API:   # lazy: `import simworld` stays cheap (the CLI, the pytest plugin)
-        from . import api
+        from simworld import api
         return getattr(api, name)
     raise AttributeError(f"module 'simworld' has no attribute {name!r}")
 

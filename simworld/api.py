@@ -5,7 +5,7 @@
     pose = town.random_poses(1, seed=0)[0]                # where a ground camera may stand
     pair = town.pair(pose, offset_m=(3.0, -2.0))          # tile centred 3 m west, 2 m north of it
     pair.ground.rgb, pair.ground.depth, pair.satellite.semantic    # numpy arrays
-    batch = simworld.to_batch([pair], ground_size=(128, 64), sat_size=128)   # what `cross` eats
+    batch = cross.to_batch([pair], ground_size=(128, 64), sat_size=128)   # what CROSS eats (cross/data/pairs.py)
 
 Everything follows ../shared/SPEC.md exactly as the datasets do (frames, yaw CCW from east in
 degrees, pixel convention, depth = z-depth / range / height per camera model, void = 0), with
@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError
-from .geometry import EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam
-from .scenario import Scenario, load_scenario
+from simworld.config import ConfigError
+from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam
+from simworld.scenario import Scenario, load_scenario
 
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 _APPEARANCE_STREAM = 0xA99
@@ -80,7 +80,7 @@ class Pair:
 
     def meta(self) -> dict:
         """The pair's meta.json content (SPEC section 3), as a dataset would store it."""
-        from .dataset.layout import build_meta
+        from simworld.dataset.layout import build_meta
         p = self.pose
         return build_meta(self.sample_id, self.town_id, "test_same", self.ground.camera,
                           p.x, p.y, p.z, p.yaw_deg, self.satellite.camera)
@@ -91,8 +91,8 @@ class Town:
     numbers them), with its renderer. Build with `load_town` (cached) or directly."""
 
     def __init__(self, scenario: Scenario, index: int = 0):
-        from .sampling import town_config, town_slots
-        from .town.build import build_town
+        from simworld.sampling import town_config, town_slots
+        from simworld.town.build import build_town
         slots = town_slots(scenario)
         if not 0 <= index < len(slots):
             raise ConfigError(f"scenario {scenario.name!r} has {len(slots)} towns; index "
@@ -114,13 +114,13 @@ class Town:
     def free_space(self):
         """Where a ground camera may stand (shapely), by the scenario's placement rules."""
         if self._free is None:
-            from .sampling import camera_free_space
+            from simworld.sampling import camera_free_space
             self._free = camera_free_space(self.town, self.scenario)
         return self._free
 
     def random_poses(self, n: int, seed: int = 0) -> list[Pose]:
         """`n` valid ground poses, uniform over the free space and in yaw, from `seed`."""
-        from .sampling import _camera_z, _uniform_in
+        from simworld.sampling import _camera_z, _uniform_in
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), self.index, 0x905E]))
         out = []
         for _ in range(int(n)):
@@ -139,7 +139,7 @@ class Town:
     def _render_with(self, size: int):
         """The renderer, rebuilt once if a camera needs a larger framebuffer."""
         if self._renderer is None or size > self._renderer_size:
-            from .generate import capture_renderer, render_scene
+            from simworld.jobs import capture_renderer, render_scene
             self.close()
             self._renderer_size = max(size, 64)
             self._renderer = capture_renderer(render_scene(self.town),
@@ -147,14 +147,14 @@ class Town:
         return self._renderer
 
     def _appearance(self, view: str, appearance_seed: int):
-        from .render import sample_appearance
+        from simworld.render import sample_appearance
         rng = np.random.default_rng(np.random.SeedSequence(
             [_APPEARANCE_STREAM, self.index, int(appearance_seed), view == "satellite"]))
         return sample_appearance(self.scenario.appearance, view, rng)
 
     def ground_camera(self) -> PinholeCamera | EquirectCamera:
         """The scenario's ground camera model at its full resolution."""
-        from .generate import ground_camera
+        from simworld.jobs import ground_camera
         return ground_camera(self.scenario)
 
     def render_ground(self, pose: Pose, camera: PinholeCamera | EquirectCamera | None = None,
@@ -185,7 +185,7 @@ class Town:
         return View(v.rgb, v.depth, v.semantic, v.instance, cam)
 
     def tile_mpp(self) -> float:
-        from .sampling import _tile_mpp, town_slots
+        from simworld.sampling import _tile_mpp, town_slots
         return _tile_mpp(self.scenario, town_slots(self.scenario)[self.index])
 
     def pair(self, pose: Pose, offset_m: tuple[float, float] = (0.0, 0.0), *,
@@ -233,22 +233,4 @@ def load_town(scenario: str | Path = "tiny", seed: int | None = None, index: int
     return _cached_town(str(resolve_scenario(scenario).resolve()), seed, int(index))
 
 
-def to_batch(pairs: list[Pair], ground_size: tuple[int, int] | None = None,
-             sat_size: int | None = None, pose_init: list | None = None) -> dict:
-    """The torch batch `cross` consumes (cross/batch.py), resized as the dataset loader does;
-    `pose_init`: per pair (x, y, yaw rad), default the true pose."""
-    from .dataset.loader import collate, make_item, resize_sample
-    items = []
-    for i, p in enumerate(pairs):
-        fields = {"ground_rgb": p.ground.rgb, "ground_depth": p.ground.depth,
-                  "ground_semantic": p.ground.semantic, "ground_instance": p.ground.instance,
-                  "satellite_rgb": p.satellite.rgb, "satellite_height": p.satellite.depth,
-                  "satellite_semantic": p.satellite.semantic}
-        meta = p.meta()
-        a = resize_sample(fields.__getitem__, meta, ground_size, sat_size)
-        init = None if pose_init is None else np.asarray(pose_init[i], np.float64)
-        items.append(make_item(meta, a, ground_size, sat_size, init))
-    return collate(items)
-
-
-__all__ = ["Pose", "View", "Pair", "Town", "load_town", "to_batch", "resolve_scenario"]
+__all__ = ["Pose", "View", "Pair", "Town", "load_town", "resolve_scenario"]

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -60,7 +59,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _generate(a) -> int:
-    from .generate import generate
+    from simworld.generate import generate
     doc = generate(a.scenario, a.out, workers=a.workers, resume=a.resume, limit=a.limit,
                    seed=a.seed, progress=not a.quiet, executor=a.executor,
                    ray_address=a.ray_address)
@@ -72,33 +71,33 @@ def _generate(a) -> int:
 
 
 def _verify(a) -> int:
-    from .dataset.verify import report, verify
+    from simworld.dataset.verify import report, verify
     problems = verify(a.dataset)
     print(report(problems, a.dataset), file=sys.stderr if problems else sys.stdout)
     return 1 if problems else 0
 
 
 def _export(a) -> int:
-    from .config import ConfigError, check_out_dir
+    from simworld.config import ConfigError, check_out_dir
     check_out_dir(a.out)
     if a.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {a.workers}.")
     if a.format == "vigor":
-        from .export.vigor import export_vigor
+        from simworld.export.vigor import export_vigor
         export_vigor(a.dataset, a.out, workers=a.workers, progress=not a.quiet)
     else:
         if a.workers != 1:
             raise ConfigError("--workers applies to the VIGOR export only; the KITTI export "
                               "writes in one process.")
-        from .export.kitti import export_kitti
+        from simworld.export.kitti import export_kitti
         export_kitti(a.dataset, a.out, satmap=a.satmap, progress=not a.quiet)
     print(f"wrote {a.format} layout to {a.out}")
     return 0
 
 
 def _preview(a) -> int:
-    from .preview import preview
-    from .config import check_out_dir
+    from simworld.preview import preview
+    from simworld.config import check_out_dir
     check_out_dir(a.out)
     written = preview(a.scenario, a.out, samples=a.samples, seed=a.seed)
     for p in written:
@@ -112,8 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.command is None:
         parser.print_help()
         return 0
-    from .config import ConfigError
-    from .dataset.errors import DatasetError
+    from simworld.config import ConfigError
+    from simworld.dataset.errors import DatasetError
     try:
         return {"generate": _generate, "verify": _verify, "export": _export,
                 "preview": _preview}[a.command](a)
@@ -126,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"simworld {a.command}: interrupted; rerun with --resume to continue.", file=sys.stderr)
         return 130
     except OSError as e:   # disk full, permissions: what is finished stays, --resume goes on
-        from .config import os_error_sentence
+        from simworld.config import os_error_sentence
         print(f"simworld {a.command}: " + os_error_sentence(
             e, "nothing finished was damaged; fix it and rerun (generate: with --resume)."),
             file=sys.stderr)

@@ -1,7 +1,8 @@
-"""Where `simworld generate` renders its samples: `--executor process` (the default, a local
-multiprocessing pool in simworld.generate) or `--executor ray` (this module).
+"""Where `simworld generate` renders its samples: in this process (`--workers 1`), a local spawn
+pool (`--executor process`, the default) or Ray actors (`--executor ray`).
 
-The Ray executor runs the same deterministic `SampleJob`s as the process pool, so a dataset has
+Every executor runs the same deterministic `SampleJob`s with the same `SampleRenderer`
+(simworld/jobs.py) and writes each sample through `DatasetWriter`, so a dataset has
 the same bytes and fingerprint whichever executor, worker count or cluster made it. It starts
 `--workers N` Ray actors (1 CPU each); each builds one `SampleRenderer` (its GL contexts are
 made once per actor and town, not per sample) and writes every sample it renders through
@@ -26,14 +27,20 @@ the same fingerprint.
 from __future__ import annotations
 
 import contextlib
+import multiprocessing as mp
 import os
-import sys
 import socket
+import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from . import stages
-from .config import ConfigError
+from simworld import stages
+from simworld.config import ConfigError
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.manifest import WRITING_MARKER
+from simworld.dataset.writer import DatasetWriter
+from simworld.jobs import SampleJob, SampleRenderer, render_scene
+from simworld.scenario import Scenario
 
 EXECUTORS = ("process", "ray")
 
@@ -50,6 +57,51 @@ def check_executor(executor: str) -> None:
             import ray  # noqa: F401
         except ImportError:
             raise ConfigError(RAY_MISSING) from None
+
+
+def run_jobs(jobs: Sequence[SampleJob], scenario: Scenario, scenario_dict: dict, towns: list,
+             writer: DatasetWriter, out: str, *, executor: str, workers: int,
+             on_done: Callable[[int], object], ray_address: str | None = None) -> None:
+    """Render and write `jobs` of `towns`: in this process for one worker (or one job), else in
+    a spawn pool of `workers` processes or `workers` Ray actors. `on_done(1)` per sample."""
+    if executor == "ray":
+        run_ray(jobs, scenario_dict, _scenes(towns, jobs), out, workers=workers,
+                on_done=on_done, address=ray_address)
+    elif workers == 1 or len(jobs) <= 1:
+        renderer = SampleRenderer(scenario, _scenes(towns, jobs))
+        try:
+            for job in jobs:
+                writer.write_sample(renderer.render(job))
+                on_done(1)
+        finally:
+            renderer.close()
+    else:
+        # spawn: GL contexts and EGL displays must never cross a fork
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(workers, initializer=_worker_init,
+                      initargs=(scenario_dict, _scenes(towns, jobs), out)) as pool:
+            for _, spent in pool.imap_unordered(_worker_run, jobs, chunksize=1):
+                stages.add(spent)
+                on_done(1)
+
+
+def _scenes(towns: list, jobs: Sequence[SampleJob]) -> dict:
+    """The render scenes of the towns that `jobs` need (what each worker receives)."""
+    needed = {j.town_id for j in jobs}
+    return {t.town_id: render_scene(t) for t in towns if t.town_id in needed}
+
+
+_WORKER: dict = {}   # one renderer and writer per pool process
+
+
+def _worker_init(scenario_dict: dict, scenes: dict, out: str):
+    _WORKER["renderer"] = SampleRenderer(Scenario.model_validate(scenario_dict), scenes)
+    _WORKER["writer"] = DatasetWriter(out)
+
+
+def _worker_run(job: SampleJob) -> tuple[str, dict]:
+    sample = _WORKER["renderer"].render(job)
+    return _WORKER["writer"].write_sample(sample), stages.take()
 
 
 def _ray():
@@ -69,10 +121,6 @@ class _RenderWorker:
 
     def setup(self) -> str | None:
         """Build the renderer; None when ready, else one sentence saying why not."""
-        from .dataset.manifest import WRITING_MARKER
-        from .dataset.writer import DatasetWriter
-        from .generate import SampleRenderer
-        from .scenario import Scenario
         if not (Path(self.out) / WRITING_MARKER).is_file():
             return (f"--out {self.out} is not visible from Ray node {socket.gethostname()}; on a "
                     f"cluster --out must be a shared filesystem path mounted at the same place "
@@ -152,7 +200,6 @@ def _run_actors(ray, jobs, scenario_dict, scenes, out, workers, on_done) -> list
                 a = setting_up.pop(ref)
                 problem = ray.get(ref)
                 if problem:
-                    from .dataset.errors import DatasetError
                     raise DatasetError(problem)
                 free.append(a)
                 continue

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .classes import CLASSES
-from .geometry import OrthoCamera
-from .sampling import plan_scenario
-from .scenario import SPLITS, load_scenario
+from simworld.classes import CLASSES
+from simworld.geometry import OrthoCamera
+from simworld.sampling import plan_scenario
+from simworld.scenario import SPLITS, load_scenario
 
 # Cityscapes-like colours per class id (void black).
 CLASS_COLORS = np.array([[0, 0, 0], [128, 64, 128], [244, 35, 232], [70, 70, 70],
@@ -65,7 +65,7 @@ def _row(images: list[tuple[np.ndarray, str]], height: int) -> np.ndarray:
 
 def town_overview(renderer, town, plans, size: int = 1024, max_poses: int = 400) -> np.ndarray:
     """Satellite view of the whole town with sample poses drawn (dot + heading, split colour)."""
-    from .render import Appearance
+    from simworld.render import Appearance
     xmin, ymin, xmax, ymax = town.bounds
     ext = max(xmax - xmin, ymax - ymin)
     cam = OrthoCamera(size, ext / size, ((xmin + xmax) / 2, (ymin + ymax) / 2))
@@ -117,7 +117,7 @@ def legend() -> str:
 
 def preview(scenario_path, out, samples: int = 4, seed: int | None = None) -> list[Path]:
     """Write overview_<town>.png for every town and pair_<sample>.png for a few samples."""
-    from .generate import SampleRenderer, build_towns, make_jobs, render_scene
+    from simworld.jobs import SampleRenderer, build_towns, make_jobs, render_scene
     scenario = load_scenario(scenario_path, seed)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -127,7 +127,7 @@ def preview(scenario_path, out, samples: int = 4, seed: int | None = None) -> li
     sr = SampleRenderer(scenario, {t.town_id: render_scene(t) for t in towns})
     try:
         all_plans = [p for s in SPLITS for p in plans[s]]
-        from .render import RenderOptions, make_renderer
+        from simworld.render import RenderOptions, make_renderer
         for i, town in enumerate(towns):
             with make_renderer(town.scene, scenario.render.backend,
                                RenderOptions(max_width=1024, max_height=1024)) as r:

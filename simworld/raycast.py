@@ -1,7 +1,7 @@
 """Independent ground truth by ray casting (trimesh + embree), for checking renders.
 
 Works on a triangle soup with per-face labels: `Scene.world_triangles()` or
-`simworld.export.usd.read_usd_triangles(path)`. Rays go through pixel centres exactly as the
+`simworld.town.usd.read_usd_triangles(path)`. Rays go through pixel centres exactly as the
 SPEC camera models define them (`simworld.geometry`), so a render that agrees with this is
 right at pixel centres. Misses give depth 0 and class/instance 0.
 """
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from .geometry import EquirectCamera, OrthoCamera, PinholeCamera, pixel_centers
+from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, pixel_centers
 
 
 @dataclass

@@ -25,9 +25,9 @@ import shapely
 from shapely.geometry import Point
 from shapely.geometry import box as sbox
 
-from .geometry import OrthoCamera, ground_T_world_cam
-from .config import ConfigError
-from .scenario import CROSS_AREA_CITIES, SAME_AREA_CITIES, SPLITS, VIGOR_MPP, Scenario
+from simworld.geometry import OrthoCamera, ground_T_world_cam
+from simworld.config import ConfigError
+from simworld.scenario import CITY_MPP, CROSS_AREA_CITIES, SAME_AREA_CITIES, SPLITS, Scenario
 
 SPLIT_INDEX = {name: i for i, name in enumerate(SPLITS)}
 _CELL_STREAM, _SEQ_STREAM = 0x5CE11, 0x5E0
@@ -81,7 +81,7 @@ def town_slots(scenario: Scenario) -> list[TownSlot]:
 
 def town_config(scenario: Scenario, index: int):
     """The TownConfig of town `index` (the scenario entry without its seed)."""
-    from .town.config import TownConfig
+    from simworld.town.config import TownConfig
     entries = list(scenario.towns.same_area) + list(scenario.towns.cross_area)
     return TownConfig(**entries[index].model_dump(exclude={"seed"}))
 
@@ -184,7 +184,7 @@ def satellite_tiles(scenario: Scenario, xy, mpp: float, rng: np.random.Generator
 
 def _tile_mpp(scenario: Scenario, slot: TownSlot) -> float:
     m = scenario.satellite.mpp
-    return VIGOR_MPP[slot.vigor_city] if m == "vigor" else float(m)
+    return CITY_MPP[slot.vigor_city] if m == "vigor" else float(m)
 
 
 def _split_towns(slots: list[TownSlot], split: str) -> list[TownSlot]:

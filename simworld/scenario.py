@@ -13,15 +13,17 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from .config import ConfigError, StrictModel, load_config
-from .export.vigor import CITY_MPP, CROSS_AREA_CITIES, SAME_AREA_CITIES
-from .render.appearance import AppearanceConfig
-from .town.config import TownConfig
+from simworld.config import ConfigError, StrictModel, load_config
+from simworld.render.appearance import AppearanceConfig
+from simworld.town.config import TownConfig
 
 SPLITS = ("train", "val", "test_same", "test_cross")
 # VIGOR's cities and the metres per pixel its loaders hard-code at 640 px: same-area towns map
-# to NewYork / Seattle, cross-area towns to SanFrancisco / Chicago.
-VIGOR_MPP = CITY_MPP
+# to NewYork / Seattle, cross-area towns to SanFrancisco / Chicago (the VIGOR export's cities).
+CITIES = ("NewYork", "Seattle", "SanFrancisco", "Chicago")
+SAME_AREA_CITIES = ("NewYork", "Seattle")
+CROSS_AREA_CITIES = ("SanFrancisco", "Chicago")
+CITY_MPP = {"NewYork": 0.113248, "Seattle": 0.100817, "SanFrancisco": 0.118141, "Chicago": 0.111262}
 
 
 class TownEntry(TownConfig):
@@ -137,4 +139,4 @@ def load_scenario(path: str | Path, seed: int | None = None) -> Scenario:
     return load_config(Scenario, path, overrides)
 
 
-__all__ = ["Scenario", "load_scenario", "ConfigError", "SPLITS", "VIGOR_MPP"]
+__all__ = ["Scenario", "load_scenario", "ConfigError", "SPLITS", "CITIES", "CITY_MPP"]

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .classes import TRANSIENT_CLASSES
+from simworld.classes import TRANSIENT_CLASSES
 
 
 @dataclass

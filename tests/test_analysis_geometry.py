@@ -18,18 +18,18 @@ import numpy as np
 import pytest
 import torch
 
-from cross.alignment import align, to_world
+from cross.models.alignment import align, to_world
 from cross.analysis import geometry
-from cross.config import SearchConfig
+from cross.models.config import SearchConfig
 from cross.evaluation.metrics import localization_metrics
 from cross.evaluation.predict import EVAL_KEYS, eval_dataset, predict
-from cross.evaluation.runner import load_run
-from cross.matching import cosine, score_hypotheses
+from cross.train.run_folder import load_run
+from cross.models.matching import cosine, score_hypotheses
 from cross.models.cross_model import CrossModel, GroundMaps
-from cross.train.data import make_dataset
+from cross.data.datasets import make_dataset
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.layout import pose_of
-from simworld.dataset.loader import collate
+from cross.data.loader import collate
 from simworld.dataset.reader import read_dataset_json, read_meta
 
 SPLITS = ("train", "val", "test_same", "test_cross")
@@ -102,7 +102,7 @@ class StrideOneEverywhere(CrossModel):
 
 @pytest.fixture(scope="module")
 def pinhole_batch(tiny_pinhole_dataset, tiny_train_config):
-    ds = make_dataset(tiny_train_config, tiny_pinhole_dataset, "train", noise=None,
+    ds = make_dataset(tiny_train_config.data, tiny_pinhole_dataset, "train", noise=None,
                       experiment_seed=0, cache=None, mono=False, keys=EVAL_KEYS)
     return collate([ds[0], ds[3]])
 
@@ -187,7 +187,7 @@ def test_run_rows_metrics_and_figure(pinhole_run, tiny_pinhole_dataset, tmp_path
     # ground_to_satellite is the normal evaluation of the same query frames
     cfg, model, _, device = load_run(pinhole_run)
     s = cfg.eval.settings[0]
-    recs = predict(model, eval_dataset(cfg, tiny_pinhole_dataset, "train", s, None), cfg, s,
+    recs = predict(model, eval_dataset(cfg.data, cfg.eval, tiny_pinhole_dataset, "train", s, None), cfg.eval, s,
                    "train", device, max_samples=4)
     by_id = {r["sample_id"]: r for r in recs}
     p = lambda d: [d["x"], d["y"], d["yaw_rad"]]

@@ -21,15 +21,15 @@ import torch
 
 from cross.analysis import oracle
 from cross.analysis.oracle import ORACLE_KEYS, ROWS, SWAPS, apply_swaps
-from cross.config import SearchConfig
+from cross.models.config import SearchConfig
 from cross.evaluation.metrics import localization_metrics, pose_errors
 from cross.evaluation.predict import eval_dataset, predict
-from cross.evaluation.runner import load_run
-from cross.hypotheses import centre_index, grid_hypotheses
-from cross.inference import localize
-from cross.train.data import make_dataset
-from simworld.dataset.derive import NoiseSetting
-from simworld.dataset.loader import cameras_at, collate
+from cross.train.run_folder import load_run
+from cross.models.hypotheses import centre_index, grid_hypotheses
+from cross.models.inference import localize
+from cross.data.datasets import make_dataset
+from cross.data.derive import NoiseSetting
+from cross.data.loader import cameras_at, collate
 
 SPLITS = ("train", "val", "test_same", "test_cross")
 
@@ -43,7 +43,7 @@ def loaded(tiny_run):
 def _data(cfg, root, splits=SPLITS):
     """(datasets, one batch of every sample of `splits`)."""
     noise = NoiseSetting(translation_m=10.0, orientation_deg=180.0)
-    dss = [make_dataset(cfg, root, s, noise=noise, experiment_seed=0, cache=None, mono=False,
+    dss = [make_dataset(cfg.data, root, s, noise=noise, experiment_seed=0, cache=None, mono=False,
                         keys=ORACLE_KEYS) for s in splits]
     items = [ds[i] for ds in dss for i in range(len(ds))]
     return dss, collate(items)
@@ -163,7 +163,7 @@ def test_run_gives_five_rows_and_the_figure(tiny_run, tiny_dataset, loaded, tmp_
     assert (tmp_path / "fig" / "oracle.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # "none" is the plain evaluation of the first setting
     setting = cfg.eval.settings[0]
-    recs = predict(model, eval_dataset(cfg, tiny_dataset, "test_same", setting, None), cfg,
+    recs = predict(model, eval_dataset(cfg.data, cfg.eval, tiny_dataset, "test_same", setting, None), cfg.eval,
                    setting, "test_same", torch.device("cpu"), max_samples=2)
     m = localization_metrics(np.array([[r["pred"][k] for k in ("x", "y", "yaw_rad")] for r in recs]),
                              np.array([[r["true"][k] for k in ("x", "y", "yaw_rad")] for r in recs]),

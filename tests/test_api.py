@@ -14,7 +14,8 @@ import simworld
 from simworld.classes import VEHICLE
 from simworld.config import ConfigError
 from simworld.dataset.layout import pose_of
-from simworld.dataset.loader import CrossViewDataset, collate
+from cross.data.loader import CrossViewDataset, collate
+from cross.data.pairs import to_batch
 from simworld.dataset.reader import read_array, read_dataset_json, read_meta
 from simworld.geometry import ortho_camera_from_meta
 
@@ -83,7 +84,7 @@ def test_to_batch_matches_the_loader(town, tiny_dataset):
     pair = simworld.Pair(town.render_ground(pose), town.render_satellite(cam.center, cam.size,
                                                                          cam.mpp),
                          pose, town.town_id, meta["sample_id"])
-    got = simworld.to_batch([pair], ground_size=(64, 32), sat_size=64)
+    got = to_batch([pair], ground_size=(64, 32), sat_size=64)
     ds = CrossViewDataset(tiny_dataset, "train", ground_size=(64, 32), sat_size=64)
     want = collate([ds[ds.ids.index(meta["sample_id"])]])
     assert got["ground_model"] == want["ground_model"]

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 import torch
 
-from cross.alignment import backproject, to_world
+from cross.models.alignment import backproject, to_world
 from cross.train.augment import augment_batch, augment_generator, pano_roll, sat_rot90
-from cross.train.config import AugmentConfig
-from simworld.dataset.loader import collate
+from cross.data.config import AugmentConfig
+from cross.data.loader import collate
 from simworld.geometry import ortho_project
 
 
@@ -110,7 +109,7 @@ def test_augment_batch_is_a_function_of_seed_and_step_and_leaves_inputs_alone():
 def test_rendered_ground_classes_still_land_on_their_satellite_class(tiny_dataset):
     """Lift static ground pixels with the exact range; the share that lands on the satellite's
     class is the same before and after a roll and a quarter turn (labels moved like images)."""
-    from simworld.dataset.loader import CrossViewDataset
+    from cross.data.loader import CrossViewDataset
     ds = CrossViewDataset(tiny_dataset, "train")
     b = collate([ds[i] for i in range(4)])
     b = {k: v.double() if torch.is_tensor(v) and v.is_floating_point() else v

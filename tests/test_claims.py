@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from cross.claims import ClaimsFile, claims_markdown, load_claims, verdict
+from cross.experiments.claims import ClaimsFile, claims_markdown, load_claims, verdict
 
 from conftest import ROOT
 

@@ -12,19 +12,20 @@ import pytest
 import torch
 from pydantic import ValidationError
 
-from cross.alignment import GroundTarget, SatelliteTarget
-from cross.config import LossConfig, ModelConfig, SearchConfig
-from cross.hypotheses import grid_hypotheses
-from cross.inference import localize
-from cross.losses import training_loss
-from cross.matching import POINTWISE_EPS, score_hypotheses_pointwise
-from cross.nodes import Nodes
-from cross.regression import (
+from cross.models.alignment import GroundTarget, SatelliteTarget
+from cross.models.config import LossConfig, ModelConfig, SearchConfig
+from cross.models.hypotheses import grid_hypotheses
+from cross.models.inference import localize
+from cross.models.losses import training_loss
+from cross.models.matching import POINTWISE_EPS, score_hypotheses_pointwise
+from cross.models.nodes import Nodes
+from cross.models.regression import (
     pose_l1, procrustes_pose, regression_loss, satellite_pixel_xy, soft_argmax_pose,
     weighted_procrustes,
 )
 from cross.train.config import load_train_config
-from cross.train.data import to_device, train_dataset, train_loader
+from cross.data.datasets import to_device
+from cross.train.data import train_dataset, train_loader
 from cross.train.distributed import DistInfo, step_loss
 from cross.train.trainer import build_model, build_optimizer
 from simworld.config import ConfigError

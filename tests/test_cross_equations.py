@@ -5,9 +5,9 @@ import math
 import pytest
 import torch
 
-from cross.losses import downsample_prior, mono_loss, rank_2dof, rank_3dof, rank_full
-from cross.matching import node_weights, structure_score
-from cross.nodes import select_nodes
+from cross.models.losses import downsample_prior, mono_loss, rank_2dof, rank_3dof, rank_full
+from cross.models.matching import node_weights, structure_score
+from cross.models.nodes import select_nodes
 
 LN2, LN3 = math.log(2.0), math.log(3.0)
 
@@ -100,7 +100,7 @@ def test_node_selection_nms_border_and_pixel_centres():
 
 
 def test_nms_wraps_on_equirect_maps():
-    from cross.nodes import nms_peaks
+    from cross.models.nodes import nms_peaks
     rel = torch.zeros(1, 1, 5, 8)
     rel[0, 0, 2, 0] = 2.0
     rel[0, 0, 2, 7] = 3.0   # the neighbour of column 0 across the seam

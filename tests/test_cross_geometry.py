@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from cross.alignment import GroundTarget, SatelliteTarget, align, backproject, sample_maps, to_world
-from cross.matching import score_hypotheses
-from cross.nodes import Nodes
+from cross.models.alignment import GroundTarget, SatelliteTarget, align, backproject, sample_maps, to_world
+from cross.models.matching import score_hypotheses
+from cross.models.nodes import Nodes
 from simworld.geometry import (
     equirect_project, ortho_project, ortho_unproject, pinhole_project, world_to_ground_cam,
 )

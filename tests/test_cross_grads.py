@@ -10,8 +10,8 @@ lambda = 0) it must get no gradient, and with one it must.
 import pytest
 import torch
 
-from cross.config import HypothesisConfig, LossConfig, ModelConfig
-from cross.losses import mono_loss_multiscale, training_loss
+from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
+from cross.models.losses import mono_loss_multiscale, training_loss
 from cross.models.cross_model import CrossModel
 from cross.models.dinov2 import build_dinov2
 

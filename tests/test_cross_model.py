@@ -6,10 +6,10 @@ import pytest
 import torch
 from pydantic import ValidationError
 
-from cross.batch import BatchError, check_batch
-from cross.config import HypothesisConfig, LossConfig, ModelConfig, SearchConfig
-from cross.inference import localize
-from cross.losses import training_loss
+from cross.data.batch import BatchError, check_batch
+from cross.models.config import HypothesisConfig, LossConfig, ModelConfig, SearchConfig
+from cross.models.inference import localize
+from cross.models.losses import training_loss
 from cross.models.cross_model import CrossModel
 from cross.models.dinov2 import build_dinov2, load_dinov2
 
@@ -199,7 +199,7 @@ def test_ground_reference_target_scores():
     torch.manual_seed(0)
     net = CrossModel(ModelConfig(**TINY)).eval()
     b = _batch()
-    from cross.matching import score_hypotheses
+    from cross.models.matching import score_hypotheses
     with torch.no_grad():
         prep = net.prepare(b)
         ref = net.reference_target(torch.rand(2, 3, 32, 64), b["pose_true"], b["cam_height"],

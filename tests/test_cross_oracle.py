@@ -13,11 +13,11 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from cross.alignment import SatelliteTarget, backproject
-from cross.hypotheses import grid_step
-from cross.inference import search_c2f, search_exhaustive
-from cross.matching import score_hypotheses
-from cross.nodes import Nodes
+from cross.models.alignment import SatelliteTarget, backproject
+from cross.models.hypotheses import grid_step
+from cross.models.inference import search_c2f, search_exhaustive
+from cross.models.matching import score_hypotheses
+from cross.models.nodes import Nodes
 from simworld.geometry import equirect_project, pinhole_project, world_to_ground_cam
 
 S, MPP, E = 64, 1.0, 8
@@ -115,7 +115,7 @@ def test_oracle_transients_are_downweighted():
 
 
 def test_coarse_peaks_picks_one_seed_per_basin():
-    from cross.inference import coarse_peaks
+    from cross.models.inference import coarse_peaks
     # two basins on a 9 x 9 x 8 map (full-circle yaw): a broad high one and a narrow lower one
     ix, iy, iyaw = torch.meshgrid(torch.arange(9.0), torch.arange(9.0), torch.arange(8.0),
                                   indexing="ij")

@@ -8,8 +8,8 @@ import math
 import pytest
 import torch
 
-from cross.alignment import SatelliteTarget, align
-from cross.matching import structure_score
+from cross.models.alignment import SatelliteTarget, align
+from cross.models.matching import structure_score
 
 
 def _target(outside_logit):

@@ -7,8 +7,8 @@ downloaded at run time); skipped when the extra is not installed.
 import pytest
 import torch
 
-from cross.config import HypothesisConfig, LossConfig, ModelConfig
-from cross.losses import training_loss
+from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
+from cross.models.losses import training_loss
 from cross.models.cross_model import CrossModel
 from cross.models.encoders import LITE0_TAPS, EfficientNetLite0Encoder, efficientnet_lite0_weights
 

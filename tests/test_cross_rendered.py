@@ -26,12 +26,12 @@ import math
 import torch
 import torch.nn.functional as F
 
-from cross.alignment import SatelliteTarget, backproject
-from cross.batch import check_batch
-from cross.hypotheses import grid_step
-from cross.inference import search_c2f, search_exhaustive
-from cross.matching import score_hypotheses
-from cross.nodes import select_nodes
+from cross.models.alignment import SatelliteTarget, backproject
+from cross.data.batch import check_batch
+from cross.models.hypotheses import grid_step
+from cross.models.inference import search_c2f, search_exhaustive
+from cross.models.matching import score_hypotheses
+from cross.models.nodes import select_nodes
 from simworld.classes import VEHICLE, VOID
 
 STRIDES = (1, 2, 4, 8)
@@ -75,7 +75,7 @@ def _err(pose, ref):
 
 
 def test_oracle_nodes_from_rendered_samples_localize(tiny_dataset):
-    from simworld.dataset.loader import CrossViewDataset, collate
+    from cross.data.loader import CrossViewDataset, collate
     ds = CrossViewDataset(tiny_dataset, "train")
     sxy, syaw = grid_step(N_XY, MAX_XY), grid_step(N_YAW, MAX_YAW)
     within = lambda e, k: e[0] <= k * sxy + 1e-3 and e[1] <= k * sxy + 1e-3 \

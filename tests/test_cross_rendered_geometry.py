@@ -23,7 +23,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from cross.alignment import SatelliteTarget, backproject, to_world
+from cross.models.alignment import SatelliteTarget, backproject, to_world
 from simworld.classes import DEVELOPED, ROAD, TERRAIN, VEHICLE
 from simworld.geometry import (
     ground_T_world_cam, ground_camera_from_meta, ortho_camera_from_meta, pixel_to_grid,
@@ -72,7 +72,7 @@ def _sample(grid_map, suv, S, shift=(0.0, 0.0)):
 
 @pytest.fixture(scope="module")
 def samples(tiny_dataset):
-    from simworld.dataset.loader import CrossViewDataset, collate
+    from cross.data.loader import CrossViewDataset, collate
     ds = CrossViewDataset(tiny_dataset, "train")
     return [(ds.metas[i], collate([ds[i]])) for i in range(len(ds))]
 

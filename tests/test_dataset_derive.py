@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from simworld.config import ConfigError, validate
-from simworld.dataset.derive import (ORIENTATION_NOISE_DEG, MonoPriorConfig, NoiseSetting,
-                                     boundary_mask, initial_pose, mono_prior, mono_prior_params,
-                                     sample_key)
+from cross.data.derive import (ORIENTATION_NOISE_DEG, MonoPriorConfig, NoiseSetting,
+                               boundary_mask, initial_pose, mono_prior, mono_prior_params)
+from simworld.dataset.streams import sample_key
 from simworld.dataset.synthetic import make_sample
 from simworld.geometry import angle_error_deg
 

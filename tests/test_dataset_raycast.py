@@ -11,7 +11,7 @@ import pytest
 from PIL import Image
 
 from simworld.classes import VEHICLE
-from simworld.export.usd import read_usd_triangles
+from simworld.town.usd import read_usd_triangles
 from simworld.geometry import ground_camera_from_meta, ortho_camera_from_meta
 from simworld.raycast import RayCaster
 

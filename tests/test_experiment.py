@@ -7,7 +7,7 @@ import json
 
 import yaml
 
-from cross.experiment import ExperimentConfig, run_experiment
+from cross.experiments.experiment import ExperimentConfig, run_experiment
 from simworld.config import load_config
 
 from conftest import ROOT
@@ -74,7 +74,7 @@ import sys
 
 import pytest
 
-from cross.experiment import (dataset_key, describe_plan, plan_experiment, settings_of,
+from cross.experiments.experiment import (dataset_key, describe_plan, plan_experiment, settings_of,
                               value_token)
 from simworld.config import ConfigError
 
@@ -138,7 +138,7 @@ def test_paper_experiments_have_their_rows(tmp_path):
     assert {c.loss.supervision for c in noise.values()} == {"weak_2dof"}
     mono = {s.x: r.config.data.mono_prior for s, r in
             ((r.setting, r) for r in plans["sweep-mono-prior"].runs if r.seed == 0)}
-    from simworld.dataset.derive import MonoPriorConfig
+    from cross.data.derive import MonoPriorConfig
     assert mono[1.0] == MonoPriorConfig()        # corruption 1 is the default prior
     assert mono[0.0].noise_std == 0 and mono[4.0].noise_std == pytest.approx(0.12)
 
@@ -170,7 +170,7 @@ def test_transient_and_appearance_sweeps_change_only_their_scenario_key(tmp_path
 
 
 def test_settings_names_labels_and_knob():
-    from cross.experiment import ExperimentConfig
+    from cross.experiments.experiment import ExperimentConfig
     exp = ExperimentConfig.model_validate({
         "name": "t", "datasets": [{"name": "d", "scenario": "scenarios/tiny.yaml"}],
         "train_config": "scenarios/train/tiny.yaml",
@@ -236,7 +236,7 @@ def test_scenario_override_of_existing_dataset_is_refused(tiny_dataset, tmp_path
 
 
 def test_dataset_key_unchanged_without_overrides():
-    from cross.experiment import DatasetEntry
+    from cross.experiments.experiment import DatasetEntry
     import hashlib
     e = DatasetEntry(name="t", scenario="scenarios/tiny.yaml", limit=8)
     text = (ROOT / "scenarios" / "tiny.yaml").read_text()
@@ -260,7 +260,7 @@ def test_dry_run_cli_lists_runs_and_writes_nothing(tmp_path, capsys):
 
 
 def test_registry_imports_analyses_lazily():
-    code = ("import sys; from cross.experiment import plan_experiment; "
+    code = ("import sys; from cross.experiments.experiment import plan_experiment; "
             f"plan_experiment({str(EXPERIMENTS / 'structure.yaml')!r}, '/nonexistent/out'); "
             "from cross.analysis import registry; registry.check_names(['depth'], 'x'); "
             "print(sorted(m for m in sys.modules if m.startswith('cross.analysis.')))")
@@ -298,7 +298,7 @@ RICH = {
 
 @pytest.fixture(scope="module")
 def rich(tmp_path_factory):
-    from cross.experiment import run_experiment
+    from cross.experiments.experiment import run_experiment
     base = tmp_path_factory.mktemp("rich")
     doc = dict(RICH, analyses=["depth"] if _depth_available() else [])
     path = _write(base, doc)
@@ -313,7 +313,7 @@ def test_rich_experiment_datasets_runs_and_rows(rich):
     assert len(folders) == 1                                # one override -> one dataset
     ds = json.loads((folders[0] / "dataset.json").read_text())
     assert ds["scenario"]["transients"]["probability"] == 0.0   # the override took effect
-    from cross.experiment import DatasetEntry
+    from cross.experiments.experiment import DatasetEntry
     entry = DatasetEntry(**RICH["datasets"][0])
     assert folders[0].name == f"tiny-{dataset_key(entry, {'transients.probability': 0.0})}"
     res = json.loads((out / "results.json").read_text())
@@ -344,7 +344,7 @@ def test_rich_experiment_analyses_saved_and_resumed(rich):
     path, out, doc = rich
     if not doc["analyses"]:
         pytest.skip("cross/analysis/depth.py is not there yet")
-    from cross.experiment import run_experiment
+    from cross.experiments.experiment import run_experiment
     res = json.loads((out / "results.json").read_text())
     saved = {}
     for r in res["rows"]:
@@ -371,8 +371,8 @@ def test_reuse_runs_adopts_identical_training_and_evaluates_it_anew(rich, tmp_pa
     weights and logs (no training) and is evaluated under this experiment's settings; a run
     with another training config trains."""
     import torch
-    from cross.experiment import run_experiment
-    from cross.reuse import index_finished_runs
+    from cross.experiments.experiment import run_experiment
+    from cross.experiments.reuse import index_finished_runs
     _, src_out, doc = rich
     src_mono = src_out / "runs" / "tiny" / "mono_probability=0.0-seed0"
     setting = {"orientation_noise_deg": 180, "translation_noise_m": 10, "search": "c2f"}
@@ -389,7 +389,7 @@ def test_reuse_runs_adopts_identical_training_and_evaluates_it_anew(rich, tmp_pa
         describe_plan(plan, finished)
     # refused: another schedule length, another dataset
     cfg, fp = plan.runs[0].config, rows_fp(src_out)
-    from cross.reuse import find_same_training
+    from cross.experiments.reuse import find_same_training
     assert find_same_training(cfg, fp, finished).run_dir == src_mono.resolve()
     longer = cfg.model_copy(update={"optim": cfg.optim.model_copy(update={"max_steps": 4})})
     assert find_same_training(longer, fp, finished) is None
@@ -433,7 +433,7 @@ def rows_fp(out):
 
 def test_same_training_ignores_cache_and_test_settings_not_validation():
     from cross.train.config import TrainConfig, same_training
-    from cross.train.config import EvalSetting
+    from cross.evaluation.config import EvalSetting
     base = TrainConfig()
     a = base.model_copy(update={"data": base.data.model_copy(update={"cache_dir": "/x"})})
     assert same_training(base, a)
@@ -456,7 +456,7 @@ def test_same_training_ignores_cache_and_test_settings_not_validation():
 
 
 def test_summarize_builds_one_document(rich, tmp_path):
-    from cross.summary import summarize
+    from cross.experiments.summary import summarize
     _, out, doc = rich
     target = tmp_path / "docs" / "results.md"
     summarize([out], target, notes=["tiles moved since"])
@@ -475,7 +475,7 @@ def test_summarize_builds_one_document(rich, tmp_path):
 
 def test_summarize_stores_a_figure_shared_by_experiments_once(rich, tmp_path):
     import shutil
-    from cross.summary import summarize
+    from cross.experiments.summary import summarize
     _, out, _ = rich
     twin = tmp_path / "twin"
     shutil.copytree(out, twin, ignore=shutil.ignore_patterns("datasets", "cache", "*.pt"))
@@ -491,7 +491,7 @@ def test_summarize_stores_a_figure_shared_by_experiments_once(rich, tmp_path):
 
 
 def test_summarize_refuses_missing_and_unfinished(rich, tmp_path):
-    from cross.summary import summarize
+    from cross.experiments.summary import summarize
     _, out, _ = rich
     with pytest.raises(ConfigError, match="no such experiment folder"):
         summarize([tmp_path / "nope"], tmp_path / "r.md")
@@ -507,7 +507,7 @@ def test_summarize_refuses_missing_and_unfinished(rich, tmp_path):
 
 
 def test_knob_series_mean_std_over_seeds():
-    from cross.results import knob_series
+    from cross.experiments.results import knob_series
     def row(x, seed, med, group="g"):
         m = {"by_setting": [{"setting": "s", "loc_median_m": med}]}
         return {"dataset": "d", "x": x, "seed": seed, "group": group, "metrics": {"te": m}}
@@ -519,7 +519,7 @@ def test_knob_series_mean_std_over_seeds():
 
 
 def test_analysis_table_flags_differences_beyond_the_spread():
-    from cross.results import results_markdown
+    from cross.experiments.results import results_markdown
     def row(label, seed, v):
         return {"name": f"{label}{seed}", "dataset": "d", "settings": {}, "label": label,
                 "seed": seed, "metrics": {},
@@ -534,7 +534,7 @@ def test_analysis_table_flags_differences_beyond_the_spread():
 
 
 def test_one_seed_cells_have_no_std_and_no_verdict():
-    from cross.results import results_markdown
+    from cross.experiments.results import results_markdown
     def row(label, seed, v):
         s = {"setting": "s", "loc_median_m": v}
         return {"name": f"{label}{seed}", "dataset": "d", "settings": {}, "label": label,

@@ -11,7 +11,7 @@ import yaml
 
 ray = pytest.importorskip("ray")
 
-from cross.experiment import run_experiment  # noqa: E402
+from cross.experiments.experiment import run_experiment  # noqa: E402
 from cross.train import checkpoint as ckpt  # noqa: E402
 
 from conftest import ROOT  # noqa: E402

@@ -3,7 +3,6 @@ square, and no black pixel anywhere HighlyAccurate's rotated, shifted 512 px cro
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest

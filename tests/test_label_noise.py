@@ -12,7 +12,7 @@ import torch
 from cross.train.config import load_train_config
 from cross.train.label_noise import YAW_LABEL_STREAM, noisy_yaw_labels, yaw_label_offset_rad
 from simworld.config import ConfigError
-from simworld.dataset.derive import sample_key
+from simworld.dataset.streams import sample_key
 
 from conftest import TRAIN_TINY
 

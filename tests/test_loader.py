@@ -8,8 +8,8 @@ import torch
 from torch.utils.data import DataLoader
 
 from simworld.dataset import DatasetError
-from simworld.dataset.derive import MonoPriorConfig, NoiseSetting
-from simworld.dataset.loader import (BATCH_KEYS, CrossViewDataset, collate, nearest_index,
+from cross.data.derive import MonoPriorConfig, NoiseSetting
+from cross.data.loader import (BATCH_KEYS, CrossViewDataset, collate, nearest_index,
                                      resize_nearest, resize_rgb)
 from simworld.dataset.synthetic import make_sample, write_towns
 from simworld.dataset.writer import DatasetWriter
@@ -61,7 +61,7 @@ def test_items_shapes_dtypes_and_batch_format(pinhole_root):
     assert batch["ground"].shape == (3, 3, 48, 80) and batch["ground_model"] == "pinhole"
     assert batch["sample_id"] == ds.ids[:3]
     try:
-        from cross.batch import check_batch
+        from cross.data.batch import check_batch
     except ImportError:
         return
     check_batch(batch, need_pose_true=True)

@@ -4,7 +4,7 @@ import numpy as np
 
 from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam, pinhole_intrinsics
 from simworld.raycast import RayCaster
-from simworld.render.testscene import box_mesh, quad_mesh
+from testscene import box_mesh, quad_mesh
 from simworld.scene import Scene, SceneObject
 
 

@@ -10,11 +10,11 @@ import pytest
 import torch
 from pydantic import ValidationError
 
-from cross.config import HypothesisConfig, LossConfig, ModelConfig
-from cross.losses import mono_loss, training_loss
+from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
+from cross.models.losses import mono_loss, training_loss
 from cross.models.cross_model import CrossModel
 from cross.models.heads import StructureHead, ray_elevation_maps
-from cross.nodes import Nodes, select_nodes
+from cross.models.nodes import Nodes, select_nodes
 from cross.train.health import depth_health
 from simworld.geometry import pinhole_intrinsics
 
@@ -113,7 +113,7 @@ def test_mono_scale_anchor_adds_beta_mu_squared_per_pixel():
 
 
 def test_local_negatives_sit_near_the_truth_and_need_full_supervision():
-    from cross.losses import local_hypotheses
+    from cross.models.losses import local_hypotheses
     h = HypothesisConfig(n_xy=3, n_yaw=3, n_local=500, local_xy_m=2.0, local_yaw_deg=10.0)
     centre = torch.tensor([[10.0, -5.0, 3.0]])
     loc = local_hypotheses(centre, h, torch.Generator().manual_seed(0))

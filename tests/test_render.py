@@ -19,7 +19,7 @@ from simworld.geometry import (EquirectCamera, OrthoCamera, PinholeCamera, groun
                                pinhole_intrinsics, transform_points)
 from simworld.raycast import RayCaster
 from simworld.render import Appearance, AppearanceConfig, make_renderer, sample_appearance
-from simworld.render.testscene import MARKER_XYZ, make_test_scene, vehicle_T
+from testscene import MARKER_XYZ, make_test_scene, vehicle_T
 
 PIN = PinholeCamera(320, 240, pinhole_intrinsics(320, 240, 90.0))
 PIN_WIDE = PinholeCamera(496, 152, pinhole_intrinsics(496, 152, 81.0))  # kitti-like aspect
@@ -264,7 +264,7 @@ import simworld.render
 p = simworld.render.PLATFORM
 assert p.name == 'osmesa', p
 from simworld.render import make_renderer
-from simworld.render.testscene import make_test_scene
+from testscene import make_test_scene
 from simworld.geometry import OrthoCamera, EquirectCamera, ground_T_world_cam
 with make_renderer(make_test_scene(), sys.argv[1]) as r:
     out = []
@@ -285,6 +285,8 @@ def _osmesa_available():
 @pytest.mark.parametrize("backend", R.BACKENDS)
 def test_osmesa_fallback(backend, scene, tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(__file__)]   # tests/testscene.py
+                                        + [p for p in [env.get("PYTHONPATH")] if p])
     out = tmp_path / "d.npz"
     gl_py = os.path.join(os.path.dirname(R.__file__), "gl.py")
     subprocess.run([sys.executable, "-c", _OSMESA, backend, str(out), gl_py], env=env, check=True,

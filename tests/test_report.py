@@ -9,7 +9,7 @@ import sys
 
 
 def test_report_of_a_run(tiny_run, tiny_dataset, tmp_path):
-    from cross.evaluation.runner import evaluate_run
+    from cross.train.run_folder import evaluate_run
     if not (tiny_run / "metrics-test_same.json").is_file():
         evaluate_run(tiny_run, tiny_dataset, "test_same", progress=False)
     out = tmp_path / "report.html"
@@ -32,7 +32,7 @@ def test_report_refuses_an_unknown_folder(tmp_path):
 
 def _chromium():
     import pytest
-    from cross.report_browser import find_chromium
+    from cross.experiments.report_browser import find_chromium
     if find_chromium() is None:
         pytest.skip("Chromium is not installed (scripts/setup.sh installs it where apt can)")
 
@@ -41,7 +41,7 @@ def test_report_in_a_real_browser(tiny_run, tiny_dataset, tmp_path):
     """The page as Chromium renders it: every image loads, the metrics tables are there, no
     console error, nothing wider than the window, and a screenshot is written."""
     _chromium()
-    from cross.evaluation.runner import evaluate_run
+    from cross.train.run_folder import evaluate_run
     if not (tiny_run / "metrics-test_same.json").is_file():
         evaluate_run(tiny_run, tiny_dataset, "test_same", progress=False)
     out = tmp_path / "report.html"
@@ -51,15 +51,15 @@ def test_report_in_a_real_browser(tiny_run, tiny_dataset, tmp_path):
     assert "problem" not in p.stdout
     shot = out.with_suffix(".png")
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    from cross.report_browser import check_report
+    from cross.experiments.report_browser import check_report
     c = check_report(out)
     assert c.images >= 3 and c.broken == [] and c.errors == [] and c.metric_tables >= 1
 
 
 def test_browser_check_sees_broken_images_and_console_errors(tiny_run, tmp_path):
     _chromium()
-    from cross.report import write_report
-    from cross.report_browser import check_report
+    from cross.experiments.report import write_report
+    from cross.experiments.report_browser import check_report
     page = write_report(tiny_run, tmp_path / "r.html", n_samples=0).read_text()
     bad = tmp_path / "bad.html"
     bad.write_text(page.replace("base64,iVBOR", "base64,AAAA", 1)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import shapely
 
-from simworld.generate import build_towns
+from simworld.jobs import build_towns
 from simworld.geometry import in_central_quarter
 from simworld.sampling import camera_regions, limit_plan, plan_scenario, position_pixel, town_slots
 from simworld.scenario import load_scenario

@@ -13,7 +13,8 @@ import torch
 
 from cross.train import checkpoint as ckpt
 from cross.train.config import load_train_config
-from cross.train.data import to_device, train_dataset, train_loader
+from cross.data.datasets import to_device
+from cross.train.data import train_dataset, train_loader
 from cross.train.distributed import DistInfo, step_loss
 from cross.train.trainer import TrainingError, build_model, train
 

@@ -1,14 +1,14 @@
 """Reliable structure (paper Sec. "Reliable Structure", SPEC section 5): metric depth vs truth.
 
 The structure head's stride-1 depth (`features.model_source`) is in the convention that
-`cross.alignment.backproject` reads: z-depth for pinhole cameras, range for equirect panoramas
+`cross.models.alignment.backproject` reads: z-depth for pinhole cameras, range for equirect panoramas
 - the same as the dataset's `ground_depth`, so prediction and truth are compared as they are.
 
 Rows:
 - "model": the predicted metric depth as it is (the paper's metric-scale evaluation).
 - "model_median_scaled": the same, scaled per image by median(true / predicted) over the
   evaluated pixels, which separates shape from scale errors.
-- "mono_prior": the simulated monocular prior (`simworld.dataset.derive.mono_prior` with the
+- "mono_prior": the simulated monocular prior (`cross.data.derive.mono_prior` with the
   run's `data.mono_prior`, or the default `MonoPriorConfig` when the run has none; experiment
   seed cfg.seed, as training derives it). It has no metric scale, so it is median-aligned per
   image in the same way.
@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from simworld.dataset.derive import MonoPriorConfig
-from simworld.dataset.derive import mono_prior as derive_mono_prior
+from cross.data.derive import MonoPriorConfig
+from cross.data.derive import mono_prior as derive_mono_prior
 
-from .features import PairFeatures, iter_pairs, run_sources
+from cross.analysis.features import PairFeatures, iter_pairs, run_sources
 
 MIN_DEPTH_M, MAX_DEPTH_M = 1.0, 100.0
 FIGURE = "depth_maps.png"

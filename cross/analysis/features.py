@@ -6,7 +6,7 @@ source has them. Sources:
 
 - `model_source(model)`: CROSS's stride-1 maps (index 0 of `model.ground_maps` /
   `model.satellite_maps`): embeddings (E, H, W), reliability logits (H, W), and metric depth
-  (H, W) - z-depth for pinhole, range for equirect, as `cross.alignment.backproject` reads
+  (H, W) - z-depth for pinhole, range for equirect, as `cross.models.alignment.backproject` reads
   it, i.e. the convention of the dataset's `ground_depth`.
 - `backbone_source(encoder)`: the frozen encoder's last feature map (DINOv2: the normed
   output of the last ViT block on the patch grid; EfficientNet-Lite0: block 10, stride 16),
@@ -32,14 +32,14 @@ import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader, Subset
 
-from simworld.dataset.loader import collate
+from cross.data.loader import collate
 
-from ..evaluation.runner import load_run
-from ..models.cross_model import CrossModel
-from ..models.encoders import DinoV2Encoder, EfficientNetLite0Encoder
-from ..train.config import TrainConfig
-from ..train.data import cache_path, make_dataset, to_device
-from ..train.trainer import build_model
+from cross.train.run_folder import load_run
+from cross.models.cross_model import CrossModel
+from cross.models.encoders import DinoV2Encoder, EfficientNetLite0Encoder
+from cross.train.config import TrainConfig
+from cross.data.datasets import cache_path, make_dataset, to_device
+from cross.train.trainer import build_model
 
 FEATURE_KEYS = ("ground", "K", "sat", "ground_depth", "ground_semantic", "ground_instance",
                 "sat_semantic")
@@ -216,8 +216,8 @@ def split_dataset(cfg: TrainConfig, data_root: Path, split: str, run_dir: Path |
                   max_samples: int | None = None):
     """The split at the run's training resolution with the keys the analyses read (the run's
     HDF5 cache when the config uses one, as `cross eval` does)."""
-    cache = cache_path(cfg, run_dir, split, data_root) if run_dir is not None else None
-    ds = make_dataset(cfg, Path(data_root), split, noise=None, experiment_seed=cfg.seed,
+    cache = cache_path(cfg.data, run_dir, split, data_root) if run_dir is not None else None
+    ds = make_dataset(cfg.data, Path(data_root), split, noise=None, experiment_seed=cfg.seed,
                       cache=cache, mono=False, keys=FEATURE_KEYS)
     if len(ds) == 0:
         raise ValueError(f"{data_root}: split '{split}' has no samples to analyse.")

@@ -4,7 +4,7 @@ ground-to-ground localization.
 A model trained only for ground-to-satellite localization localizes a query frame with the
 satellite tile replaced by an EARLIER ground frame of the same driving sequence: the reference
 frame, at its true pose, becomes a `GroundTarget` (`CrossModel.reference_target`), and the same
-hypothesis scoring and search (`cross.inference.localize` with the reference as target) around the
+hypothesis scoring and search (`cross.models.inference.localize` with the reference as target) around the
 query's noisy initial pose give the query's world pose.
 
 - `ground_pairs(data_root, split, gap)`: (query id, reference id) with reference index =
@@ -25,17 +25,17 @@ import numpy as np
 import torch
 
 from simworld.dataset.layout import pose_of
-from simworld.dataset.loader import collate
+from cross.data.loader import collate
 from simworld.dataset.reader import read_dataset_json, read_meta, split_ids
 
-from ..alignment import GroundTarget, to_world
-from ..config import SearchConfig
-from ..evaluation.metrics import flat_metrics
-from ..evaluation.predict import eval_dataset, sync_device
-from ..evaluation.runner import load_run
-from ..inference import SearchResult, localize
-from ..train.config import EvalSetting, search_config
-from ..train.data import to_device
+from cross.models.alignment import GroundTarget, to_world
+from cross.models.config import SearchConfig
+from cross.evaluation.metrics import flat_metrics
+from cross.evaluation.predict import eval_dataset, sync_device
+from cross.train.run_folder import load_run
+from cross.models.inference import SearchResult, localize
+from cross.evaluation.config import EvalSetting, search_config
+from cross.data.datasets import to_device
 
 ROWS = ("ground_to_satellite", "ground_to_ground")
 FIGURE = "ground_to_ground.png"
@@ -100,7 +100,7 @@ def localize_ground_to_ground(model, query_batch: dict, reference_batch: dict,
                               prep=None) -> SearchResult:
     """Localize each query frame against its reference frame (batch-aligned, B each).
 
-    query_batch: the model's batch format (`cross.batch`; its satellite is not scored);
+    query_batch: the model's batch format (`cross.data.batch`; its satellite is not scored);
     reference_batch: 'ground' (B, 3, H, W), 'pose_true' (B, 3), 'cam_height' (B,), 'K',
     'ground_model'; centre (B, 3): the search centre (the query's noisy initial pose).
     `prep`: an already computed `model.prepare(query_batch)`.
@@ -189,7 +189,8 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
     cfg, model, _, device = load_run(run_dir, "best")
     setting = eval_setting(cfg.eval.settings[0], translation_noise_m, orientation_noise_deg)
     scfg = search_config(cfg.eval.search, setting)
-    ds = eval_dataset(cfg, data_root, split, setting, run_dir if cfg.data.cache else None)
+    ds = eval_dataset(cfg.data, cfg.eval, data_root, split, setting,
+                      run_dir if cfg.data.cache else None)
     pairs = pairs_of(ds.metas, gap)
     if max_samples is not None:
         pairs = pairs[:max_samples]

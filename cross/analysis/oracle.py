@@ -33,17 +33,17 @@ import torch
 from torch.utils.data import DataLoader, Subset
 
 from simworld.classes import CLASSES, TRANSIENT_CLASSES, VOID
-from simworld.dataset.loader import collate, nearest_index
+from cross.data.loader import collate, nearest_index
 
-from ..alignment import backproject
-from ..evaluation.metrics import flat_metrics, pose_errors
-from ..evaluation.predict import EVAL_KEYS, eval_dataset
-from ..evaluation.runner import load_run
-from ..inference import localize
-from ..models.cross_model import GroundMaps, Prepared
-from ..nodes import sample_at_nodes
-from ..train.config import EvalSetting, search_config
-from ..train.data import to_device
+from cross.models.alignment import backproject
+from cross.evaluation.metrics import flat_metrics, pose_errors
+from cross.evaluation.predict import EVAL_KEYS, eval_dataset
+from cross.train.run_folder import load_run
+from cross.models.inference import localize
+from cross.models.cross_model import GroundMaps, Prepared
+from cross.models.nodes import sample_at_nodes
+from cross.evaluation.config import EvalSetting, search_config
+from cross.data.datasets import to_device
 
 SWAPS = ("depth", "semantics", "reliability")
 ROWS = {"none": set(), "depth": {"depth"}, "semantics": {"semantics"},
@@ -202,7 +202,8 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
         torch.set_num_threads(cfg.threads)
     setting = setting or cfg.eval.settings[0]
     scfg = search_config(cfg.eval.search, setting)
-    ds = eval_dataset(cfg, data_root, split, setting, run_dir if cfg.data.cache else None,
+    ds = eval_dataset(cfg.data, cfg.eval, data_root, split, setting,
+                      run_dir if cfg.data.cache else None,
                       keys=ORACLE_KEYS)
     if max_samples is not None and max_samples < len(ds):
         ds = Subset(ds, range(max_samples))

@@ -90,8 +90,8 @@ def _inputs(run_dir: Path, data_root: Path) -> dict:
     checkpoint (its step and evaluation settings, which pick the searched poses) and the
     dataset. A saved document is reused only if they all still hold."""
     from simworld.dataset.reader import read_dataset_json
-    from ..train import checkpoint as ckpt
-    from ..train.config import config_from_json
+    from cross.train import checkpoint as ckpt
+    from cross.train.config import config_from_json
     out: dict = {"checkpoint_step": None, "eval": None,
                  "dataset_fingerprint": read_dataset_json(data_root).get("fingerprint")}
     for name in (ckpt.BEST, ckpt.LATEST):

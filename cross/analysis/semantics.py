@@ -33,7 +33,7 @@ from scipy.optimize import linear_sum_assignment
 
 from simworld.classes import ANALYSIS_CLASSES, CLASSES
 
-from .features import PairFeatures, ViewFeatures, iter_pairs, run_sources
+from cross.analysis.features import PairFeatures, ViewFeatures, iter_pairs, run_sources
 
 CLASS_NAMES = tuple(CLASSES[c] for c in ANALYSIS_CLASSES)
 PCA_FIGURE, SIM_FIGURE = "semantics_pca.png", "semantics_similarity.png"

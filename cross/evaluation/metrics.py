@@ -10,7 +10,6 @@ fps: samples per second of inference time (model + search, no data loading).
 from __future__ import annotations
 
 import json
-import math
 from collections import OrderedDict
 from pathlib import Path
 
@@ -133,7 +132,3 @@ def metrics_file(records: list[dict], split: str, extra: dict | None = None) -> 
     doc.update(extra or {})
     doc["by_setting"] = settings
     return doc
-
-
-def finite_or_none(x):
-    return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else x

@@ -13,30 +13,30 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
-from simworld.dataset.derive import NoiseSetting
-from simworld.dataset.loader import collate
+from cross.data.derive import NoiseSetting
+from cross.data.loader import collate
 
-from ..inference import localize
-from ..train.config import EvalSetting, TrainConfig, search_config
-from ..train.data import cache_path, make_dataset, to_device
-from .metrics import pose_errors
+from cross.models.inference import localize
+from cross.data.config import DataConfig
+from cross.data.datasets import cache_path, make_dataset, to_device
+from cross.evaluation.config import EvalConfig, EvalSetting, search_config
+from cross.evaluation.metrics import pose_errors
 
 EVAL_KEYS = ("ground", "K", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
              "pose_init")
 
 
-def eval_dataset(cfg: TrainConfig, data_root: Path, split: str, setting: EvalSetting,
-                 cache_dir: Path | None, keys: tuple[str, ...] = EVAL_KEYS):
-    """`split` with the setting's initial-pose noise (seeded by cfg.eval.noise_seed); the HDF5
-    cache lives in `cache_dir` (None: no cache)."""
+def eval_dataset(data: DataConfig, evaluation: EvalConfig, data_root: Path, split: str,
+                 setting: EvalSetting, cache_dir: Path | None, keys: tuple[str, ...] = EVAL_KEYS):
+    """`split` at `data`'s resolution with the setting's initial-pose noise (seeded by
+    evaluation.noise_seed); the HDF5 cache lives in `cache_dir` (None: no cache)."""
     noise = NoiseSetting(translation_m=setting.translation_noise_m,
                          orientation_deg=setting.orientation_noise_deg)
-    cache = cache_path(cfg, cache_dir, split, data_root) if cache_dir is not None else None
-    return make_dataset(cfg, data_root, split, noise=noise, experiment_seed=cfg.eval.noise_seed,
+    cache = cache_path(data, cache_dir, split, data_root) if cache_dir is not None else None
+    return make_dataset(data, data_root, split, noise=noise, experiment_seed=evaluation.noise_seed,
                         cache=cache, mono=False, keys=keys)
 
 
@@ -51,15 +51,16 @@ def _pose_dict(p) -> dict:
 
 
 @torch.no_grad()
-def predict(model, ds, cfg: TrainConfig, setting: EvalSetting, split: str,
+def predict(model, ds, evaluation: EvalConfig, setting: EvalSetting, split: str,
             device: torch.device, max_samples: int | None = None,
-            progress: bool = False) -> list[dict]:
-    """Localize every sample of `ds` (or the first max_samples) under `setting`."""
-    scfg = search_config(cfg.eval.search, setting)
+            progress: bool = False, num_workers: int = 0) -> list[dict]:
+    """Localize every sample of `ds` (or the first max_samples) under `setting`, batches of
+    evaluation.batch_size loaded by `num_workers` DataLoader workers."""
+    scfg = search_config(evaluation.search, setting)
     if max_samples is not None and max_samples < len(ds):
         ds = Subset(ds, range(max_samples))
-    loader = DataLoader(ds, batch_size=cfg.eval.batch_size, shuffle=False, collate_fn=collate,
-                        num_workers=cfg.data.num_workers)
+    loader = DataLoader(ds, batch_size=evaluation.batch_size, shuffle=False, collate_fn=collate,
+                        num_workers=num_workers)
     was_training = model.training
     model.eval()
     records = []
@@ -93,7 +94,3 @@ def predict(model, ds, cfg: TrainConfig, setting: EvalSetting, split: str,
             })
     model.train(was_training)
     return records
-
-
-def median_loc_error(records: list[dict]) -> float:
-    return float(np.median([r["loc_err_m"] for r in records]))

@@ -1,3 +1,3 @@
-from .cross_model import CrossModel, GroundMaps, Prepared
+from cross.models.cross_model import CrossModel, GroundMaps, Prepared
 
 __all__ = ["CrossModel", "GroundMaps", "Prepared"]

@@ -6,7 +6,7 @@
     logits = m * model.logit_scale()            # 1 / tau, learnable, init 1 / 0.07
 
 Ground-to-ground: `model.reference_target(...)` gives a `GroundTarget` to score against.
-Batch format: `cross.batch`. Losses: `cross.losses`. Search: `cross.inference`.
+Batch format: `cross.data.batch`. Losses: `cross.models.losses`. Search: `cross.models.inference`.
 """
 
 from __future__ import annotations
@@ -17,14 +17,15 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from ..alignment import GroundTarget, SatelliteTarget, backproject
-from ..batch import check_batch
-from ..config import ModelConfig
-from ..matching import score_hypotheses, score_hypotheses_pointwise
-from ..nodes import Nodes, select_nodes
-from .dpt import OUT_STRIDES, DPTDecoder
-from .encoders import build_encoder
-from .heads import SemanticHead, StructureHead, ray_elevation_maps
+from cross.data.batch import check_batch
+from cross.models.alignment import GroundTarget, SatelliteTarget, backproject
+from cross.models.config import ModelConfig
+from cross.models.dpt import OUT_STRIDES, DPTDecoder
+from cross.models.encoders import build_encoder
+from cross.models.heads import SemanticHead, StructureHead, ray_elevation_maps
+from cross.models.matching import score_hypotheses, score_hypotheses_pointwise
+from cross.models.nodes import Nodes, select_nodes
+from cross.models.objectives import objective_of
 
 
 @dataclass
@@ -62,6 +63,7 @@ class CrossModel(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.cfg = cfg
+        self.objective = objective_of(cfg)   # how it is trained and searched
         self.encoder = build_encoder(cfg)
         self.decoder = DPTDecoder(self.encoder.out_channels, cfg.feat_dim)
         self.structure = StructureHead(cfg.feat_dim, cfg.depth_bins, cfg.depth_min_m,

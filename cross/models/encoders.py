@@ -27,8 +27,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..config import ModelConfig
-from .dinov2 import ARCHS, build_dinov2, load_dinov2
+from cross.models.config import ModelConfig
+from cross.models.dinov2 import ARCHS, build_dinov2, load_dinov2
 
 STRIDES = (2, 4, 8, 16)
 IMAGENET_MEAN = (0.485, 0.456, 0.406)

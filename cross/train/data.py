@@ -14,43 +14,24 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader, Sampler
 
-from simworld.dataset.derive import NoiseSetting
-from simworld.dataset.loader import BATCH_KEYS, CrossViewDataset, collate
+from cross.data.derive import NoiseSetting
+from cross.data.datasets import cache_path, make_dataset
+from cross.data.loader import BATCH_KEYS, CrossViewDataset, collate
 
-from .config import TrainConfig
+from cross.train.config import TrainConfig
 
-EXTRA_KEYS = ("sample_id",)
 # The exact depth rides along for the trainer's health figures only (cross/train/health.py);
 # the loss never reads it.
 TRAIN_KEYS = BATCH_KEYS + ("ground_depth",)
-
-
-def cache_path(cfg: TrainConfig, run_dir: Path, split: str, data_root: Path) -> Path | None:
-    if not cfg.data.cache:
-        return None
-    run_dir, data_root = Path(run_dir), Path(data_root)
-    base = Path(cfg.data.cache_dir) if cfg.data.cache_dir else run_dir
-    w, h = cfg.data.ground_size
-    return base / f"cache-{data_root.name}-{split}-{w}x{h}-{cfg.data.sat_size}.h5"
-
-
-def make_dataset(cfg: TrainConfig, data_root: Path, split: str, *, noise: NoiseSetting | None,
-                 experiment_seed: int, cache: Path | None, mono: bool,
-                 keys: tuple[str, ...] = BATCH_KEYS) -> CrossViewDataset:
-    return CrossViewDataset(
-        data_root, split, ground_size=tuple(cfg.data.ground_size), sat_size=cfg.data.sat_size,
-        experiment_seed=experiment_seed, noise=noise,
-        mono_prior=cfg.data.mono_prior if mono else None, cache=cache,
-        keys=tuple(keys) + EXTRA_KEYS)
 
 
 def train_dataset(cfg: TrainConfig, data_root: Path, run_dir: Path) -> CrossViewDataset:
     noise = NoiseSetting(translation_m=cfg.data.translation_noise_m,
                          orientation_deg=cfg.data.orientation_noise_deg)
     use_mono = cfg.data.mono_prior is not None and cfg.loss.mono_weight > 0
-    return make_dataset(cfg, data_root, cfg.data.train_split, noise=noise,
+    return make_dataset(cfg.data, data_root, cfg.data.train_split, noise=noise,
                         experiment_seed=cfg.seed, mono=use_mono,
-                        cache=cache_path(cfg, run_dir, cfg.data.train_split, data_root),
+                        cache=cache_path(cfg.data, run_dir, cfg.data.train_split, data_root),
                         keys=TRAIN_KEYS)
 
 
@@ -92,8 +73,3 @@ def train_loader(ds: CrossViewDataset, cfg: TrainConfig, start: int, stop: int,
     return DataLoader(ds, batch_sampler=sampler, collate_fn=collate,
                       num_workers=cfg.data.num_workers, generator=g,
                       persistent_workers=False)
-
-
-def to_device(batch: dict, device: torch.device) -> dict:
-    return {k: v.to(device, non_blocking=True) if torch.is_tensor(v) else v
-            for k, v in batch.items()}

@@ -22,12 +22,12 @@ import torch
 import torch.distributed as dist
 import torch.nn.functional as F
 
-from ..alignment import SatelliteTarget
-from ..batch import hide_unsupervised
-from ..config import LossConfig
-from ..losses import combine_terms, hypotheses_around, training_loss
-from ..hypotheses import RowSlice
-from ..models.cross_model import Prepared
+from cross.models.alignment import SatelliteTarget
+from cross.data.batch import hide_unsupervised
+from cross.models.config import LossConfig
+from cross.models.losses import combine_terms, hypotheses_around, training_loss
+from cross.models.hypotheses import RowSlice
+from cross.models.cross_model import Prepared
 
 
 @dataclass

@@ -15,7 +15,7 @@ import math
 
 import torch
 
-from ..nodes import Nodes, sample_at_nodes
+from cross.models.nodes import Nodes, sample_at_nodes
 
 
 @torch.no_grad()

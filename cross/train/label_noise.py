@@ -2,7 +2,7 @@
 
 2-DoF weak training reads one true quantity, the yaw of pose_true (x, y are hidden). To study
 how exact that label must be, each training sample's yaw label gets a fixed Gaussian offset:
-one draw per (run seed, sample id), keyed like simworld/dataset/derive.py's derivations
+one draw per (run seed, sample id), keyed like cross/data/derive.py's derivations
 (`SeedSequence([seed, sample_key(sample_id), stream])`, its own stream), so the offset does
 not depend on the batch, the step, the split order or the number of processes: a sample keeps
 the same wrong label all through training, as a mislabelled sample of a real dataset would.
@@ -15,7 +15,7 @@ import math
 import numpy as np
 import torch
 
-from simworld.dataset.derive import sample_key
+from simworld.dataset.streams import sample_key
 from simworld.geometry import wrap_rad
 
 # derive.py's streams are 0 (pose), 1 (mono), 2 (export); this one stays clear of them

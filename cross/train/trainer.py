@@ -38,18 +38,21 @@ from simworld.dataset.layout import DATASET_JSON
 from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.reader import read_dataset_json, split_ids
 
-from ..models.cross_model import CrossModel
-from . import checkpoint as ckpt
-from .augment import augment_batch, augment_generator
-from .config import TrainConfig, config_from_json, same_training
-from .data import to_device, train_dataset, train_loader
-from .health import depth_health
-from .label_noise import noisy_yaw_labels
-from .distributed import (
-    DistInfo, average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
+from cross.train import checkpoint as ckpt
+from cross.train.augment import augment_batch, augment_generator
+from cross.train.config import TrainConfig, config_from_json, same_training
+from cross.data.datasets import to_device
+from cross.train.data import train_dataset, train_loader
+from cross.train.health import depth_health
+from cross.train.label_noise import noisy_yaw_labels
+from cross.train.run_folder import (
+    CONFIG_JSON, LOG, RUN_JSON, VAL_LOG, build_model, load_trainable_state, select_device,
+    trainable_state,
+)
+from cross.train.distributed import (
+    average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
 )
 
-LOG, VAL_LOG, RUN_JSON, CONFIG_JSON = "train_log.jsonl", "val_log.jsonl", "run.json", "config.json"
 
 
 class TrainingError(RuntimeError):
@@ -64,14 +67,6 @@ class TrainResult:
     stopped: str            # 'done' | 'max_steps'
 
 
-def select_device(pref: str, info: DistInfo) -> torch.device:
-    if pref == "cpu" or (pref == "auto" and not torch.cuda.is_available()):
-        return torch.device("cpu")
-    if not torch.cuda.is_available():
-        raise ConfigError("device is 'cuda' but no CUDA device is available.")
-    return torch.device("cuda", info.local_rank % torch.cuda.device_count())
-
-
 def check_dataset(cfg: TrainConfig, data_root: Path) -> dict:
     """dataset.json readable and the train / val splits present (ConfigError otherwise)."""
     try:
@@ -82,25 +77,6 @@ def check_dataset(cfg: TrainConfig, data_root: Path) -> dict:
     except DatasetError as e:
         raise ConfigError(str(e)) from None
     return doc
-
-
-def trainable_state(model: torch.nn.Module) -> dict:
-    """State dict without frozen parameters (the DINOv2 weights come from their own file)."""
-    frozen = {n for n, p in model.named_parameters() if not p.requires_grad}
-    return {k: v for k, v in model.state_dict().items() if k not in frozen}
-
-
-def load_trainable_state(model: torch.nn.Module, state: dict) -> None:
-    frozen = {n for n, p in model.named_parameters() if not p.requires_grad}
-    missing, unexpected = model.load_state_dict(state, strict=False)
-    bad = [k for k in missing if k not in frozen] + list(unexpected)
-    if bad:
-        raise ConfigError(f"checkpoint does not match the model (e.g. key '{bad[0]}').")
-
-
-def build_model(cfg: TrainConfig, device: torch.device) -> CrossModel:
-    torch.manual_seed(cfg.seed)
-    return CrossModel(cfg.model).to(device)
 
 
 def build_optimizer(cfg: TrainConfig, model: torch.nn.Module) -> torch.optim.Optimizer:
@@ -170,10 +146,11 @@ def _tensorboard(run_dir: Path, enabled: bool):
 def validate_model(model, cfg: TrainConfig, data_root: Path, run_dir: Path,
                    device: torch.device) -> dict:
     """Median localization error on the validation split (the best-checkpoint criterion)."""
-    from ..evaluation.predict import eval_dataset, predict
+    from cross.evaluation.predict import eval_dataset, predict
     setting = cfg.eval.validation_setting()
-    ds = eval_dataset(cfg, data_root, cfg.data.val_split, setting, run_dir)
-    recs = predict(model, ds, cfg, setting, cfg.data.val_split, device, cfg.eval.val_max_samples)
+    ds = eval_dataset(cfg.data, cfg.eval, data_root, cfg.data.val_split, setting, run_dir)
+    recs = predict(model, ds, cfg.eval, setting, cfg.data.val_split, device,
+                   cfg.eval.val_max_samples, num_workers=cfg.data.num_workers)
     return {"val_loc_median_m": float(np.median([r["loc_err_m"] for r in recs])),
             "val_ori_median_deg": float(np.median([r["ori_err_deg"] for r in recs])),
             "n": len(recs), "setting": setting.name}

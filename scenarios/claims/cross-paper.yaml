@@ -1,4 +1,4 @@
-# The CROSS paper's claims that the testbed can test (cross/claims.py): each compares two rows
+# The CROSS paper's claims that the testbed can test (cross/experiments/claims.py): each compares two rows
 # of one of the paper's tables, measured on the testbed with the same two configurations.
 # `cross summarize EXP_DIR ... --claims scenarios/claims/cross-paper.yaml --out docs/claims.md` fills in the
 # testbed's figures and verdicts from the finished experiment folders (issue 12).

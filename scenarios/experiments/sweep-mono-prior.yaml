@@ -1,6 +1,6 @@
 # sweep-mono-prior: structure and localization vs the quality of the monocular prior that the
 # monocular-guided loss distils (testbed knob; the paper uses Depth Anything 3). One knob,
-# `corruption` c, scales every corruption of the simulated prior (simworld/dataset/derive.py
+# `corruption` c, scales every corruption of the simulated prior (cross/data/derive.py
 # MonoPriorConfig) from its default (c = 1): gamma range 1 +- 0.1 c, boundary width 2c px and
 # blur 1.5c px, log-normal noise 0.03c; c = 0 is the true depth under an unknown scale. The
 # scale range (0.3 - 3) stays: the prior never has metric scale. kitti-like, CROSS full

@@ -14,6 +14,6 @@
 Every failure on user data is a `DatasetError` whose message names the file.
 """
 
-from .errors import DatasetError
+from simworld.dataset.errors import DatasetError
 
 __all__ = ["DatasetError"]

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ..geometry import OrthoCamera
+from simworld.geometry import OrthoCamera
 
 EARTH_RADIUS_M = 6378137.0
 TOWN_SPACING_M = 10000.0

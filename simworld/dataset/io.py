@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DatasetError
+from simworld.dataset.errors import DatasetError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # zlib level of every PNG (lossless at any level). 2, not 6: ~4x faster to encode for ~11 %

@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from ..geometry import EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam, wrap_deg
-from ..geometry.poses import yaw_to_R_world_cam
-from .errors import DatasetError
+from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam, wrap_deg
+from simworld.geometry.poses import yaw_to_R_world_cam
+from simworld.dataset.errors import DatasetError
 
 FORMAT_VERSION = 1
 DATASET_JSON = "dataset.json"
@@ -239,13 +239,8 @@ def validate_meta(meta: Any, source: str = "meta.json") -> dict:
 
 
 def ground_camera(meta: dict) -> PinholeCamera | EquirectCamera:
-    from ..geometry import ground_camera_from_meta
+    from simworld.geometry import ground_camera_from_meta
     return ground_camera_from_meta(meta["ground"])
-
-
-def satellite_camera(meta: dict) -> OrthoCamera:
-    from ..geometry import ortho_camera_from_meta
-    return ortho_camera_from_meta(meta["satellite"])
 
 
 def pose_of(meta: dict) -> tuple[float, float, float, float]:

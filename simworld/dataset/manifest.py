@@ -11,8 +11,8 @@ import hashlib
 import os
 from pathlib import Path
 
-from .io import is_temp_name, sha256_file
-from .layout import DATASET_JSON
+from simworld.dataset.io import is_temp_name, sha256_file
+from simworld.dataset.layout import DATASET_JSON
 
 WRITING_MARKER = ".simworld-writing.json"  # present while a dataset is being written
 

@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from ..classes import BUILDING, ROAD, TERRAIN, VOID
-from ..geometry import EquirectCamera, OrthoCamera, PinholeCamera, pinhole_intrinsics
-from .layout import SampleData, build_meta
+from simworld.classes import BUILDING, ROAD, TERRAIN, VOID
+from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, pinhole_intrinsics
+from simworld.dataset.layout import SampleData, build_meta
 
 
 def make_sample(sample_id: str, town_id: str = "town0", split: str = "train", *,

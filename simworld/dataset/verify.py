@@ -14,11 +14,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import DatasetError
-from .io import check_inside, read_json, sha256_file
-from .layout import DATASET_JSON, FORMAT_VERSION, META_JSON, SPLITS, sample_relpath
-from .reader import split_problems
-from .manifest import fingerprint, list_files
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.io import check_inside, read_json, sha256_file
+from simworld.dataset.layout import DATASET_JSON, FORMAT_VERSION, META_JSON, SPLITS, sample_relpath
+from simworld.dataset.reader import split_problems
+from simworld.dataset.manifest import fingerprint, list_files
 
 REQUIRED_KEYS = ("format_version", "generator", "scenario", "classes", "splits", "files",
                  "fingerprint")

@@ -28,14 +28,14 @@ import os
 import shutil
 from pathlib import Path
 
-from ..classes import CLASSES
-from ..stages import stage
-from .errors import DatasetError
-from .io import (ENCODING, atomic_write_bytes, atomic_write_json, encode_json, encode_npy,
+from simworld.classes import CLASSES
+from simworld.stages import stage
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.io import (ENCODING, atomic_write_bytes, atomic_write_json, encode_json, encode_npy,
                  encode_png, fsync_dir, is_temp_name, read_json, sha256_bytes, sha256_file)
-from .layout import (DATASET_JSON, FORMAT_VERSION, META_JSON, SAMPLES_DIR, SPLITS, TOWN_FILES,
+from simworld.dataset.layout import (DATASET_JSON, FORMAT_VERSION, META_JSON, SAMPLES_DIR, SPLITS, TOWN_FILES,
                      SampleData, check_id, sample_dir, town_dir, town_relpath, validate_meta)
-from .manifest import WRITING_MARKER, fingerprint, hash_files
+from simworld.dataset.manifest import WRITING_MARKER, fingerprint, hash_files
 
 GENERATOR_NAME = "simworld"
 

@@ -51,13 +51,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dataset.derive import sample_rng
-from ..dataset.errors import DatasetError
-from ..dataset.georef import TOWN_SPACING_M, enu_to_latlon, latlon_to_enu, resample_ortho, resize_to
-from ..dataset.io import atomic_write_bytes, atomic_write_json, encode_png, read_json
-from ..dataset.layout import pose_of
-from ..dataset.reader import read_array, read_dataset_json, read_meta
-from ..geometry import OrthoCamera, ortho_camera_from_meta, scale_intrinsics, wrap_rad
+from simworld.dataset.streams import sample_rng
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.georef import TOWN_SPACING_M, enu_to_latlon, latlon_to_enu, resample_ortho, resize_to
+from simworld.dataset.io import atomic_write_bytes, atomic_write_json, encode_png, read_json
+from simworld.dataset.layout import pose_of
+from simworld.dataset.reader import read_array, read_dataset_json, read_meta
+from simworld.geometry import OrthoCamera, ortho_camera_from_meta, scale_intrinsics, wrap_rad
 
 IMAGE_W, IMAGE_H = 1242, 375
 SATMAP_PX = 512          # satmap='tile': the stored tile resampled (black beyond it)
@@ -168,7 +168,7 @@ def export_kitti(dataset_root: str | Path, out_dir: str | Path, satmap: str = "r
 
     renderer = None
     if satmap == "render":
-        from .satmap import SatelliteRenderer
+        from simworld.export.satmap import SatelliteRenderer
         renderer = SatelliteRenderer(root, doc)
     from tqdm import tqdm
     written_calib = set()

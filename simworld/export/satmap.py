@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..classes import TERRAIN
-from ..dataset.errors import DatasetError
-from ..geometry import OrthoCamera
-from ..scene import SceneObject
+from simworld.classes import TERRAIN
+from simworld.dataset.errors import DatasetError
+from simworld.geometry import OrthoCamera
+from simworld.scene import SceneObject
 
 SKIRT_M = 400.0   # beyond the town edge: more than any satmap reaches from a camera inside
 
@@ -56,9 +56,9 @@ class SatelliteRenderer:
     """
 
     def __init__(self, dataset_root: str | Path, doc: dict, backend: str | None = None):
-        from ..generate import build_towns
-        from ..sampling import plan_scenario
-        from ..scenario import Scenario
+        from simworld.jobs import build_towns
+        from simworld.sampling import plan_scenario
+        from simworld.scenario import Scenario
         self.root = Path(dataset_root)
         try:
             self.scenario = Scenario.model_validate(doc.get("scenario"))
@@ -73,7 +73,7 @@ class SatelliteRenderer:
         self._renderers: dict[tuple[str, int], object] = {}
 
     def _renderer(self, town_id: str, size: int):
-        from ..generate import capture_renderer, render_scene
+        from simworld.jobs import capture_renderer, render_scene
         key = (town_id, size)
         if key not in self._renderers:
             if town_id not in self.towns:
@@ -89,7 +89,7 @@ class SatelliteRenderer:
         return self._renderers[key]
 
     def render(self, meta: dict, camera: OrthoCamera) -> np.ndarray:
-        from ..render import sample_appearance
+        from simworld.render import sample_appearance
         plan = self.plans.get(meta["sample_id"])
         if plan is None:
             raise DatasetError(f"{self.root}: sample {meta['sample_id']!r} is not in the plan of "

@@ -46,17 +46,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dataset.errors import DatasetError
-from ..dataset.georef import TOWN_SPACING_M, encode_jpeg, enu_to_latlon, latlon_to_enu, resample_ortho
-from ..dataset.io import atomic_write_bytes, atomic_write_json, encode_png, read_json
-from ..dataset.layout import pose_of
-from ..dataset.reader import read_array, read_dataset_json, read_meta
-from ..geometry import OrthoCamera, ortho_camera_from_meta
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.georef import TOWN_SPACING_M, encode_jpeg, enu_to_latlon, latlon_to_enu, resample_ortho
+from simworld.dataset.io import atomic_write_bytes, atomic_write_json, encode_png, read_json
+from simworld.dataset.layout import pose_of
+from simworld.dataset.reader import read_array, read_dataset_json, read_meta
+from simworld.geometry import OrthoCamera, ortho_camera_from_meta
+from simworld.scenario import CITIES, CITY_MPP, CROSS_AREA_CITIES, SAME_AREA_CITIES
 
-CITIES = ("NewYork", "Seattle", "SanFrancisco", "Chicago")
-SAME_AREA_CITIES = ("NewYork", "Seattle")
-CROSS_AREA_CITIES = ("SanFrancisco", "Chicago")
-CITY_MPP = {"NewYork": 0.113248, "Seattle": 0.100817, "SanFrancisco": 0.118141, "Chicago": 0.111262}
 CITY_ORIGIN = {"NewYork": (40.7128, -74.0060), "Seattle": (47.6062, -122.3321),
                "SanFrancisco": (37.7749, -122.4194), "Chicago": (41.8781, -87.6298)}
 TILE_PX = 640

@@ -1,6 +1,6 @@
 """The one home of the SPEC's camera models, poses and angles (numpy and torch)."""
 
-from .cameras import (
+from simworld.geometry.cameras import (
     EquirectCamera,
     OrthoCamera,
     PinholeCamera,
@@ -19,7 +19,7 @@ from .cameras import (
     pixel_to_grid,
     scale_intrinsics,
 )
-from .poses import (
+from simworld.geometry.poses import (
     angle_error_deg,
     ground_T_world_cam,
     ground_cam_to_world,

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._array import as_array, xp
+from simworld.geometry._array import as_array, xp
 
 # ---------------------------------------------------------------------------------------------
 # pinhole

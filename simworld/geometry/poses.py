@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._array import xp
+from simworld.geometry._array import xp
 
 
 def yaw_to_R_world_cam(yaw):

@@ -12,12 +12,12 @@ BEFORE mujoco/pyrender/OpenGL are imported, so import `simworld.render` before t
 
 from __future__ import annotations
 
-from .gl import GLPlatform, chosen_platform, select_platform
+from simworld.render.gl import GLPlatform, chosen_platform, select_platform
 
 PLATFORM: GLPlatform = select_platform()
 
-from .appearance import Appearance, AppearanceConfig, ViewAppearanceConfig, sample_appearance  # noqa: E402
-from .base import Renderer, RenderOptions, Views  # noqa: E402
+from simworld.render.appearance import Appearance, AppearanceConfig, ViewAppearanceConfig, sample_appearance  # noqa: E402
+from simworld.render.base import Renderer, RenderOptions, Views  # noqa: E402
 
 BACKENDS = ("mujoco", "pyrender")
 
@@ -25,10 +25,10 @@ BACKENDS = ("mujoco", "pyrender")
 def make_renderer(scene, backend: str = "mujoco", options: RenderOptions | None = None) -> Renderer:
     """A renderer for `scene`. backend: 'mujoco' (fast, default) or 'pyrender'."""
     if backend == "mujoco":
-        from .mujoco_backend import MujocoRenderer
+        from simworld.render.mujoco_backend import MujocoRenderer
         return MujocoRenderer(scene, options)
     if backend == "pyrender":
-        from .pyrender_backend import PyrenderRenderer
+        from simworld.render.pyrender_backend import PyrenderRenderer
         return PyrenderRenderer(scene, options)
     raise ValueError(f"unknown render backend {backend!r}; expected one of {BACKENDS}.")
 

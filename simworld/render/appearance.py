@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..config import StrictModel
+from simworld.config import StrictModel
 
 Range = tuple[float, float]
 Season = Literal["summer", "autumn", "winter", "spring"]

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import EquirectCamera, OrthoCamera, PinholeCamera
-from ..scene import Scene, SceneObject
-from .appearance import Appearance, apply_color_shift
+from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera
+from simworld.scene import Scene, SceneObject
+from simworld.render.appearance import Appearance, apply_color_shift
 
 
 @dataclass
@@ -138,7 +138,7 @@ class Renderer(ABC):
     def render_equirect(self, cam: EquirectCamera, T_world_cam: np.ndarray,
                         appearance: Appearance | None) -> Views:
         """Range, from six cube faces of W/4 pixels (+1-pixel guard band)."""
-        from .cubemap import CubeRemap, FACE_ROTATIONS
+        from simworld.render.cubemap import CubeRemap, FACE_ROTATIONS
         key = (cam.width, cam.height)
         if key not in self._cube:
             self._cube[key] = CubeRemap(cam.width, cam.height)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..geometry import EquirectCamera, PinholeCamera
+from simworld.geometry import EquirectCamera, PinholeCamera
 
 # R_cam_face: columns = the face camera's x, y, z axes in the panorama's (OpenCV) camera frame.
 FACE_ROTATIONS = [

@@ -15,16 +15,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import gl
+from simworld.render import gl
 
 gl.select_platform()
 import mujoco  # noqa: E402  (after the platform choice, on purpose)
 
-from ..classes import TREE  # noqa: E402
-from ..geometry import OrthoCamera  # noqa: E402
-from ..scene import Scene, SceneObject  # noqa: E402
-from .appearance import Appearance  # noqa: E402
-from .base import RawView, Renderer, RenderOptions  # noqa: E402
+from simworld.classes import TREE  # noqa: E402
+from simworld.geometry import OrthoCamera  # noqa: E402
+from simworld.scene import Scene, SceneObject  # noqa: E402
+from simworld.render.appearance import Appearance  # noqa: E402
+from simworld.render.base import RawView, Renderer, RenderOptions  # noqa: E402
 
 _HIDDEN_GROUP = 3
 _FLIP = np.diag([1.0, -1.0, -1.0])  # OpenCV camera axes -> MuJoCo/OpenGL camera axes

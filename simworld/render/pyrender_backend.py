@@ -18,7 +18,7 @@ import os
 
 import numpy as np
 
-from . import gl
+from simworld.render import gl
 
 _PLAT = gl.select_platform()
 import OpenGL.contextdata  # noqa: E402
@@ -55,11 +55,11 @@ if _PLAT.name == "egl":  # (importing pyrender's EGL module under OSMesa would s
 from pyrender.constants import BufFlags, RenderFlags  # noqa: E402
 from pyrender.shader_program import ShaderProgramCache  # noqa: E402
 
-from ..classes import TREE  # noqa: E402
-from ..geometry import OrthoCamera  # noqa: E402
-from ..scene import Scene, SceneObject  # noqa: E402
-from .appearance import Appearance  # noqa: E402
-from .base import RawView, Renderer, RenderOptions  # noqa: E402
+from simworld.classes import TREE  # noqa: E402
+from simworld.geometry import OrthoCamera  # noqa: E402
+from simworld.scene import Scene, SceneObject  # noqa: E402
+from simworld.render.appearance import Appearance  # noqa: E402
+from simworld.render.base import RawView, Renderer, RenderOptions  # noqa: E402
 
 _SHADERS = os.path.join(os.path.dirname(__file__), "shaders")
 _GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])  # OpenCV camera axes -> OpenGL camera axes

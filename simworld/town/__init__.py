@@ -1,7 +1,7 @@
 """Procedural towns: roads, parcels, buildings, trees, terrain and physics-settled vehicles."""
 
-from .build import Town, build_town, differing_transients, draw_transients
-from .config import TownConfig
-from .styles import STYLES, Style
+from simworld.town.build import Town, build_town, differing_transients, draw_transients
+from simworld.town.config import TownConfig
+from simworld.town.styles import STYLES, Style
 
 __all__ = ["Town", "TownConfig", "build_town", "draw_transients", "differing_transients", "STYLES", "Style"]

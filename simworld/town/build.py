@@ -21,20 +21,20 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, box as sbox
 
-from ..classes import BUILDING, DEVELOPED, ROAD, TERRAIN, TREE
-from ..scene import Scene, SceneObject
-from .buildings import Building, building_mesh, plan_buildings
-from .config import TownConfig
-from .markings import road_texcoords, road_texture
-from .meshutil import MeshBuilder, polygons_of
-from .parcels import Parcel, make_parcels
-from .physics import settle
-from .roads import GRID, Lane, RoadNetwork, build_network
-from .styles import STYLES, Style
-from .terrain import Terrain, make_terrain
-from .textures import facade_texture, noise_texture, paving_texture
-from .vegetation import Tree, plan_trees, tree_mesh
-from .vehicles import (CAR_COLOURS, CAR_MODELS, VehicleSlot, car_texture, lot_polygons, make_slots, plan_slots, redraw,
+from simworld.classes import BUILDING, DEVELOPED, ROAD, TERRAIN, TREE
+from simworld.scene import Scene, SceneObject
+from simworld.town.buildings import Building, building_mesh, plan_buildings
+from simworld.town.config import TownConfig
+from simworld.town.markings import road_texcoords, road_texture
+from simworld.town.meshutil import MeshBuilder, polygons_of
+from simworld.town.parcels import Parcel, make_parcels
+from simworld.town.physics import settle
+from simworld.town.roads import GRID, Lane, RoadNetwork, build_network
+from simworld.town.styles import STYLES, Style
+from simworld.town.terrain import Terrain, make_terrain
+from simworld.town.textures import facade_texture, noise_texture, paving_texture
+from simworld.town.vegetation import Tree, plan_trees, tree_mesh
+from simworld.town.vehicles import (CAR_COLOURS, CAR_MODELS, VehicleSlot, car_texture, lot_polygons, make_slots, plan_slots, redraw,
                        satellite_occupancy, vehicle_object)
 
 ROAD_DZ = 0.05
@@ -121,7 +121,7 @@ class Town:
 
     def vehicle_footprints(self, objects: list[SceneObject], margin: float = 0.0):
         """Union of the ground footprints of vehicle objects (e.g. a capture's transients)."""
-        from .vehicles import CAR_MODELS, footprint
+        from simworld.town.vehicles import CAR_MODELS, footprint
         by_name = {s.name: s for s in self.vehicle_pool}
         polys = []
         for o in objects:
@@ -295,7 +295,7 @@ def build_town(config: TownConfig, seed: int) -> Town:
     if config.physics:
         mjcf, stats = settle(slots, ground, buildings)
     else:
-        from .vehicles import initial_pose
+        from simworld.town.vehicles import initial_pose
         for s in slots:
             s.T_world_obj = initial_pose(s, float(ground(np.array([s.x]), np.array([s.y]))[0]))
             s.settled = True

@@ -10,11 +10,11 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
-from .meshutil import MeshBuilder, oriented_rect, polygon_triangles, polygons_of
-from .parcels import Parcel, _axis
-from .styles import Style
-from .terrain import Terrain
-from .textures import BAY_M, ROOF_UV
+from simworld.town.meshutil import MeshBuilder, oriented_rect, polygon_triangles, polygons_of
+from simworld.town.parcels import Parcel, _axis
+from simworld.town.styles import Style
+from simworld.town.terrain import Terrain
+from simworld.town.textures import BAY_M, ROOF_UV
 
 
 @dataclass

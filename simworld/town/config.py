@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from ..config import StrictModel
+from simworld.config import StrictModel
 
 
 class TownConfig(StrictModel):

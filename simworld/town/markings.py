@@ -14,8 +14,8 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString
 
-from .roads import RoadNetwork
-from .textures import _rgb8, noise_texture
+from simworld.town.roads import RoadNetwork
+from simworld.town.textures import _rgb8, noise_texture
 
 DASH_PERIOD_M = 6.0       # dash 3 m, gap 3 m
 PLAIN_UV = (0.5, 0.25)

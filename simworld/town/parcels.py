@@ -9,8 +9,8 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon, box as sbox
 
-from .meshutil import polygons_of
-from .styles import Style
+from simworld.town.meshutil import polygons_of
+from simworld.town.styles import Style
 
 
 @dataclass

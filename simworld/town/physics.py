@@ -11,9 +11,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ..geometry import yaw_to_R_world_obj
-from .meshutil import polygon_triangles
-from .vehicles import CAR_MODELS, VehicleSlot, initial_pose
+from simworld.geometry import yaw_to_R_world_obj
+from simworld.town.meshutil import polygon_triangles
+from simworld.town.vehicles import CAR_MODELS, VehicleSlot, initial_pose
 
 PATCH_RES_M = 0.25
 # Collision groups (contype, conaffinity): wheels touch ground and buildings, bodies touch

@@ -13,7 +13,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, box as sbox
 
-from .styles import Style
+from simworld.town.styles import Style
 
 GRID = 1e-4              # metres: precision grid of all area overlays
 PARKING_LANE_M = 2.4      # width of a parking lane on wide roads
@@ -173,7 +173,6 @@ def _bezier(a, b, bend, n=8):
 
 def radial_graph(S: float, style: Style, width_scale: float, rng: np.random.Generator):
     """Village: a green in the middle ringed by a road, curved spokes, an outer ring with gaps."""
-    h = S / 2
     k = int(rng.integers(5, 8))
     base = rng.uniform(0, 2 * np.pi)
     ang = base + 2 * np.pi * np.arange(k) / k + rng.uniform(-0.25, 0.25, k) * (2 * np.pi / k)

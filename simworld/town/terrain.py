@@ -14,7 +14,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon, box as sbox
 
-from .meshutil import MeshBuilder, ccw
+from simworld.town.meshutil import MeshBuilder, ccw
 
 
 @dataclass

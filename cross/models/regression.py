@@ -6,7 +6,7 @@
   centred at the NOISY initial pose give p = softmax_k(m_k / tau) and the soft-argmax pose
       x = sum_k p_k x_k,  y = sum_k p_k y_k,  yaw = atan2(sum_k p_k sin yaw_k, sum_k p_k cos yaw_k).
 - alignment '2d' (the baseline, no hypotheses): every node i is soft-matched on each scale l,
-      q_i^l = sum_u P_i^l(u) xy(u)     (P: the point-wise softmax of cross.matching, xy(u) the
+      q_i^l = sum_u P_i^l(u) xy(u)     (P: the point-wise softmax of cross.models.matching, xy(u) the
                                         world position of satellite pixel centre u),
   a_i = the node's camera point placed at pose (0, 0, 0) (world x, y), and the pose is the
   weighted 2D Procrustes fit of a to q (weights softmax over nodes x scales of r_i):
@@ -23,12 +23,12 @@ import torch
 
 from simworld.geometry import ortho_unproject, pixel_centers, wrap_rad
 
-from .alignment import SatelliteTarget, to_world
-from .config import LossConfig, SearchConfig
-from .hypotheses import grid_hypotheses
-from .inference import SearchResult, model_score_fn
-from .losses import combine_terms, hypotheses_around
-from .matching import pointwise_probs
+from cross.models.alignment import SatelliteTarget, to_world
+from cross.models.config import LossConfig, SearchConfig
+from cross.models.hypotheses import grid_hypotheses
+from cross.models.inference import SearchResult, model_score_fn
+from cross.models.losses import combine_terms, hypotheses_around
+from cross.models.matching import pointwise_probs
 
 
 def _angle(sin: torch.Tensor, cos: torch.Tensor) -> torch.Tensor:
@@ -120,7 +120,7 @@ def procrustes_pose(model, prep) -> tuple[torch.Tensor, torch.Tensor]:
 
 def regression_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
                     prep=None) -> dict[str, torch.Tensor]:
-    """L1 pose regression + lambda L_mono; keys as `training_loss` ('rank' holds the L1 term).
+    """L1 pose regression + lambda L_mono; keys as `losses.training_loss` ('rank' holds the L1 term).
 
     '3d': soft-argmax over `cfg.hypotheses` centred at batch['pose_init'] (grid, or the centre
     plus random perturbations in random mode); '2d': the Procrustes pose.
@@ -146,7 +146,7 @@ def regression_loss(model, batch: dict, cfg: LossConfig, generator: torch.Genera
 
 @torch.no_grad()
 def localize_regression(model, prep, centre: torch.Tensor, cfg: SearchConfig) -> SearchResult:
-    """Inference of the regression variants (called by `cross.inference.localize`).
+    """Inference of the regression variants (`objectives.Regression`).
 
     '3d': soft-argmax over the grid `cfg` names around `centre` - exhaustive: (n_xy, n_yaw);
     c2f: its coarse grid (c2f_coarse_xy, c2f_coarse_yaw) only, no refinement levels. The

@@ -1,6 +1,6 @@
 """Experiment summaries: results.md (mean ± std over seeds), error-CDF and knob plots (PNG, Agg).
 
-Input: the results.json document of cross/experiment.py; its rows are {name, dataset, settings
+Input: the results.json document of cross/experiments/experiment.py; its rows are {name, dataset, settings
 (the setting's overrides), label, group, x, seed, dataset_fingerprint, run_dir, run_rel, time
 {train_s, eval_s, analysis_s}, metrics: {split: metrics-SPLIT.json document}, analyses:
 {name: {split: {rows: {row: {metric: float | null}}, figures, notes, time_s}}}}.
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .evaluation.metrics import read_predictions
+from cross.evaluation.metrics import read_predictions
 
 COLUMNS = (("loc_mean_m", "loc mean m"), ("loc_median_m", "loc median m"),
            ("ori_mean_deg", "ori mean °"), ("ori_median_deg", "ori median °"),
@@ -238,7 +238,7 @@ def results_markdown(doc: dict, *, level: int = 1,
                     f"{_hours(tot['analysis_s'])})")
     donors = sorted({str(Path(r["reused_from"]).parent.parent.parent)
                      for r in rows if r.get("reused_from")})
-    if donors:   # adopted runs trained elsewhere (cross/reuse.py): no train time here
+    if donors:   # adopted runs trained elsewhere (cross/experiments/reuse.py): no train time here
         n = sum(bool(r.get("reused_from")) for r in rows)
         meta.append(f"{n} run{'s' if n != 1 else ''} adopted, not retrained, from identical "
                     f"runs of {', '.join(f'`{d}`' for d in donors)} (their train time is "

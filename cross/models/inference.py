@@ -4,7 +4,7 @@ Both searches take a `score_fn(poses (B, K, 3)) -> scores (B, K)` so they run on
 (`model_score_fn`) or on anything else (tests score synthetic graphs with it).
 
 - `search_exhaustive`: one (x, y, yaw) grid around the centre; returns the best pose and the
-  score map (B, n_xy, n_xy, n_yaw) (axes x, y, yaw; see `cross.hypotheses` for the order).
+  score map (B, n_xy, n_xy, n_yaw) (axes x, y, yaw; see `cross.models.hypotheses` for the order).
 - `search_c2f`: a coarse grid over the whole range, then `levels` finer grids spanning +-1
   step of the level before around each of its `topk` best hypotheses (optionally the first
   level around the `topk` best local maxima of the coarse map: `coarse_peaks`). Returns the best pose
@@ -19,8 +19,8 @@ from typing import Callable
 import torch
 import torch.nn.functional as F
 
-from .config import SearchConfig
-from .hypotheses import FULL_CIRCLE, apply_offsets, grid_offsets, grid_hypotheses, grid_step
+from cross.models.config import SearchConfig
+from cross.models.hypotheses import FULL_CIRCLE, apply_offsets, grid_offsets, grid_hypotheses, grid_step
 
 ScoreFn = Callable[[torch.Tensor], torch.Tensor]
 
@@ -130,11 +130,9 @@ def localize(model, batch: dict, cfg: SearchConfig = SearchConfig(),
     """Localize every sample of `batch` around `centre` (default: batch['pose_init']).
 
     `prep`: an already prepared (possibly modified, e.g. oracle-swapped) `model.prepare(batch)`.
-    A model with `cfg.regression` regresses the pose instead (`cross.regression`).
+    The search is the model's `model.objective` (cross/models/objectives.py): the hypothesis
+    search for CROSS, the regressed pose for the regression ablations.
     """
     prep = model.prepare(batch) if prep is None else prep
     centre = batch["pose_init"] if centre is None else centre
-    if getattr(getattr(model, "cfg", None), "regression", False):
-        from .regression import localize_regression   # it builds on this module
-        return localize_regression(model, prep, centre, cfg)
-    return search(model_score_fn(model, prep, cfg.chunk_size), centre, cfg)
+    return model.objective.localize(model, prep, centre, cfg)

@@ -1,7 +1,7 @@
 """`cross summarize EXP_DIR [EXP_DIR ...] --out docs/results.md`: one document from experiments.
 
 For every finished experiment folder (cross experiment's DIR: results.json with every planned
-run) the document holds its results.md content (cross/results.py: settings, seeds, dataset
+run) the document holds its results.md content (cross/experiments/results.py: settings, seeds, dataset
 fingerprints, run times, metric and analysis tables, the reproducing command) with headings one
 level down, and its figures: DIR/plots/*.png and the analysis figures of each setting's first
 seed, copied to <out folder>/<out stem>/<experiment>/ and linked relatively. A header says how
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from simworld.config import ConfigError
 
-from .results import results_markdown
+from cross.experiments.results import results_markdown
 
 
 def load_experiment(exp_dir: Path) -> dict:
@@ -77,8 +77,8 @@ def experiment_figures(exp_dir: Path, doc: dict) -> list[tuple[str, Path, str]]:
 
 def summarize_claims(exp_dirs: list[str | Path], claims_path: str | Path,
                      out: str | Path) -> Path:
-    """Write the claims document `out` (cross/claims.py) from the finished experiments."""
-    from .claims import claims_markdown, load_claims
+    """Write the claims document `out` (cross/experiments/claims.py) from the finished experiments."""
+    from cross.experiments.claims import claims_markdown, load_claims
     claims = load_claims(claims_path)
     docs = {d["experiment"]: d for d in (load_experiment(Path(p)) for p in exp_dirs)}
     out = Path(out)

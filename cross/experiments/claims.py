@@ -30,7 +30,7 @@ from pydantic import Field, model_validator
 
 from simworld.config import StrictModel, load_config
 
-from .results import _cell, grouped, grouped_analyses, mean_std
+from cross.experiments.results import _cell, grouped, grouped_analyses, mean_std
 
 
 class Measure(StrictModel):
@@ -151,6 +151,6 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str) -> s
             "the same two configurations on the testbed (test splits, mean ± std over seeds). "
             "Verdicts: holds (same direction, beyond the spread, within 2x of the paper's "
             "change), holds in order, not in size, does not hold (opposite direction beyond the "
-            "spread), inconclusive (within the spread, or one seed), not run (cross/claims.py).",
+            "spread), inconclusive (within the spread, or one seed), not run (cross/experiments/claims.py).",
             "", "Tally: " + ", ".join(f"{k}: {n}" for k, n in sorted(counts.items())), ""]
     return "\n".join(head + lines) + "\n"

@@ -31,13 +31,13 @@ import math
 import torch
 import torch.nn.functional as F
 
-from .batch import hide_unsupervised
-from .config import HypothesisConfig, LossConfig
-from .hypotheses import (
+from cross.data.batch import hide_unsupervised
+from cross.models.config import HypothesisConfig, LossConfig
+from cross.models.hypotheses import (
     FULL_CIRCLE, apply_offsets, axis_offsets, centre_index, grid_hypotheses, random_hypotheses,
     uniform_rows, yaw_offsets,
 )
-from .models.dpt import OUT_STRIDES as SCALE_STRIDES
+from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 
 
 def nll_rank(logits: torch.Tensor, target: torch.Tensor, reduction: str = "mean") -> torch.Tensor:
@@ -182,16 +182,19 @@ def local_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
 
 def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
                   prep=None) -> dict[str, torch.Tensor]:
-    """The training objective L = L_rank + lambda L_mono for one batch.
+    """The training objective of `model` for one batch: its `model.objective`
+    (cross/models/objectives.py), `ranking_loss` for CROSS itself.
 
     Returns {'loss', 'rank', 'mono', 'logit_scale'} (scalars; 'loss' carries the gradient) and
     'nodes' (the batch's `Nodes`, for the trainer's health figures).
-    `generator` is required for `hypotheses.mode == 'random'`. A model with
-    `cfg.regression` is trained by pose regression instead (`cross.regression`, same keys).
+    `generator` is required for `hypotheses.mode == 'random'`.
     """
-    if getattr(getattr(model, "cfg", None), "regression", False):
-        from .regression import regression_loss   # it builds on this module
-        return regression_loss(model, batch, cfg, generator, prep)
+    return model.objective.loss(model, batch, cfg, generator, prep)
+
+
+def ranking_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
+                 prep=None) -> dict[str, torch.Tensor]:
+    """L = L_rank + lambda L_mono (paper Sec. 3.4) for one batch; keys as `training_loss`."""
     batch = hide_unsupervised(batch, cfg.supervision)   # weak runs never see true x, y (yaw)
     prep = model.prepare(batch) if prep is None else prep
     scale = model.logit_scale()

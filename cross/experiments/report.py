@@ -22,7 +22,7 @@ import torch
 
 from simworld.config import ConfigError
 
-from .evaluation.metrics import read_predictions
+from cross.evaluation.metrics import read_predictions
 
 SCALE_COLOURS = ("#e41a1c", "#ff7f00", "#4daf4a", "#377eb8")
 
@@ -113,22 +113,22 @@ def _arrow(ax, uv, yaw, colour, label, length=10.0):
 
 @torch.no_grad()
 def sample_panels(run_dir: Path, split: str, n: int, match_m: float = 2.0) -> str:
-    from simworld.dataset.loader import collate
+    from cross.data.loader import collate
     from simworld.geometry import ortho_project
-    from .alignment import to_world
-    from .evaluation.predict import EVAL_KEYS, eval_dataset
-    from .evaluation.runner import load_run, run_data
-    from .inference import localize
-    from .train.config import search_config
-    from .train.data import make_dataset
+    from cross.models.alignment import to_world
+    from cross.evaluation.predict import EVAL_KEYS
+    from cross.train.run_folder import load_run, run_data
+    from cross.models.inference import localize
+    from cross.evaluation.config import search_config
+    from cross.data.datasets import make_dataset
 
     data = run_data(run_dir)
     if data is None:
         return "<p>No run.json: no sample panels.</p>"
     cfg, model, _, dev = load_run(run_dir)
     setting = cfg.eval.settings[0]
-    from simworld.dataset.derive import NoiseSetting
-    ds = make_dataset(cfg, Path(data), split, noise=NoiseSetting(
+    from cross.data.derive import NoiseSetting
+    ds = make_dataset(cfg.data, Path(data), split, noise=NoiseSetting(
         translation_m=setting.translation_noise_m, orientation_deg=setting.orientation_noise_deg),
         experiment_seed=cfg.eval.noise_seed, cache=None, mono=False,
         keys=EVAL_KEYS + ("ground_depth",))

@@ -17,31 +17,17 @@ Streams keep the pose noise and the depth prior independent of each other.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from typing import Optional
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..config import StrictModel
-from ..geometry import wrap_rad
+from simworld.config import StrictModel
+from simworld.dataset.streams import sample_rng
+from simworld.geometry import wrap_rad
 
 ORIENTATION_NOISE_DEG = (0.0, 10.0, 45.0, 180.0)  # the settings the experiments use
-_STREAMS = {"pose": 0, "mono": 1, "export": 2}
-
-
-def sample_key(sample_id: str) -> int:
-    """Stable 63-bit integer of a sample id (first 8 bytes of its sha256)."""
-    return int.from_bytes(hashlib.sha256(sample_id.encode("utf-8")).digest()[:8], "big") >> 1
-
-
-def sample_rng(seed: int, sample_id: str, stream: str) -> np.random.Generator:
-    """The generator of one (experiment seed, sample id, stream)."""
-    if not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"experiment seed must be an integer >= 0, got {seed!r}")
-    return np.random.default_rng(np.random.SeedSequence([int(seed), sample_key(sample_id),
-                                                         _STREAMS[stream]]))
 
 
 class NoiseSetting(StrictModel):

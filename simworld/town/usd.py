@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..classes import CLASSES
-from ..scene import Scene
+from simworld.classes import CLASSES
+from simworld.scene import Scene
 
 SEM_CLASS = "semantic:class"
 SEM_INSTANCE = "semantic:instance"

@@ -39,10 +39,10 @@ key ends in `leaf`. Every run is DIR/runs/<dataset>/<setting>-seed<k>; it is don
 its latest.pt) and evaluated on every split; then each analysis runs on each analysis split
 unless RUN/analysis/<name>-<split>.json is there (same max_samples and checkpoint). With
 `--reuse-runs OTHER_DIR...`, a run that would train exactly as a finished run there (same
-training config and dataset, cross/reuse.py) adopts that run's checkpoints instead of
+training config and dataset, cross/experiments/reuse.py) adopts that run's checkpoints instead of
 training; it is then evaluated and analysed here. Wall times (train_s summed over resumed
 sessions, eval_s, analysis_s) go to RUN/timing.json and done.json. Outputs: DIR/results.json
-(one row per run + the plan), DIR/results.md (cross/results.py) and DIR/plots/*.png.
+(one row per run + the plan), DIR/results.md (cross/experiments/results.py) and DIR/plots/*.png.
 """
 
 from __future__ import annotations
@@ -123,7 +123,7 @@ class ExperimentConfig(StrictModel):
 
     @model_validator(mode="after")
     def _configs(self) -> "ExperimentConfig":
-        from .analysis.registry import ANALYSES
+        from cross.analysis.registry import ANALYSES
         for d in self.datasets:
             if d.train_config is None and self.train_config is None:
                 raise ValueError(f"dataset '{d.name}' has no train_config and the experiment "
@@ -328,7 +328,7 @@ def _template_fields(template: str) -> list[str]:
 def run_config(exp: ExperimentConfig, entry: DatasetEntry, setting, seed: int,
                cache_dir: Path, source: str = "experiment"):
     """(TrainConfig, train config path) of one run; `setting` is a Setting or a grid dict."""
-    from .train.config import TrainConfig
+    from cross.train.config import TrainConfig
     overrides = setting.train_overrides if isinstance(setting, Setting) else dict(setting)
     name = setting.name if isinstance(setting, Setting) else setting_name(setting)
     template = entry.train_config or exp.train_config
@@ -445,7 +445,7 @@ def _schedule(cfg) -> str:
 
 def describe_plan(plan: ExperimentPlan, finished: list = ()) -> str:
     """The run list of `cross experiment --dry-run` (which runs exist, which are done, which
-    would be adopted from `finished`, see cross/reuse.py)."""
+    would be adopted from `finished`, see cross/experiments/reuse.py)."""
     exp = plan.exp
     fps = {id(d): json.loads((d.root / "dataset.json").read_text()).get("fingerprint")
            for d in plan.datasets if (d.root / "dataset.json").is_file()}
@@ -514,15 +514,15 @@ def _recorded_eval(state: dict, run_dir: Path) -> dict | None:
     ones of the config the run was evaluated with."""
     rec = state.get("eval")
     if rec is not None and "settings" not in rec and (run_dir / "config.json").is_file():
-        from .train.config import config_from_json
+        from cross.train.config import config_from_json
         cfg = config_from_json((run_dir / "config.json").read_text(), str(run_dir))
         rec = dict(rec, settings=_settings_record(cfg))
     return rec
 
 
 def _donor(r: RunPlan, fp: str | None, finished: list):
-    """The finished run `r` would adopt (cross/reuse.py); none once `r` has trained itself."""
-    from .reuse import find_same_training
+    """The finished run `r` would adopt (cross/experiments/reuse.py); none once `r` has trained itself."""
+    from cross.experiments.reuse import find_same_training
     if (r.run_dir / "latest.pt").is_file():
         return None
     return find_same_training(r.config, fp, list(finished))
@@ -530,7 +530,7 @@ def _donor(r: RunPlan, fp: str | None, finished: list):
 
 def _check_finished(r: RunPlan, root: Path, fp: str | None, state: dict) -> None:
     """A finished run is reused only if it was trained with this config on this dataset."""
-    from .train.config import config_from_json, same_training
+    from cross.train.config import config_from_json, same_training
     cfg_path = r.run_dir / "config.json"
     if cfg_path.is_file():
         if not same_training(config_from_json(cfg_path.read_text(), str(cfg_path)), r.config):
@@ -546,10 +546,10 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
              progress: bool, finished: list) -> dict:
     """Train (or adopt an equal finished run from `finished`) + evaluate (unless done) +
     analyses (unless saved) of one run; its results row."""
-    from .analysis.registry import analyze
-    from .evaluation.runner import evaluate_run
-    from .reuse import adopt_run
-    from .train.trainer import train
+    from cross.analysis.registry import analyze
+    from cross.train.run_folder import evaluate_run
+    from cross.experiments.reuse import adopt_run
+    from cross.train.trainer import train
     exp = plan.exp
     done, timing_path = r.run_dir / "done.json", r.run_dir / "timing.json"
     r.run_dir.mkdir(parents=True, exist_ok=True)
@@ -665,12 +665,12 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                    reuse_runs: list[str | Path] = (), executor: str = "local",
                    ray_address: str | None = None) -> Path:
     """Run (or resume) experiment `path` into `out`; `reuse_runs`: experiment folders whose
-    finished runs are adopted where a run here would train identically (cross/reuse.py);
+    finished runs are adopted where a run here would train identically (cross/experiments/reuse.py);
     `executor`: 'local' (one run after another here) or 'ray' (every run a Ray task on the
     cluster `ray_address` / RAY_ADDRESS, or a local Ray instance; `out` must then be a path
     every node sees). Datasets are prepared here first either way."""
-    from .analysis.registry import available
-    from .reuse import index_finished_runs
+    from cross.analysis.registry import available
+    from cross.experiments.reuse import index_finished_runs
     if executor not in RUN_EXECUTORS:
         raise ConfigError(f"--executor must be one of {', '.join(RUN_EXECUTORS)}, got "
                           f"{executor!r}.")
@@ -719,7 +719,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
            "time": {"runs_s": runs_s, "invocation_s": time.perf_counter() - t_start},
            "rows": rows}
     _atomic_json(out / "results.json", doc)
-    from .results import write_knob_plots, write_plots, write_results_md
+    from cross.experiments.results import write_knob_plots, write_plots, write_results_md
     write_plots(rows, out / "plots")
     if exp.x_key is not None:
         write_knob_plots(rows, out / "plots", exp.x_key)

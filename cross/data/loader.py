@@ -1,7 +1,7 @@
 """A torch `Dataset` over a SPEC dataset split, at a training resolution, with an HDF5 cache.
 
 `CrossViewDataset(root, split, ground_size=(Wg, Hg), sat_size=S, ...)[i]` is a dict (the
-`cross/batch.py` format plus extras; `collate` batches it):
+`cross/data/batch.py` format plus extras; `collate` batches it):
 
 ==================  =====================  ================================================
 key                 shape / dtype          meaning
@@ -40,7 +40,7 @@ workers included) and never shared across a fork. Noisy poses and the mono prior
 per item from the cached ground truth, so one cache serves every experiment seed and noise.
 
 `keys=(...)` returns only those keys (plus sample_id and ground_model), e.g. `BATCH_KEYS`, the
-ones `cross/batch.py` reads; `cache_workers=N` builds the cache with N processes.
+ones `cross/data/batch.py` reads; `cache_workers=N` builds the cache with N processes.
 
 Errors: a missing or damaged file raises `DatasetError` naming the file; meta.json files
 (or the cache) are read when the Dataset is built, so most problems surface before training.
@@ -56,13 +56,13 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from ..geometry import OrthoCamera, ground_camera_from_meta, ortho_camera_from_meta
-from .derive import MonoPriorConfig, NoiseSetting, initial_pose
-from .derive import mono_prior as derive_mono_prior
-from .errors import DatasetError
-from .georef import resize_to
-from .layout import pose_of
-from .reader import read_array, read_dataset_json, read_meta, split_ids
+from simworld.geometry import ground_camera_from_meta, ortho_camera_from_meta
+from cross.data.derive import MonoPriorConfig, NoiseSetting, initial_pose
+from cross.data.derive import mono_prior as derive_mono_prior
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.georef import resize_to
+from simworld.dataset.layout import pose_of
+from simworld.dataset.reader import read_array, read_dataset_json, read_meta, split_ids
 
 CACHE_VERSION = 1
 BATCH_KEYS = ("ground", "K", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
@@ -309,7 +309,7 @@ class CrossViewDataset(Dataset):
 
 def make_item(meta: dict, a: dict[str, np.ndarray], ground_size, sat_size,
               pose_init: np.ndarray | None = None, mono_prior: np.ndarray | None = None) -> dict:
-    """One batch item (the schema of cross/batch.py) from a sample's meta.json and its
+    """One batch item (the schema of cross/data/batch.py) from a sample's meta.json and its
     `resize_sample` arrays; pose_init (x, y, yaw rad) defaults to the true pose."""
     cam, sat = cameras_at(meta, ground_size, sat_size)
     x, y, yaw, z = pose_of(meta)
@@ -354,9 +354,3 @@ def collate(items: list[dict]) -> dict:
         if torch.is_tensor(v):
             out[k] = torch.stack([it[k] for it in items])
     return out
-
-
-def sat_camera(item: dict) -> OrthoCamera:
-    """OrthoCamera of an item's (unbatched) satellite tensor."""
-    return OrthoCamera(int(item["sat"].shape[-1]), float(item["sat_mpp"]),
-                       (float(item["sat_center"][0]), float(item["sat_center"][1])))

@@ -20,8 +20,8 @@ from __future__ import annotations
 import torch
 from torch.utils.checkpoint import checkpoint
 
-from .alignment import SatelliteTarget, align, sample_maps, to_world
-from .nodes import Nodes
+from cross.models.alignment import SatelliteTarget, align, sample_maps, to_world
+from cross.models.nodes import Nodes
 
 POINTWISE_EPS = 1e-8   # floor of a sampled probability before the log (outside the tile too)
 

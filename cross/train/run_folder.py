@@ -17,12 +17,44 @@ from simworld.config import ConfigError
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.reader import read_dataset_json, split_ids
 
-from ..train import checkpoint as ckpt
-from ..train.config import EvalSetting, config_from_json
-from ..train.trainer import RUN_JSON, build_model, load_trainable_state, select_device
-from ..train.distributed import DistInfo
-from .metrics import metrics_file
-from .predict import eval_dataset, predict
+from cross.train import checkpoint as ckpt
+from cross.evaluation.config import EvalSetting
+from cross.train.config import TrainConfig, config_from_json
+from cross.models.cross_model import CrossModel
+from cross.train.distributed import DistInfo
+from cross.evaluation.metrics import metrics_file
+from cross.evaluation.predict import eval_dataset, predict
+
+
+# The files of a run folder besides the checkpoints (cross/train/checkpoint.py).
+LOG, VAL_LOG, RUN_JSON, CONFIG_JSON = "train_log.jsonl", "val_log.jsonl", "run.json", "config.json"
+
+
+def select_device(pref: str, info: DistInfo) -> torch.device:
+    if pref == "cpu" or (pref == "auto" and not torch.cuda.is_available()):
+        return torch.device("cpu")
+    if not torch.cuda.is_available():
+        raise ConfigError("device is 'cuda' but no CUDA device is available.")
+    return torch.device("cuda", info.local_rank % torch.cuda.device_count())
+
+
+def trainable_state(model: torch.nn.Module) -> dict:
+    """State dict without frozen parameters (the DINOv2 weights come from their own file)."""
+    frozen = {n for n, p in model.named_parameters() if not p.requires_grad}
+    return {k: v for k, v in model.state_dict().items() if k not in frozen}
+
+
+def load_trainable_state(model: torch.nn.Module, state: dict) -> None:
+    frozen = {n for n, p in model.named_parameters() if not p.requires_grad}
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    bad = [k for k in missing if k not in frozen] + list(unexpected)
+    if bad:
+        raise ConfigError(f"checkpoint does not match the model (e.g. key '{bad[0]}').")
+
+
+def build_model(cfg: TrainConfig, device: torch.device) -> CrossModel:
+    torch.manual_seed(cfg.seed)
+    return CrossModel(cfg.model).to(device)
 
 
 def load_run(run_dir: Path, which: str = "best", device: str | None = None):
@@ -82,10 +114,12 @@ def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
     records = []
     for s in settings:
         try:
-            ds = eval_dataset(cfg, data_root, split, s, run_dir if cfg.data.cache else None)
+            ds = eval_dataset(cfg.data, cfg.eval, data_root, split, s,
+                              run_dir if cfg.data.cache else None)
         except DatasetError as e:
             raise ConfigError(str(e)) from None
-        records += predict(model, ds, cfg, s, split, device, max_samples, progress)
+        records += predict(model, ds, cfg.eval, s, split, device, max_samples, progress,
+                           cfg.data.num_workers)
     _atomic_text(run_dir / f"predictions-{split}.jsonl",
                  "".join(json.dumps(r) + "\n" for r in records))
     out = metrics_file(records, split, extra={

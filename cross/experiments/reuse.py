@@ -21,8 +21,8 @@ from pathlib import Path
 
 from simworld.config import ConfigError
 
-from .train import checkpoint as ckpt
-from .train.config import TrainConfig, config_from_json, same_training
+from cross.train import checkpoint as ckpt
+from cross.train.config import TrainConfig, config_from_json, same_training
 
 LOGS = ("train_log.jsonl", "val_log.jsonl")
 

@@ -1,6 +1,6 @@
 """Open a `cross report` page in headless Chromium as a person would, and say what is wrong.
 
-    from cross.report_browser import check_report
+    from cross.experiments.report_browser import check_report
     result = check_report("report.html", screenshot="report.png")
     result.problems            # [] when every image loaded, the metrics table is there and
                                # the page logged no error

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..classes import BUILDING, DEVELOPED, ROAD, TERRAIN, TREE, VEHICLE
-from ..scene import Scene, SceneObject
+from simworld.classes import BUILDING, DEVELOPED, ROAD, TERRAIN, TREE, VEHICLE
+from simworld.scene import Scene, SceneObject
 
 _BOX_FACES = [  # (normal axis, sign) -> 4 corners of the unit cube face, CCW from outside
     [(0, 0, 0), (0, 1, 0), (1, 1, 0), (1, 0, 0)],  # bottom (-z)

@@ -1,0 +1,164 @@
+"""The unit of generation work: a sample job, and the renderer that turns jobs into samples.
+
+`make_jobs` fixes everything a sample depends on besides the town's scene (its plan and the
+ground capture's vehicles), so a job renders to the same bytes in any process; `SampleRenderer`
+keeps one renderer per town and renders jobs into `SampleData`. The executors
+(simworld/executors.py: serial, a process pool, Ray actors) all run these; `simworld.generate`
+only plans and writes, and `simworld.api` / `simworld.export.satmap` render with
+`capture_renderer`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from shapely import contains_xy
+from tqdm import tqdm
+
+from simworld import stages
+from simworld.classes import VEHICLE
+from simworld.dataset.layout import SampleData, build_meta
+from simworld.geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
+from simworld.render import RenderOptions, make_renderer, sample_appearance
+from simworld.sampling import SamplePlan, ortho_for, town_config, town_slots
+from simworld.scenario import SPLITS, Scenario
+from simworld.scene import Scene, SceneObject
+from simworld.town.build import build_town, differing_transients, draw_transients
+
+# The camera itself must not stand inside a vehicle of its own capture.
+_CAMERA_VEHICLE_MARGIN_M = 0.5
+
+
+@dataclass
+class SampleJob:
+    """Everything a worker needs for one sample besides the town's scene."""
+    plan: SamplePlan
+    town_id: str
+    vigor_city: str
+    ground_vehicles: list[SceneObject]     # the ground capture's vehicles
+    transients: list[dict]                 # meta.json 'transients' (differ from satellite)
+    removed: list[int]                     # satellite vehicles absent from the ground capture
+
+
+def ground_camera(scenario: Scenario):
+    g = scenario.ground
+    if g.model == "pinhole":
+        return PinholeCamera(g.width, g.height, pinhole_intrinsics(g.width, g.height, g.hfov_deg))
+    return EquirectCamera(g.width, g.height)
+
+
+def build_towns(scenario: Scenario, progress: bool = True) -> list:
+    slots = town_slots(scenario)
+    towns = []
+    for slot in tqdm(slots, desc="towns", unit="town", disable=not progress, leave=False):
+        towns.append(build_town(town_config(scenario, slot.index), slot.seed))
+    return towns
+
+
+def _ground_vehicles(town, plan: SamplePlan, probability: float):
+    """The ground capture's vehicles and how they differ from the satellite capture's."""
+    drawn = draw_transients(town, plan.rng("transients"), probability)
+    x, y = plan.pose[0], plan.pose[1]
+    kept = []
+    for o in drawn:
+        fp = town.vehicle_footprints([o], margin=_CAMERA_VEHICLE_MARGIN_M)
+        if not contains_xy(fp, x, y):
+            kept.append(o)
+    transients = [{"instance": o.instance_id, "class": VEHICLE, "T_world_obj": o.T_world_obj}
+                  for o in differing_transients(town, kept)]
+    present = {o.instance_id for o in kept}
+    removed = sorted(o.instance_id for o in town.scene.transient_objects
+                     if o.instance_id not in present)
+    return kept, transients, removed
+
+
+def make_jobs(scenario: Scenario, towns: list, plans: dict[str, list[SamplePlan]]) -> list[SampleJob]:
+    slots = town_slots(scenario)
+    jobs = []
+    for split in SPLITS:
+        for p in plans.get(split, []):
+            town = towns[p.town]
+            kept, transients, removed = _ground_vehicles(town, p, scenario.transients.probability)
+            jobs.append(SampleJob(p, town.town_id, slots[p.town].vigor_city, kept, transients,
+                                  removed))
+    return jobs
+
+
+@dataclass
+class RenderScene:
+    """What a worker renders for one town: the static scene with every vehicle of the settled
+    pool (so re-drawn captures never rebuild the renderer) and the satellite capture's set."""
+    scene: object
+    satellite_vehicles: list[SceneObject]
+
+
+def render_scene(town) -> RenderScene:
+    pool = [s.scene_object(town.config.textures) for s in town.vehicle_pool if s.settled]
+    sat = town.scene.transient_objects
+    sat_ids = {o.instance_id for o in sat}
+    every = sat + [o for o in pool if o.instance_id not in sat_ids]
+    return RenderScene(town.scene.with_transients(every), sat)
+
+
+def capture_renderer(rs: RenderScene, backend: str, size: int, extra: list[SceneObject] = ()):
+    """A renderer of `rs` (`render_scene(town)`) with framebuffers of `size` px and the
+    satellite capture's vehicles shown (one capture for ground and satellite views alike),
+    `extra` objects added: what in-memory pairs (simworld.api) and re-rendered export views
+    (simworld.export.satmap) render with."""
+    scene = Scene(rs.scene.objects + list(extra), rs.scene.textures, rs.scene.bounds) \
+        if extra else rs.scene
+    size = max(size, 64)
+    r = make_renderer(scene, backend, RenderOptions(max_width=size, max_height=size))
+    r.set_transients(rs.satellite_vehicles)
+    return r
+
+
+class SampleRenderer:
+    """Renders jobs into SampleData; keeps one renderer per town (built on first use)."""
+
+    def __init__(self, scenario: Scenario, scenes: dict[str, RenderScene]):
+        self.scenario = scenario
+        self.scenes = scenes
+        self._renderers: dict[str, object] = {}
+        self.camera = ground_camera(scenario)
+
+    def _renderer(self, town_id: str):
+        if town_id not in self._renderers:
+            s = self.scenario
+            size = max(s.ground.width, s.ground.height, s.satellite.size, s.ground.width // 4 + 2)
+            opts = RenderOptions(max_width=max(size, 64), max_height=max(size, 64))
+            self._renderers[town_id] = make_renderer(self.scenes[town_id].scene, s.render.backend,
+                                                     opts)
+        return self._renderers[town_id]
+
+    def close(self):
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+
+    def render(self, job: SampleJob):
+        s, p = self.scenario, job.plan
+        app_g = sample_appearance(s.appearance, "ground", p.rng("appearance_ground"))
+        app_s = sample_appearance(s.appearance, "satellite", p.rng("appearance_satellite"))
+        with stages.stage("render"):
+            r = self._renderer(job.town_id)
+            r.set_transients(job.ground_vehicles)
+            if isinstance(self.camera, PinholeCamera):
+                g = r.render_pinhole(self.camera, p.T_world_cam, app_g)
+            else:
+                g = r.render_equirect(self.camera, p.T_world_cam, app_g)
+            r.set_transients(self.scenes[job.town_id].satellite_vehicles)
+            sat_cam = ortho_for(p, s.satellite.size)
+            sv = r.render_ortho(sat_cam, app_s)
+            semis = [r.render_ortho(ortho_for(p, s.satellite.size, c), app_s).rgb
+                     for c in p.semi_centers]
+        x, y, z, yaw = p.pose
+        meta = build_meta(
+            p.sample_id, job.town_id, p.split, self.camera, x, y, z, float(np.degrees(yaw)),
+            sat_cam, sequence=(p.sequence["id"], p.sequence["index"]) if p.sequence else None,
+            transients=job.transients, semi_centers=p.semi_centers or None,
+            extra={"transients_removed": job.removed, "export": {"vigor_city": job.vigor_city}})
+        extra = {f"satellite_semi{i + 1}": im for i, im in enumerate(semis)}
+        return SampleData(meta, g.rgb, g.depth, g.semantic, g.instance, sv.rgb, sv.depth,
+                          sv.semantic, sv.instance, **extra)
