@@ -61,6 +61,7 @@ def _job_speed(args) -> dict:
     torch.set_num_threads(threads)
     from cross.models.inference import model_score_fn, search
     from cross.models.cross_model import CrossModel
+    from simworld.geometry import EquirectCamera
     cfg, scfg = _search_cfg(config, name, ori)
     torch.manual_seed(0)
     model = CrossModel(cfg.model).eval()
@@ -70,7 +71,7 @@ def _job_speed(args) -> dict:
     def batch(seed):
         g = torch.Generator().manual_seed(seed)
         centre = torch.randn(1, 2, generator=g) * 50
-        return dict(ground=torch.rand(1, 3, H, W, generator=g), ground_model="equirect",
+        return dict(ground=torch.rand(1, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
                     cam_height=torch.tensor([2.5]), sat=torch.rand(1, 3, S, S, generator=g),
                     sat_center=centre, sat_mpp=torch.tensor([72.0 / S]),
                     pose_init=torch.cat([centre, torch.zeros(1, 1)], 1))

@@ -51,7 +51,8 @@ def one(config: str, steps: int, data: str | None) -> dict:
     from cross.data.datasets import to_device
     from cross.train.data import train_dataset, train_loader
     from cross.train.distributed import DistInfo, step_loss
-    from cross.train.trainer import build_model, build_optimizer, select_device
+    from cross.train.run_folder import build_model, select_device
+    from cross.train.trainer import build_optimizer
     cfg = load_train_config(config)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)

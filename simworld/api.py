@@ -24,8 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from simworld.config import ConfigError
-from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam
+from simworld.dataset.layout import build_meta
+from simworld.geometry import GROUND_CAMERAS, GroundCamera, OrthoCamera, ground_T_world_cam
+from simworld.jobs import capture_renderer, ground_camera, render_scene
+from simworld.render import framebuffer_px, sample_appearance
+from simworld.sampling import _camera_z, _tile_mpp, _uniform_in, camera_free_space, town_config, town_slots
 from simworld.scenario import Scenario, load_scenario
+from simworld.town.build import build_town
 
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 _APPEARANCE_STREAM = 0xA99
@@ -55,7 +60,7 @@ class View:
     depth: np.ndarray
     semantic: np.ndarray
     instance: np.ndarray
-    camera: PinholeCamera | EquirectCamera | OrthoCamera
+    camera: GroundCamera | OrthoCamera
 
 
 @dataclass(frozen=True)
@@ -80,7 +85,6 @@ class Pair:
 
     def meta(self) -> dict:
         """The pair's meta.json content (SPEC section 3), as a dataset would store it."""
-        from simworld.dataset.layout import build_meta
         p = self.pose
         return build_meta(self.sample_id, self.town_id, "test_same", self.ground.camera,
                           p.x, p.y, p.z, p.yaw_deg, self.satellite.camera)
@@ -91,8 +95,6 @@ class Town:
     numbers them), with its renderer. Build with `load_town` (cached) or directly."""
 
     def __init__(self, scenario: Scenario, index: int = 0):
-        from simworld.sampling import town_config, town_slots
-        from simworld.town.build import build_town
         slots = town_slots(scenario)
         if not 0 <= index < len(slots):
             raise ConfigError(f"scenario {scenario.name!r} has {len(slots)} towns; index "
@@ -114,13 +116,11 @@ class Town:
     def free_space(self):
         """Where a ground camera may stand (shapely), by the scenario's placement rules."""
         if self._free is None:
-            from simworld.sampling import camera_free_space
             self._free = camera_free_space(self.town, self.scenario)
         return self._free
 
     def random_poses(self, n: int, seed: int = 0) -> list[Pose]:
         """`n` valid ground poses, uniform over the free space and in yaw, from `seed`."""
-        from simworld.sampling import _camera_z, _uniform_in
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), self.index, 0x905E]))
         out = []
         for _ in range(int(n)):
@@ -139,7 +139,6 @@ class Town:
     def _render_with(self, size: int):
         """The renderer, rebuilt once if a camera needs a larger framebuffer."""
         if self._renderer is None or size > self._renderer_size:
-            from simworld.jobs import capture_renderer, render_scene
             self.close()
             self._renderer_size = max(size, 64)
             self._renderer = capture_renderer(render_scene(self.town),
@@ -147,30 +146,24 @@ class Town:
         return self._renderer
 
     def _appearance(self, view: str, appearance_seed: int):
-        from simworld.render import sample_appearance
         rng = np.random.default_rng(np.random.SeedSequence(
             [_APPEARANCE_STREAM, self.index, int(appearance_seed), view == "satellite"]))
         return sample_appearance(self.scenario.appearance, view, rng)
 
-    def ground_camera(self) -> PinholeCamera | EquirectCamera:
+    def ground_camera(self) -> GroundCamera:
         """The scenario's ground camera model at its full resolution."""
-        from simworld.jobs import ground_camera
         return ground_camera(self.scenario)
 
-    def render_ground(self, pose: Pose, camera: PinholeCamera | EquirectCamera | None = None,
+    def render_ground(self, pose: Pose, camera: GroundCamera | None = None,
                       appearance_seed: int = 0) -> View:
         """The ground view at `pose` with `camera` (default: the scenario's)."""
         cam = camera if camera is not None else self.ground_camera()
-        if isinstance(cam, PinholeCamera):
-            r = self._render_with(max(cam.width, cam.height))
-            v = r.render_pinhole(cam, pose.T_world_cam, self._appearance("ground", appearance_seed))
-        elif isinstance(cam, EquirectCamera):
-            r = self._render_with(max(cam.width, cam.height))
-            v = r.render_equirect(cam, pose.T_world_cam,
-                                  self._appearance("ground", appearance_seed))
-        else:
-            raise ConfigError(f"a ground view needs a PinholeCamera or EquirectCamera, got "
+        if not isinstance(cam, GroundCamera):
+            raise ConfigError(f"a ground view needs a ground camera (one of "
+                              f"{', '.join(c.__name__ for c in GROUND_CAMERAS.values())}), got "
                               f"{type(cam).__name__}.")
+        r = self._render_with(framebuffer_px(cam))
+        v = r.render_ground(cam, pose.T_world_cam, self._appearance("ground", appearance_seed))
         return View(v.rgb, v.depth, v.semantic, v.instance, cam)
 
     def render_satellite(self, center: tuple[float, float], size: int | None = None,
@@ -185,11 +178,10 @@ class Town:
         return View(v.rgb, v.depth, v.semantic, v.instance, cam)
 
     def tile_mpp(self) -> float:
-        from simworld.sampling import _tile_mpp, town_slots
         return _tile_mpp(self.scenario, town_slots(self.scenario)[self.index])
 
     def pair(self, pose: Pose, offset_m: tuple[float, float] = (0.0, 0.0), *,
-             camera: PinholeCamera | EquirectCamera | None = None, sat_size: int | None = None,
+             camera: GroundCamera | None = None, sat_size: int | None = None,
              mpp: float | None = None, appearance_seed: int = 0) -> Pair:
         """Ground view at `pose`, satellite tile centred at pose - offset_m, so that the
         pair's `offset_m` (position minus tile centre) is the one asked for."""

@@ -19,8 +19,8 @@ from tqdm import tqdm
 from simworld import stages
 from simworld.classes import VEHICLE
 from simworld.dataset.layout import SampleData, build_meta
-from simworld.geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
-from simworld.render import RenderOptions, make_renderer, sample_appearance
+from simworld.geometry import GroundCamera, ground_camera_from_fov
+from simworld.render import RenderOptions, framebuffer_px, make_renderer, sample_appearance
 from simworld.sampling import SamplePlan, ortho_for, town_config, town_slots
 from simworld.scenario import SPLITS, Scenario
 from simworld.scene import Scene, SceneObject
@@ -41,11 +41,9 @@ class SampleJob:
     removed: list[int]                     # satellite vehicles absent from the ground capture
 
 
-def ground_camera(scenario: Scenario):
+def ground_camera(scenario: Scenario) -> GroundCamera:
     g = scenario.ground
-    if g.model == "pinhole":
-        return PinholeCamera(g.width, g.height, pinhole_intrinsics(g.width, g.height, g.hfov_deg))
-    return EquirectCamera(g.width, g.height)
+    return ground_camera_from_fov(g.model, g.width, g.height, g.hfov_deg)
 
 
 def build_towns(scenario: Scenario, progress: bool = True) -> list:
@@ -126,7 +124,7 @@ class SampleRenderer:
     def _renderer(self, town_id: str):
         if town_id not in self._renderers:
             s = self.scenario
-            size = max(s.ground.width, s.ground.height, s.satellite.size, s.ground.width // 4 + 2)
+            size = max(framebuffer_px(self.camera), s.satellite.size)
             opts = RenderOptions(max_width=max(size, 64), max_height=max(size, 64))
             self._renderers[town_id] = make_renderer(self.scenes[town_id].scene, s.render.backend,
                                                      opts)
@@ -144,10 +142,7 @@ class SampleRenderer:
         with stages.stage("render"):
             r = self._renderer(job.town_id)
             r.set_transients(job.ground_vehicles)
-            if isinstance(self.camera, PinholeCamera):
-                g = r.render_pinhole(self.camera, p.T_world_cam, app_g)
-            else:
-                g = r.render_equirect(self.camera, p.T_world_cam, app_g)
+            g = r.render_ground(self.camera, p.T_world_cam, app_g)
             r.set_transients(self.scenes[job.town_id].satellite_vehicles)
             sat_cam = ortho_for(p, s.satellite.size)
             sv = r.render_ortho(sat_cam, app_s)

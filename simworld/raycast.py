@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, pixel_centers
+from simworld.geometry import EquirectCamera, GroundCamera, OrthoCamera, PinholeCamera, pixel_centers
 
 
 @dataclass
@@ -73,20 +73,26 @@ class RayCaster:
         return RayHits(t.reshape(shape), cls.reshape(shape), inst.reshape(shape), hit.reshape(shape))
 
     # --- camera models (pixel centres; uv optionally a subset (N, 2)) --------------------------
-    def pinhole(self, cam: PinholeCamera, T_world_cam, uv=None):
-        """Returns (z-depth, cls, inst) at pixel centres, (H, W) or (N,) for given uv."""
+    def ground(self, cam: GroundCamera, T_world_cam, uv=None):
+        """Returns (depth of the camera's `depth_kind`, cls, inst) at pixel centres, (H, W), or
+        (N,) for given uv: rays_at gives z = 1 rays (t is z-depth) or unit rays (t is range).
+        Pixels outside the camera's field of view (`valid_pixels`) read 0."""
         T = np.asarray(T_world_cam, float)
-        uv = pixel_centers(cam.width, cam.height) if uv is None else np.asarray(uv, float)
-        d_cam = cam.unproject(uv, 1.0)
-        h = self.cast(T[:3, 3], d_cam @ T[:3, :3].T)   # z = 1 rays: t is z-depth
+        full = uv is None
+        uv = pixel_centers(cam.width, cam.height) if full else np.asarray(uv, float)
+        h = self.cast(T[:3, 3], cam.rays_at(uv) @ T[:3, :3].T)
+        if full and not cam.valid_pixels().all():
+            out = ~cam.valid_pixels()
+            h.t[out], h.cls[out], h.inst[out] = 0.0, 0, 0
         return h.t, h.cls, h.inst
 
+    def pinhole(self, cam: PinholeCamera, T_world_cam, uv=None):
+        """`ground` of a pinhole: (z-depth, cls, inst)."""
+        return self.ground(cam, T_world_cam, uv)
+
     def equirect(self, cam: EquirectCamera, T_world_cam, uv=None):
-        """Returns (range, cls, inst)."""
-        T = np.asarray(T_world_cam, float)
-        d_cam = cam.rays() if uv is None else cam.unproject(np.asarray(uv, float), np.ones(len(uv)))
-        h = self.cast(T[:3, 3], d_cam @ T[:3, :3].T)   # unit rays: t is range
-        return h.t, h.cls, h.inst
+        """`ground` of a panorama: (range, cls, inst)."""
+        return self.ground(cam, T_world_cam, uv)
 
     def ortho(self, cam: OrthoCamera, uv=None):
         """Returns (height = world z of the top surface, cls, inst)."""

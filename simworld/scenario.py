@@ -11,9 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from simworld.config import ConfigError, StrictModel, load_config
+from simworld.geometry import ground_camera_class, ground_camera_from_fov
 from simworld.render.appearance import AppearanceConfig
 from simworld.town.config import TownConfig
 
@@ -33,10 +34,12 @@ class TownEntry(TownConfig):
 
 
 class GroundCameraConfig(StrictModel):
-    model: Literal["pinhole", "equirect"] = "equirect"
+    model: str = "equirect"    # a name of simworld.geometry.GROUND_CAMERAS
     width: int = Field(512, ge=16, le=8192)
     height: int = Field(256, ge=8, le=4096)
-    hfov_deg: float = Field(81.0, gt=10.0, lt=170.0)   # pinhole only
+    # field of view across the width: pinhole (< 170) and fisheye (its image circle); the
+    # equirect panorama always sees 360 x 180 degrees
+    hfov_deg: float = Field(81.0, gt=10.0, le=300.0)
     height_m: float = Field(2.5, gt=0.3, le=20.0)      # camera centre above the ground surface
     height_jitter_m: float = Field(0.0, ge=0.0, le=1.0)
     # where ground poses are drawn: on sidewalks, on carriageways, or both
@@ -47,13 +50,17 @@ class GroundCameraConfig(StrictModel):
     frames_per_sequence: int = Field(50, ge=2, le=100000)  # trajectory sampling only
     clearance_m: float = Field(0.6, ge=0.0, le=5.0)  # min distance to buildings, trees, vehicles
 
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, v: str) -> str:
+        ground_camera_class(v)   # ValueError naming the registered models
+        return v
+
     @model_validator(mode="after")
     def _shape(self):
         if self.width % 8 or self.height % 8:
             raise ValueError(f"ground image size {self.width}x{self.height} must be multiples of 8")
-        if self.model == "equirect" and self.width != 2 * self.height:
-            raise ValueError(f"an equirect ground image needs width = 2 x height, "
-                             f"got {self.width}x{self.height}")
+        ground_camera_from_fov(self.model, self.width, self.height, self.hfov_deg)  # or ValueError
         return self
 
 

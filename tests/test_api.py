@@ -78,7 +78,7 @@ def test_to_batch_matches_the_loader(town, tiny_dataset):
     """The batch of an API pair at a sample's pose and tile equals the dataset loader's item in
     every key that does not depend on appearance or re-drawn vehicles."""
     meta = _town0_sample(tiny_dataset)
-    x, y, yaw, z = pose_of(meta)
+    x, y, z, yaw = pose_of(meta)
     cam = ortho_camera_from_meta(meta["satellite"])
     pose = simworld.Pose(x, y, z, float(np.degrees(yaw)))
     pair = simworld.Pair(town.render_ground(pose), town.render_satellite(cam.center, cam.size,
@@ -87,8 +87,8 @@ def test_to_batch_matches_the_loader(town, tiny_dataset):
     got = to_batch([pair], ground_size=(64, 32), sat_size=64)
     ds = CrossViewDataset(tiny_dataset, "train", ground_size=(64, 32), sat_size=64)
     want = collate([ds[ds.ids.index(meta["sample_id"])]])
-    assert got["ground_model"] == want["ground_model"]
-    for k in ("K", "cam_height", "sat_height", "sat_semantic", "sat_center", "sat_mpp",
+    assert got["ground_camera"] == want["ground_camera"]
+    for k in ("cam_height", "sat_height", "sat_semantic", "sat_center", "sat_mpp",
               "pose_true", "pose_init"):
         assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, k
         assert np.array_equal(got[k].numpy(), want[k].numpy()), k

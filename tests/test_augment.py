@@ -12,7 +12,7 @@ from cross.models.alignment import backproject, to_world
 from cross.train.augment import augment_batch, augment_generator, pano_roll, sat_rot90
 from cross.data.config import AugmentConfig
 from cross.data.loader import collate
-from simworld.geometry import ortho_project
+from simworld.geometry import EquirectCamera, ortho_project
 
 
 def _batch(B=4, H=16, W=32, S=24, seed=0):
@@ -20,7 +20,7 @@ def _batch(B=4, H=16, W=32, S=24, seed=0):
     centre = torch.randn(B, 2, generator=g, dtype=torch.float64) * 30
     pose = torch.cat([centre + torch.rand(B, 2, generator=g, dtype=torch.float64) * 8 - 4,
                       (torch.rand(B, 1, generator=g, dtype=torch.float64) - 0.5) * 6], 1)
-    return {"ground": torch.rand(B, 3, H, W, generator=g), "ground_model": "equirect",
+    return {"ground": torch.rand(B, 3, H, W, generator=g), "ground_camera": EquirectCamera(W, H),
             "mono_prior": torch.rand(B, 1, H, W, generator=g) + 0.5,
             "sat": torch.rand(B, 3, S, S, generator=g), "sat_center": centre,
             "sat_mpp": torch.full((B,), 0.5, dtype=torch.float64),
@@ -31,7 +31,7 @@ def _batch(B=4, H=16, W=32, S=24, seed=0):
 def _tile_pixels(batch, uv, depth):
     """Satellite pixels (B, N, 2) of ground pixels uv (B, N, 2) with range depth (B, N)."""
     H, W = batch["ground"].shape[-2:]
-    cam = backproject(uv, depth, "equirect", None, W, H)
+    cam = backproject(uv, depth, batch["ground_camera"])
     world = to_world(cam, batch["pose_true"][:, None], batch["cam_height"])[:, 0]
     S = batch["sat"].shape[-1]
     return ortho_project(world[..., :2], batch["sat_center"][:, None], S, batch["sat_mpp"][:, None])

@@ -27,9 +27,10 @@ from cross.train.config import load_train_config
 from cross.data.datasets import to_device
 from cross.train.data import train_dataset, train_loader
 from cross.train.distributed import DistInfo, step_loss
-from cross.train.trainer import build_model, build_optimizer
+from cross.train.run_folder import build_model
+from cross.train.trainer import build_optimizer
 from simworld.config import ConfigError
-from simworld.geometry import angle_error_deg
+from simworld.geometry import EquirectCamera, angle_error_deg
 
 from conftest import TRAIN_TINY
 
@@ -105,7 +106,7 @@ def test_pointwise_through_the_model_and_ground_target_refused():
                                         net.logit_scale())
     torch.testing.assert_close(m, ref)
     ground = GroundTarget([torch.zeros(1, 2, 4, 8)], [torch.zeros(1, 1, 4, 8)],
-                          torch.zeros(1, 3), torch.zeros(1), "equirect", None, 8, 4)
+                          torch.zeros(1, 3), torch.zeros(1), EquirectCamera(8, 4))
     with pytest.raises(NotImplementedError, match="pointwise"):
         net.score(Prepared(prep.ground, nodes, points, torch.zeros(1), ground), poses)
 

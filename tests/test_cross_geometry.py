@@ -10,7 +10,8 @@ from cross.models.alignment import GroundTarget, SatelliteTarget, align, backpro
 from cross.models.matching import score_hypotheses
 from cross.models.nodes import Nodes
 from simworld.geometry import (
-    equirect_project, ortho_project, ortho_unproject, pinhole_project, world_to_ground_cam,
+    EquirectCamera, PinholeCamera, equirect_project, ortho_project, ortho_unproject, pinhole_project,
+    world_to_ground_cam,
 )
 
 S, MPP = 64, 0.5
@@ -39,7 +40,7 @@ def _node_from_world(P, pose, model):
 def test_pinhole_hand_case_yaw_90():
     # camera at the tile centre looking north: a point 10 m ahead, 2 m right, on the ground
     uv = torch.tensor([[[32.0 + 32.0 * 2 / 10, 16.0 + 32.0 * 1.6 / 10]]], dtype=torch.float64)
-    pts = backproject(uv, torch.tensor([[10.0]], dtype=torch.float64), "pinhole", K, W, H)
+    pts = backproject(uv, torch.tensor([[10.0]], dtype=torch.float64), PinholeCamera(W, H, K))
     pose = torch.tensor([[[100.0, -50.0, math.pi / 2]]], dtype=torch.float64)
     world = to_world(pts, pose, CAM_Z)
     torch.testing.assert_close(world[0, 0, 0], torch.tensor([102.0, -40.0, 0.0], dtype=torch.float64))
@@ -62,7 +63,7 @@ def test_node_on_known_point_lands_on_its_satellite_pixel(model, yaw_deg):
     xy = ortho_unproject(pix, CENTER[0].numpy(), S, MPP)
     P = torch.tensor([xy[0], xy[1], 0.3], dtype=torch.float64)
     uv, depth, w, h = _node_from_world(P, pose, model)
-    pts = backproject(uv, depth, model, K, w, h)
+    pts = backproject(uv, depth, PinholeCamera(w, h, K) if model == "pinhole" else EquirectCamera(w, h))
     world = to_world(pts, torch.tensor([[pose]], dtype=torch.float64), CAM_Z)
     torch.testing.assert_close(world[0, 0, 0], P)
     target = SatelliteTarget([_sat_value_map()], [torch.zeros(1, 1, S, S, dtype=torch.float64)],
@@ -78,11 +79,11 @@ def test_node_on_known_point_lands_on_its_satellite_pixel(model, yaw_deg):
 def test_ground_to_ground_projection_hits_known_pixel():
     # reference pinhole at (0, 0, 1.6) looking east; P 10 m ahead, 2 m right, 1 m below
     ref = GroundTarget([], [], torch.tensor([[0.0, 0.0, 0.0]], dtype=torch.float64), CAM_Z,
-                       "pinhole", K, W, H)
+                       PinholeCamera(W, H, K))
     P = torch.tensor([10.0, -2.0, 0.6], dtype=torch.float64)
     query = (4.0, 6.0, math.radians(-60.0))
     uv, depth, w, h = _node_from_world(P, query, "pinhole")
-    world = to_world(backproject(uv, depth, "pinhole", K, w, h),
+    world = to_world(backproject(uv, depth, PinholeCamera(w, h, K)),
                      torch.tensor([[query]], dtype=torch.float64), CAM_Z)
     uv_ref, visible = ref.project(world)
     torch.testing.assert_close(uv_ref[0, 0, 0], torch.tensor([38.4, 19.2], dtype=torch.float64))
@@ -118,7 +119,7 @@ def test_chunked_scores_equal_unchunked():
                   emb=torch.randn(B, N, E, generator=g), rel=torch.randn(B, N, generator=g),
                   depth=2 + 10 * torch.rand(B, N, generator=g), scale=torch.zeros(N).long())
     Kf = K.float().expand(B, 3, 3)
-    pts = backproject(nodes.uv, nodes.depth, "pinhole", Kf, W, H)
+    pts = backproject(nodes.uv, nodes.depth, PinholeCamera(W, H, Kf))
     target = SatelliteTarget([torch.randn(B, E, S // l, S // l, generator=g) for l in (1, 2, 4, 8)],
                              [torch.randn(B, 1, S // l, S // l, generator=g) for l in (1, 2, 4, 8)],
                              torch.zeros(B, 2), torch.full((B,), MPP), S)
@@ -136,7 +137,7 @@ def test_chunked_scores_equal_unchunked():
 
 def test_equirect_reference_projection():
     ref = GroundTarget([], [], torch.tensor([[0.0, 0.0, math.pi / 2]], dtype=torch.float64), CAM_Z,
-                       "equirect", None, 64, 32)
+                       EquirectCamera(64, 32))
     # north of a camera looking north: straight ahead at the horizon -> (W/2, H/2)
     # east of it: 90 deg to the right -> u = 3W/4; south: the seam u = 0 = W
     world = torch.tensor([[[[0.0, 10.0, 1.6], [10.0, 0.0, 1.6], [0.0, -10.0, 1.6]]]],

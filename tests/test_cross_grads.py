@@ -10,6 +10,8 @@ lambda = 0) it must get no gradient, and with one it must.
 import pytest
 import torch
 
+from simworld.geometry import EquirectCamera, PinholeCamera
+
 from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.models.losses import mono_loss_multiscale, training_loss
 from cross.models.cross_model import CrossModel
@@ -23,12 +25,12 @@ MONO_ONLY = ("structure.unc.",)          # parameters only the monocular loss tr
 def _batch(B=2, model="equirect", seed=0):
     g = torch.Generator().manual_seed(seed)
     H, W = 32, 64
-    b = dict(ground=torch.rand(B, 3, H, W, generator=g), ground_model=model,
+    b = dict(ground=torch.rand(B, 3, H, W, generator=g),
              cam_height=torch.full((B,), 1.6), sat=torch.rand(B, 3, 32, 32, generator=g),
              sat_center=torch.randn(B, 2, generator=g) * 5, sat_mpp=torch.full((B,), 2.0),
              mono_prior=torch.rand(B, 1, H, W, generator=g) * 20 + 1.0)
-    if model == "pinhole":
-        b["K"] = torch.tensor([[32.0, 0, 32], [0, 32, 16], [0, 0, 1]]).expand(B, 3, 3).clone()
+    K = torch.tensor([[32.0, 0, 32], [0, 32, 16], [0, 0, 1]]).expand(B, 3, 3).clone()
+    b["ground_camera"] = PinholeCamera(W, H, K) if model == "pinhole" else EquirectCamera(W, H)
     true = torch.cat([b["sat_center"] + torch.randn(B, 2, generator=g),
                       (torch.rand(B, 1, generator=g) - 0.5) * 6], 1)
     b["pose_true"] = true

@@ -4,6 +4,8 @@ import math
 
 import pytest
 import torch
+
+from simworld.geometry import EquirectCamera, PinholeCamera
 from pydantic import ValidationError
 
 from cross.data.batch import BatchError, check_batch
@@ -21,12 +23,12 @@ def _batch(B=2, model="pinhole", seed=0):
     g = torch.Generator().manual_seed(seed)
     H = 32
     W = 64
-    b = dict(ground=torch.rand(B, 3, H, W, generator=g), ground_model=model,
+    b = dict(ground=torch.rand(B, 3, H, W, generator=g),
              cam_height=torch.full((B,), 1.6), sat=torch.rand(B, 3, 64, 64, generator=g),
              sat_center=torch.randn(B, 2, generator=g) * 10, sat_mpp=torch.full((B,), 0.5),
              mono_prior=torch.rand(B, 1, H, W, generator=g) + 0.5)
-    if model == "pinhole":
-        b["K"] = torch.tensor([[32.0, 0, 32], [0, 32, 16], [0, 0, 1]]).expand(B, 3, 3).clone()
+    K = torch.tensor([[32.0, 0, 32], [0, 32, 16], [0, 0, 1]]).expand(B, 3, 3).clone()
+    b["ground_camera"] = PinholeCamera(W, H, K) if model == "pinhole" else EquirectCamera(W, H)
     true = torch.cat([b["sat_center"] + torch.randn(B, 2, generator=g) * 2,
                       (torch.rand(B, 1, generator=g) - 0.5) * 6], 1)
     b["pose_true"] = true
@@ -94,11 +96,11 @@ def test_config_validation():
 def test_check_batch_names_the_problem():
     b = _batch()
     check_batch(b)
-    bad = dict(b, K=torch.eye(3))
-    with pytest.raises(BatchError, match="'K'"):
-        check_batch(bad)
-    with pytest.raises(BatchError, match="ground_model"):
-        check_batch(dict(b, ground_model="fisheye"))
+    one = PinholeCamera(64, 32, b["ground_camera"].K[:1])
+    with pytest.raises(BatchError, match="'ground_camera'.*1 cameras"):
+        check_batch(dict(b, ground_camera=one))
+    with pytest.raises(BatchError, match="ground_camera"):
+        check_batch(dict(b, ground_camera="pinhole"))
     with pytest.raises(BatchError, match="multiple of 8"):
         check_batch(dict(b, ground=torch.rand(2, 3, 30, 64)))
 
@@ -203,7 +205,7 @@ def test_ground_reference_target_scores():
     with torch.no_grad():
         prep = net.prepare(b)
         ref = net.reference_target(torch.rand(2, 3, 32, 64), b["pose_true"], b["cam_height"],
-                                   "pinhole", b["K"])
+                                   b["ground_camera"])
         m, ml = score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, ref,
                                  b["pose_init"][:, None].repeat(1, 4, 1))
     assert m.shape == (2, 4) and ml.shape == (2, 4, 4) and torch.isfinite(m).all()

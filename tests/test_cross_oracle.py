@@ -18,7 +18,9 @@ from cross.models.hypotheses import grid_step
 from cross.models.inference import search_c2f, search_exhaustive
 from cross.models.matching import score_hypotheses
 from cross.models.nodes import Nodes
-from simworld.geometry import equirect_project, pinhole_project, world_to_ground_cam
+from simworld.geometry import (
+    EquirectCamera, PinholeCamera, equirect_project, pinhole_project, world_to_ground_cam,
+)
 
 S, MPP, E = 64, 1.0, 8
 STATIC_REL, TRANSIENT_REL = 3.0, -4.0
@@ -75,7 +77,8 @@ def _nodes(class_map, model, gen, n=64):
         w, h = 2 * H, H
     nodes = Nodes(uv, F.one_hot(cls, E)[None].float(), _rel_of(cls)[None].float(), depth,
                   torch.zeros(n, dtype=torch.long))
-    return nodes, backproject(uv, depth, model, K, w, h)
+    cam = PinholeCamera(w, h, K) if model == "pinhole" else EquirectCamera(w, h)
+    return nodes, backproject(uv, depth, cam)
 
 
 @pytest.mark.parametrize("model", ["pinhole", "equirect"])

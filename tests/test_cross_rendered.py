@@ -59,8 +59,8 @@ def oracle_score_fn(it, gen):
     valid = (dep > 0).float()
     nodes = select_nodes([_pool(onehot, l) for l in STRIDES], [_pool(rel, l) for l in STRIDES],
                          [_pool(dep * valid, l) / _pool(valid, l).clamp_min(1e-6) for l in STRIDES],
-                         (H, W), 256, wrap=it["ground_model"] == "equirect")
-    pts = backproject(nodes.uv, nodes.depth, it["ground_model"], it["K"], W, H)
+                         (H, W), 256, wrap=it["ground_camera"].wraps)
+    pts = backproject(nodes.uv, nodes.depth, it["ground_camera"])
     sat = it["sat_semantic"].long()
     s_emb = F.one_hot(sat, 8).permute(0, 3, 1, 2).float()
     s_rel = torch.where(_static(sat), 3.0, -4.0)[:, None]

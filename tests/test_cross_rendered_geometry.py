@@ -43,7 +43,7 @@ def _project(it):
     ok = (dep > 0) & (dep < MAX_DEPTH_M) & torch.isin(sem, torch.tensor(VISIBLE_FROM_ABOVE))
     vv, uu = ok.nonzero(as_tuple=True)
     uv = torch.stack([uu + 0.5, vv + 0.5], -1).float()
-    pts = backproject(uv[None], dep[vv, uu][None], it["ground_model"], it["K"], W, H)
+    pts = backproject(uv[None], dep[vv, uu][None], it["ground_camera"])
     world = to_world(pts, it["pose_true"][:, None], it["cam_height"])[0, 0]
     target = SatelliteTarget([], [], it["sat_center"], it["sat_mpp"], S)
     suv, inside = target.project(world[None, None])
@@ -58,7 +58,7 @@ def _exact_sat_uv(meta, uv, W, H, depth_at):
     sx, sy = cam.width / W, cam.height / H
     uv_native = uv.double().numpy() * np.array([sx, sy])      # same point, native pixels
     p_cam = cam.unproject(uv_native, depth_at.double().numpy())
-    x, y, yaw, z = pose_of(meta)
+    x, y, z, yaw = pose_of(meta)
     world = transform_points(ground_T_world_cam(x, y, z, yaw), p_cam)
     return ortho_camera_from_meta(meta["satellite"]).project(world[:, :2]), world
 

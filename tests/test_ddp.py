@@ -23,7 +23,7 @@ def _grads(cfg, data, cache_dir, rank, world):
     from cross.train.distributed import (
         DistInfo, average_gradients, reduce_scalar, step_generator, step_loss,
     )
-    from cross.train.trainer import build_model
+    from cross.train.run_folder import build_model
     torch.set_num_threads(1)
     info = DistInfo(rank, world, rank)
     ds = train_dataset(cfg, data, cache_dir)
@@ -67,7 +67,7 @@ def test_two_gloo_processes_match_one(tiny_dataset, tiny_train_config, tmp_path,
         "loss": loss.model_copy(update={"supervision": supervision, "hypotheses": hyp}),
         "optim": tiny_train_config.optim.model_copy(update={"batch_size": 4})})
     # the built-in CNN normalises with GroupNorm: no batch statistics to synchronise
-    from cross.train.trainer import build_model
+    from cross.train.run_folder import build_model
     assert not any(isinstance(m, torch.nn.modules.batchnorm._BatchNorm)
                    for m in build_model(cfg, torch.device("cpu")).modules())
     # build the cache once, so the two processes only read it

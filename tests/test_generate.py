@@ -147,7 +147,7 @@ BAD = [
     ("unknown key", {"ground": {"colour": 3}}, "ground.colour"),
     ("wrong type", {"splits": {"train": "many"}}, "splits.train"),
     ("out of range", {"transients": {"probability": 1.5}}, "transients.probability"),
-    ("unknown choice", {"ground": {"model": "fisheye"}}, "ground.model"),
+    ("unknown choice", {"ground": {"model": "spherical"}}, "ground.model"),
     ("unknown style", {"towns": {"same_area": [{"style": "metropolis"}]}}, "style"),
     ("bad size", {"ground": {"width": 250, "height": 125}}, "multiples of 8"),
 ]

@@ -13,7 +13,7 @@ from cross.data.loader import (BATCH_KEYS, CrossViewDataset, collate, nearest_in
                                      resize_nearest, resize_rgb)
 from simworld.dataset.synthetic import make_sample, write_towns
 from simworld.dataset.writer import DatasetWriter
-from simworld.geometry import world_to_ground_cam
+from simworld.geometry import EquirectCamera, world_to_ground_cam
 
 SCEN = {"name": "loader-test"}
 
@@ -43,7 +43,9 @@ def test_items_shapes_dtypes_and_batch_format(pinhole_root):
                           noise=NoiseSetting(translation_m=10, orientation_deg=45),
                           mono_prior=MonoPriorConfig(), experiment_seed=3)
     it = ds[0]
-    expect = {"ground": ((3, 48, 80), torch.float32), "K": ((3, 3), torch.float32),
+    assert it["ground_camera"].K.shape == (3, 3) and (it["ground_camera"].width,
+                                                      it["ground_camera"].height) == (80, 48)
+    expect = {"ground": ((3, 48, 80), torch.float32),
               "cam_height": ((), torch.float32), "ground_depth": ((1, 48, 80), torch.float32),
               "ground_semantic": ((48, 80), torch.uint8), "ground_instance": ((48, 80), torch.int32),
               "sat": ((3, 48, 48), torch.float32), "sat_height": ((1, 48, 48), torch.float32),
@@ -58,7 +60,8 @@ def test_items_shapes_dtypes_and_batch_format(pinhole_root):
     assert float(it["pose_true"][2]) == pytest.approx(np.deg2rad(meta["ground"]["pose"]["yaw_deg"]), abs=1e-6)
     assert (it["pose_init"] - it["pose_true"])[:2].abs().max() <= 10.0 + 1e-4
     batch = collate([ds[i] for i in range(3)])
-    assert batch["ground"].shape == (3, 3, 48, 80) and batch["ground_model"] == "pinhole"
+    assert batch["ground"].shape == (3, 3, 48, 80) and batch["ground_camera"].model == "pinhole"
+    assert batch["ground_camera"].K.shape == (3, 3, 3) and batch["ground_camera"].K.dtype == torch.float32
     assert batch["sample_id"] == ds.ids[:3]
     try:
         from cross.data.batch import check_batch
@@ -79,7 +82,7 @@ def test_intrinsics_scale_exactly(pinhole_root):
     cam = world_to_ground_cam(pts_w, np.array(x), np.array(y), np.array(z), np.array(yaw))
     rel = []
     for ds, (W, H) in ((full, (160, 96)), (small, (40, 24))):
-        K = ds[1]["K"].double().numpy()
+        K = np.asarray(ds[1]["ground_camera"].K, float)
         uv = (cam @ K.T)[:, :2] / (cam @ K.T)[:, 2:]
         assert np.all((uv > 0) & (uv < [W, H]))  # the points are in view
         rel.append(uv / [W, H])
@@ -110,8 +113,7 @@ def test_equirect_stays_2to1_and_refuses_other_ratios(tmp_path):
     _dataset(root, "equirect", n=2, width=128, height=64)
     ds = CrossViewDataset(root, "train", ground_size=(64, 32))
     it = ds[0]
-    assert it["ground"].shape == (3, 32, 64) and it["ground_model"] == "equirect"
-    assert torch.count_nonzero(it["K"]) == 0
+    assert it["ground"].shape == (3, 32, 64) and it["ground_camera"] == EquirectCamera(64, 32)
     with pytest.raises(DatasetError, match="2:1"):
         CrossViewDataset(root, "train", ground_size=(64, 64))
     with pytest.raises(DatasetError, match="multiples of 8"):
@@ -143,7 +145,7 @@ def test_cache_matches_folder_and_works_with_workers(pinhole_root, tmp_path):
     for i in range(len(a)):  # built by two processes: the same arrays
         assert torch.equal(c[i]["ground"], a[i]["ground"]) and torch.equal(c[i]["ground_depth"], a[i]["ground_depth"])
     only = CrossViewDataset(pinhole_root, "train", cache=cache, keys=BATCH_KEYS, **kw)[0]
-    assert set(only) == set(BATCH_KEYS) | {"sample_id", "ground_model"}
+    assert set(only) == set(BATCH_KEYS) | {"sample_id"}
     b = CrossViewDataset(pinhole_root, "train", cache=cache, **kw)
     b[0]  # the parent opens its handle before the workers fork: they must open their own
     dl = DataLoader(b, batch_size=2, num_workers=2, collate_fn=collate)

@@ -16,14 +16,14 @@ from cross.models.cross_model import CrossModel
 from cross.models.heads import StructureHead, ray_elevation_maps
 from cross.models.nodes import Nodes, select_nodes
 from cross.train.health import depth_health
-from simworld.geometry import pinhole_intrinsics
+from simworld.geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
 
 TINY = dict(num_nodes=32, cnn_width=8, feat_dim=16)
 
 
 def test_ray_elevation_of_equirect_rows_and_pinhole_pixels():
     H, W = 16, 32
-    maps = ray_elevation_maps("equirect", None, H, W, (1, 4), "cpu", torch.float64)
+    maps = ray_elevation_maps(EquirectCamera(W, H), H, W, (1, 4), "cpu", torch.float64)
     assert [tuple(m.shape) for m in maps] == [(1, 2, 16, 32), (1, 2, 4, 8)]
     # row i of stride l: v = (i + 0.5) l, elevation = pi (1/2 - v / H), the same in every column
     for m, l in zip(maps, (1, 4)):
@@ -32,7 +32,7 @@ def test_ray_elevation_of_equirect_rows_and_pinhole_pixels():
         torch.testing.assert_close(m[0, 0, :, 5], torch.sin(e))
         torch.testing.assert_close(m[0, 1, :, 5], torch.cos(e))
     K = torch.from_numpy(pinhole_intrinsics(W, H, 90.0))[None]
-    pin = ray_elevation_maps("pinhole", K, H, W, (2,), "cpu", torch.float64)[0]
+    pin = ray_elevation_maps(PinholeCamera(W, H, K), H, W, (2,), "cpu", torch.float64)[0]
     # pixel (row 1, col 3) of stride 2 sits at (u, v) = (7, 3); ray (u - cx, v - cy, f)
     f, cx, cy = float(K[0, 0, 0]), W / 2, H / 2
     x, y = 7 - cx, 3 - cy
@@ -44,7 +44,7 @@ def test_structure_head_reads_rays_only_when_configured():
     torch.manual_seed(0)
     head = StructureHead(8, bins=16, ray_input=True)
     feats = torch.zeros(2, 8, 4, 8)     # no image evidence at all: only the rays differ
-    rays = ray_elevation_maps("equirect", None, 4, 8, (1,), "cpu")[0]
+    rays = ray_elevation_maps(EquirectCamera(8, 4), 4, 8, (1,), "cpu")[0]
     depth, _ = head(feats, rays)
     assert depth[0, 0, 0, 0] != depth[0, 0, -1, 0]              # rows differ through the rays
     torch.testing.assert_close(depth[:, :, :, 0], depth[:, :, :, 5])
@@ -84,7 +84,7 @@ def test_far_nodes_are_picked_last():
 def test_model_node_range_uses_horizontal_range_of_predicted_depth():
     torch.manual_seed(0)
     model = CrossModel(ModelConfig(**TINY, depth_init_m=20.0, node_max_range_m=10.0))
-    batch = dict(ground=torch.rand(1, 3, 32, 64), ground_model="equirect",
+    batch = dict(ground=torch.rand(1, 3, 32, 64), ground_camera=EquirectCamera(64, 32),
                  cam_height=torch.tensor([2.0]), sat=torch.rand(1, 3, 64, 64),
                  sat_center=torch.zeros(1, 2), sat_mpp=torch.tensor([0.5]),
                  pose_init=torch.zeros(1, 3))
@@ -132,7 +132,7 @@ def test_local_negatives_enter_the_full_ranking_loss():
     model = CrossModel(ModelConfig(**TINY))
     g = torch.Generator().manual_seed(0)
     B, H, W = 2, 32, 64
-    b = dict(ground=torch.rand(B, 3, H, W, generator=g), ground_model="equirect",
+    b = dict(ground=torch.rand(B, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
              cam_height=torch.full((B,), 1.6), sat=torch.rand(B, 3, 64, 64, generator=g),
              sat_center=torch.zeros(B, 2), sat_mpp=torch.full((B,), 0.5),
              pose_true=torch.zeros(B, 3), pose_init=torch.zeros(B, 3))

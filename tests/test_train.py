@@ -16,7 +16,8 @@ from cross.train.config import load_train_config
 from cross.data.datasets import to_device
 from cross.train.data import train_dataset, train_loader
 from cross.train.distributed import DistInfo, step_loss
-from cross.train.trainer import TrainingError, build_model, train
+from cross.train.run_folder import build_model
+from cross.train.trainer import TrainingError, train
 
 from conftest import TRAIN_TINY
 

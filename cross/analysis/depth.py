@@ -152,7 +152,7 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
     camera = None
     for pair in iter_pairs(cfg, data_root, split, sources, device, run_dir=run_dir,
                            max_samples=max_samples, progress=progress):
-        camera = pair.ground_model
+        camera = pair.ground_camera
         true = pair.ground_depth
         pred = pair.sources["trained"].depth
         prior = median_align(mono_prior_of(pair, cfg.seed, mono_cfg), true)
@@ -169,13 +169,13 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
         pooled[r].pop("n")
     out_dir.mkdir(parents=True, exist_ok=True)
     _figure(shown, out_dir / FIGURE)
-    kind = "z-depth" if camera == "pinhole" else "range"
+    kind = "z-depth" if camera.depth_kind == "z" else "range"
     prior_src = ("the run's data.mono_prior" if cfg.data.mono_prior
                  else "the default MonoPriorConfig")
     return {
         "rows": pooled,
         "figures": [FIGURE],
-        "notes": (f"Stride-1 predicted metric depth ('model'; {camera} {kind}, the dataset's "
+        "notes": (f"Stride-1 predicted metric depth ('model'; {camera.model} {kind}, the dataset's "
                   f"convention) and the simulated mono prior ({prior_src}) against exact depth "
                   f"over {n_pix} pixels with true depth in [1, 100] m of {len(parts['model'])} "
                   f"'{split}' images; the prior ('mono_prior') and 'model_median_scaled' are "

@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader, Subset
 
+from simworld.geometry import GroundCamera
 from cross.data.loader import collate
 
 from cross.train.run_folder import load_run
@@ -39,9 +40,9 @@ from cross.models.cross_model import CrossModel
 from cross.models.encoders import DinoV2Encoder, EfficientNetLite0Encoder
 from cross.train.config import TrainConfig
 from cross.data.datasets import cache_path, make_dataset, to_device
-from cross.train.trainer import build_model
+from cross.train.run_folder import build_model
 
-FEATURE_KEYS = ("ground", "K", "sat", "ground_depth", "ground_semantic", "ground_instance",
+FEATURE_KEYS = ("ground", "ground_camera", "sat", "ground_depth", "ground_semantic", "ground_instance",
                 "sat_semantic")
 CHUNK_FLOATS = 1 << 24  # stride-1 rows resampled at once: <= 64 MB of float32
 
@@ -123,12 +124,12 @@ class PairFeatures:
 
     index: int                        # position in the split
     sample_id: str
-    ground_model: str                 # 'pinhole' | 'equirect'
+    ground_camera: GroundCamera       # this pair's (batch of one)
     ground_rgb: np.ndarray            # (Hg, Wg, 3) float32 in [0, 1]
     sat_rgb: np.ndarray               # (S, S, 3) float32 in [0, 1]
     ground_semantic: np.ndarray       # (Hg, Wg) uint8 class ids
     sat_semantic: np.ndarray          # (S, S) uint8
-    ground_depth: np.ndarray          # (Hg, Wg) float32, z-depth / range, 0 = none
+    ground_depth: np.ndarray          # (Hg, Wg) float32, the camera's depth_kind, 0 = none
     ground_instance: np.ndarray       # (Hg, Wg) int32
     sources: dict[str, SourceOutput] = field(default_factory=dict)
 
@@ -138,7 +139,7 @@ def model_source(model: CrossModel) -> Source:
 
     @torch.no_grad()
     def fn(batch: dict) -> list[SourceOutput]:
-        g = model.ground_maps(batch["ground"], batch["ground_model"], batch.get("K"))
+        g = model.ground_maps(batch["ground"], batch["ground_camera"])
         s_emb, s_rel = model.satellite_maps(batch["sat"])
         Hg, Wg = batch["ground"].shape[-2:]
         S = batch["sat"].shape[-1]
@@ -247,7 +248,8 @@ def iter_pairs(cfg: TrainConfig, data_root: Path, split: str, sources: dict[str,
         outs = {name: fn(batch) for name, fn in sources.items()}
         for i, sid in enumerate(cpu["sample_id"]):
             yield PairFeatures(
-                index=index, sample_id=sid, ground_model=cpu["ground_model"],
+                index=index, sample_id=sid,
+                ground_camera=cpu["ground_camera"].index(slice(i, i + 1)),
                 ground_rgb=_hwc(cpu["ground"][i]), sat_rgb=_hwc(cpu["sat"][i]),
                 ground_semantic=cpu["ground_semantic"][i].numpy(),
                 sat_semantic=cpu["sat_semantic"][i].numpy(),

@@ -88,10 +88,10 @@ def ground_pairs(data_root: str | Path, split: str, gap: int = 1) -> list[tuple[
 
 
 def reference_target(model, reference_batch: dict) -> GroundTarget:
-    """The reference frames (ground image, TRUE pose, camera height, K) as scoring targets."""
+    """The reference frames (ground image, TRUE pose, camera height, camera) as scoring targets."""
     rb = reference_batch
     return model.reference_target(rb["ground"], rb["pose_true"], rb["cam_height"],
-                                  rb["ground_model"], rb.get("K"))
+                                  rb["ground_camera"])
 
 
 @torch.no_grad()
@@ -101,13 +101,15 @@ def localize_ground_to_ground(model, query_batch: dict, reference_batch: dict,
     """Localize each query frame against its reference frame (batch-aligned, B each).
 
     query_batch: the model's batch format (`cross.data.batch`; its satellite is not scored);
-    reference_batch: 'ground' (B, 3, H, W), 'pose_true' (B, 3), 'cam_height' (B,), 'K',
-    'ground_model'; centre (B, 3): the search centre (the query's noisy initial pose).
+    reference_batch: 'ground' (B, 3, H, W), 'pose_true' (B, 3), 'cam_height' (B,),
+    'ground_camera'; centre (B, 3): the search centre (the query's noisy initial pose).
     `prep`: an already computed `model.prepare(query_batch)`.
     """
-    if query_batch["ground_model"] != reference_batch["ground_model"]:
-        raise ValueError(f"query frames are {query_batch['ground_model']} but reference frames "
-                         f"are {reference_batch['ground_model']}; pair frames of one camera.")
+    q_model = query_batch["ground_camera"].model
+    r_model = reference_batch["ground_camera"].model
+    if type(query_batch["ground_camera"]) is not type(reference_batch["ground_camera"]):
+        raise ValueError(f"query frames are {q_model} but reference frames are {r_model}; pair "
+                         f"frames of one camera.")
     prep = model.prepare(query_batch) if prep is None else prep
     # the same inference as ground-to-satellite (`localize`: argmax search, or the regression
     # variants' soft-argmax), only the target differs
@@ -234,7 +236,8 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
         if fig_pair is None:
             q1 = {k: v[:1] for k, v in qb.items() if torch.is_tensor(v)}
             r1 = {k: v[:1] for k, v in rb.items() if torch.is_tensor(v)}
-            q1["ground_model"] = r1["ground_model"] = qb["ground_model"]
+            q1["ground_camera"] = qb["ground_camera"].index(slice(0, 1))
+            r1["ground_camera"] = rb["ground_camera"].index(slice(0, 1))
             nodes, proj, vis = project_nodes(model, q1, r1,
                                              res["ground_to_ground"].pose[:1])
             fig_pair = (chunk[0], (_image(qb["ground"][0]), _image(rb["ground"][0])),

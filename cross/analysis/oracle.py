@@ -145,7 +145,7 @@ def apply_swaps(prep: Prepared, batch: dict, swaps: set[str]) -> Prepared:
         gd = _need(batch, "ground_depth")
         n_depth = oracle_node_depth(nodes.uv, nodes.depth, gd)
         depth = [oracle_depth_map(d, gd) for d in depth]
-        points = backproject(nodes.uv, n_depth, batch["ground_model"], batch.get("K"), W, H)
+        points = backproject(nodes.uv, n_depth, batch["ground_camera"])
     if swaps & {"semantics", "reliability"}:
         gs, ss = _labels(batch, "ground_semantic"), _labels(batch, "sat_semantic")
         node_cls = sample_at_nodes(gs, nodes.uv)

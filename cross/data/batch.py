@@ -6,10 +6,9 @@ Keys (B = batch size; all float tensors float32 on one device; metres and radian
 key             shape / type           meaning
 ==============  =====================  ======================================================
 ground          (B, 3, Hg, Wg) float   RGB in [0, 1]; Hg, Wg multiples of 8. Equirect: Wg = 2 Hg
-ground_model    str                    'pinhole' or 'equirect', one per batch
-K               (B, 3, 3) float        pinhole intrinsics for the Hg x Wg tensor (SPEC
-                                       convention: centred principal point is cx = Wg / 2).
-                                       Required for pinhole, ignored for equirect
+ground_camera   GroundCamera           the camera of the Hg x Wg tensor, batched (one model
+                                       per batch; `simworld.geometry.stack_cameras`: pinhole
+                                       and fisheye K as a (B, 3, 3) tensor, SPEC convention)
 cam_height      (B,) float             world z of the camera centre (metres above the datum
                                        z = 0); the pose's known fourth coordinate
 sat             (B, 3, S, S) float     satellite RGB in [0, 1], north up; S multiple of 8
@@ -19,8 +18,8 @@ pose_true       (B, 3) float           ground truth (x, y, yaw): metres, metres,
                                        CCW from east). May be NaN where the supervision does not
                                        give it (weak 2-DoF: x, y NaN; weak 3-DoF: all NaN)
 pose_init       (B, 3) float           the noisy initial pose (x, y, yaw), same units
-mono_prior      (B, 1, Hg, Wg) float   optional; monocular depth of arbitrary scale (z-depth
-                                       for pinhole, range for equirect); <= 0 or non-finite
+mono_prior      (B, 1, Hg, Wg) float   optional; monocular depth of arbitrary scale (of the
+                                       camera's depth_kind: z-depth or range); <= 0 or non-finite
                                        marks pixels without a prior
 ==============  =====================  ======================================================
 
@@ -34,7 +33,7 @@ from typing import Any
 
 import torch
 
-GROUND_MODELS = ("pinhole", "equirect")
+from simworld.geometry import GroundCamera
 
 
 class BatchError(ValueError):
@@ -67,14 +66,15 @@ def check_batch(batch: dict[str, Any], need_pose_true: bool = False) -> None:
     B, _, H, W = ground.shape
     if H % 8 or W % 8:
         raise BatchError(f"ground image size {H}x{W} must be a multiple of 8")
-    model = batch.get("ground_model")
-    if model not in GROUND_MODELS:
-        raise BatchError(f"batch['ground_model'] is {model!r}, expected one of {GROUND_MODELS}")
-    if model == "pinhole":
-        _need(batch, "K")
-        _shape(batch, "K", (B, 3, 3))
-    elif W != 2 * H:
-        raise BatchError(f"equirect ground image must be 2:1, got {H}x{W}")
+    cam = batch.get("ground_camera")
+    if not isinstance(cam, GroundCamera):
+        raise BatchError(f"batch['ground_camera'] must be a simworld.geometry ground camera, got "
+                         f"{type(cam).__name__}")
+    if (cam.width, cam.height) != (W, H):
+        raise BatchError(f"batch['ground_camera'] is {cam.width}x{cam.height}, the ground image "
+                         f"{W}x{H}")
+    if cam.batch_size not in (None, B):
+        raise BatchError(f"batch['ground_camera'] holds {cam.batch_size} cameras, the batch {B}")
     sat = _need(batch, "sat")
     _shape(batch, "sat", (B, 3, None, None))
     if sat.shape[2] != sat.shape[3] or sat.shape[2] % 8:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import torch
 
+from simworld.geometry import GroundCamera
 from cross.data.config import DataConfig
 from cross.data.derive import NoiseSetting
 from cross.data.loader import BATCH_KEYS, CrossViewDataset
@@ -33,5 +34,7 @@ def make_dataset(cfg: DataConfig, data_root: Path, split: str, *, noise: NoiseSe
 
 
 def to_device(batch: dict, device: torch.device) -> dict:
-    return {k: v.to(device, non_blocking=True) if torch.is_tensor(v) else v
+    """Tensors and the batched camera on `device`."""
+    return {k: v.to(device, non_blocking=True) if torch.is_tensor(v)
+            else v.to(device) if isinstance(v, GroundCamera) else v
             for k, v in batch.items()}

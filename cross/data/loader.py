@@ -7,12 +7,12 @@
 key                 shape / dtype          meaning
 ==================  =====================  ================================================
 sample_id           str                    (collate: list of str)
-ground_model        str                    'pinhole' | 'equirect' (collate: one str)
+ground_camera       GroundCamera           the camera of the Hg x Wg image (`resized`:
+                                           pinhole / fisheye K scaled exactly; collate:
+                                           `stack_cameras`, K as a (B, 3, 3) float32 tensor)
 ground              (3, Hg, Wg) float32    RGB in [0, 1] (area/linear resize)
-K                   (3, 3) float32         intrinsics of the Hg x Wg image (SPEC pixel
-                                           convention, scaled exactly); zeros for equirect
 cam_height          () float32             world z of the camera centre, metres
-ground_depth        (1, Hg, Wg) float32    z-depth (pinhole) / range (equirect), 0 = none;
+ground_depth        (1, Hg, Wg) float32    of the camera's depth_kind (z-depth / range), 0 = none;
                                            nearest resize (never mixes surfaces)
 ground_semantic     (Hg, Wg) uint8         class ids, nearest resize (.long() for losses)
 ground_instance     (Hg, Wg) int32         instance ids, nearest resize
@@ -39,7 +39,7 @@ fingerprint, split or sizes differ). The file is opened lazily in each process (
 workers included) and never shared across a fork. Noisy poses and the mono prior are derived
 per item from the cached ground truth, so one cache serves every experiment seed and noise.
 
-`keys=(...)` returns only those keys (plus sample_id and ground_model), e.g. `BATCH_KEYS`, the
+`keys=(...)` returns only those keys (plus sample_id and ground_camera), e.g. `BATCH_KEYS`, the
 ones `cross/data/batch.py` reads; `cache_workers=N` builds the cache with N processes.
 
 Errors: a missing or damaged file raises `DatasetError` naming the file; meta.json files
@@ -56,7 +56,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from simworld.geometry import ground_camera_from_meta, ortho_camera_from_meta
+from simworld.geometry import ground_camera_from_meta, ortho_camera_from_meta, stack_cameras
 from cross.data.derive import MonoPriorConfig, NoiseSetting, initial_pose
 from cross.data.derive import mono_prior as derive_mono_prior
 from simworld.dataset.errors import DatasetError
@@ -65,7 +65,7 @@ from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_array, read_dataset_json, read_meta, split_ids
 
 CACHE_VERSION = 1
-BATCH_KEYS = ("ground", "K", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
+BATCH_KEYS = ("ground", "ground_camera", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
               "pose_init", "mono_prior")
 _ARRAYS = ("ground", "ground_depth", "ground_semantic", "ground_instance", "sat", "sat_height",
            "sat_semantic")
@@ -90,13 +90,17 @@ def resize_nearest(a: np.ndarray, width: int, height: int) -> np.ndarray:
 resize_rgb = resize_to  # one RGB resize for the loader and the exports (georef.resize_to)
 
 
-def _check_size(ground_size, sat_size, model: str | None) -> None:
+def _check_size(ground_size, sat_size, ground: dict | None) -> None:
+    """ground: a meta.json ground block whose camera must resize to ground_size."""
     if ground_size is not None:
         w, h = ground_size
         if w <= 0 or h <= 0 or w % 8 or h % 8:
             raise DatasetError(f"ground_size {w}x{h} must be positive multiples of 8.")
-        if model == "equirect" and w != 2 * h:
-            raise DatasetError(f"ground_size {w}x{h} must be 2:1 for equirect panoramas.")
+        if ground is not None:
+            try:
+                ground_camera_from_meta(ground).resized(w, h)
+            except ValueError as e:
+                raise DatasetError(f"ground_size {w}x{h}: {e}.") from None
     if sat_size is not None and (sat_size <= 0 or sat_size % 8):
         raise DatasetError(f"sat_size {sat_size} must be a positive multiple of 8.")
 
@@ -242,7 +246,7 @@ class CrossViewDataset(Dataset):
         self.noise = noise
         self.mono = mono_prior
         # Only these tensor keys are returned (fewer bytes through DataLoader workers' pipes).
-        self.keys = None if keys is None else frozenset(keys) | {"sample_id", "ground_model"}
+        self.keys = None if keys is None else frozenset(keys) | {"sample_id", "ground_camera"}
         doc = read_dataset_json(self.root)
         self.ids = split_ids(doc, split, self.root)
         self.cache_path = None
@@ -256,7 +260,7 @@ class CrossViewDataset(Dataset):
         else:
             self.metas = [read_meta(self.root, sid, split) for sid in self.ids]
         for m in self.metas:
-            _check_size(self.ground_size, sat_size, m["ground"]["model"])
+            _check_size(self.ground_size, sat_size, m["ground"])
         self._h5 = None
         self._h5_pid = None
 
@@ -293,7 +297,7 @@ class CrossViewDataset(Dataset):
     def __getitem__(self, i: int) -> dict:
         meta = self.metas[i]
         a = self.arrays(i)
-        x, y, yaw, _ = pose_of(meta)
+        x, y, _, yaw = pose_of(meta)
         pose_true = np.array([x, y, yaw])
         pose_init = pose_true if self.noise is None else initial_pose(
             self.experiment_seed, meta["sample_id"], pose_true, self.noise)
@@ -312,15 +316,13 @@ def make_item(meta: dict, a: dict[str, np.ndarray], ground_size, sat_size,
     """One batch item (the schema of cross/data/batch.py) from a sample's meta.json and its
     `resize_sample` arrays; pose_init (x, y, yaw rad) defaults to the true pose."""
     cam, sat = cameras_at(meta, ground_size, sat_size)
-    x, y, yaw, z = pose_of(meta)
+    x, y, z, yaw = pose_of(meta)
     pose_true = np.array([x, y, yaw])
     pose_init = pose_true if pose_init is None else pose_init
-    K = np.asarray(cam.K, np.float32) if cam.model == "pinhole" else np.zeros((3, 3), np.float32)
     item = {
         "sample_id": meta["sample_id"],
-        "ground_model": cam.model,
+        "ground_camera": cam,
         "ground": _rgb_tensor(a["ground"]),
-        "K": torch.from_numpy(K),
         "cam_height": torch.tensor(z, dtype=torch.float32),
         "ground_depth": torch.from_numpy(np.ascontiguousarray(a["ground_depth"], np.float32))[None],
         "ground_semantic": torch.from_numpy(np.ascontiguousarray(a["ground_semantic"])),
@@ -345,11 +347,12 @@ def _rgb_tensor(a: np.ndarray) -> torch.Tensor:
 
 
 def collate(items: list[dict]) -> dict:
-    """Batch items: tensors stacked, 'sample_id' a list, 'ground_model' one string."""
-    models = {it["ground_model"] for it in items}
-    if len(models) != 1:
-        raise DatasetError(f"a batch mixes ground camera models {sorted(models)}; batch one model.")
-    out = {"sample_id": [it["sample_id"] for it in items], "ground_model": models.pop()}
+    """Batch items: tensors stacked, 'sample_id' a list, 'ground_camera' one batched camera."""
+    try:
+        camera = stack_cameras([it["ground_camera"] for it in items])
+    except ValueError as e:
+        raise DatasetError(str(e)) from None
+    out = {"sample_id": [it["sample_id"] for it in items], "ground_camera": camera}
     for k, v in items[0].items():
         if torch.is_tensor(v):
             out[k] = torch.stack([it[k] for it in items])

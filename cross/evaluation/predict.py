@@ -25,7 +25,7 @@ from cross.data.datasets import cache_path, make_dataset, to_device
 from cross.evaluation.config import EvalConfig, EvalSetting, search_config
 from cross.evaluation.metrics import pose_errors
 
-EVAL_KEYS = ("ground", "K", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
+EVAL_KEYS = ("ground", "ground_camera", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
              "pose_init")
 
 

@@ -4,14 +4,14 @@ ground node (u, v) + depth --back-project--> camera point --pose hypothesis (x, 
 z known)--> world point --project--> target view pixel --> sample the target's multi-scale
 embedding and reliability maps.
 
-All camera and pose math comes from `simworld.geometry` (the one home of it):
-pinhole_unproject / equirect_unproject, ground_cam_to_world / world_to_ground_cam,
-ortho_project, pinhole_project / equirect_project, pixel_to_grid.
+All camera and pose math comes from `simworld.geometry` (the one home of it): the batch's
+ground camera object (unproject, in_view), ground_cam_to_world / world_to_ground_cam,
+ortho_project, pixel_to_grid.
 
 Targets: `SatelliteTarget` (ortho tile; the localization case) and `GroundTarget` (another
-ground image with its own known pose: pinhole or equirect; ground-to-ground transfer).
-Sampling is bilinear `grid_sample(align_corners=False)` with g = 2 u / W - 1 (SPEC); equirect
-maps are padded circularly so sampling across the seam u = 0 = W is continuous.
+ground image with its own known pose and camera; ground-to-ground transfer).
+Sampling is bilinear `grid_sample(align_corners=False)` with g = 2 u / W - 1 (SPEC); maps of a
+camera that wraps (equirect) are padded circularly so sampling across u = 0 = W is continuous.
 A node the target cannot see (outside the tile / image, behind the camera) reads a zero
 embedding and a zero reliability logit, so its cosine is 0 (grid_sample's zero padding, made
 explicit) while it keeps a softmax weight, as the authors' code does. With a target's
@@ -27,22 +27,14 @@ import torch
 import torch.nn.functional as F
 
 from simworld.geometry import (
-    equirect_project, equirect_unproject, ground_cam_to_world, ortho_project, pinhole_project,
-    pinhole_unproject, pixel_to_grid, world_to_ground_cam,
+    GroundCamera, ground_cam_to_world, ortho_project, pixel_to_grid, world_to_ground_cam,
 )
 
 
-def backproject(uv: torch.Tensor, depth: torch.Tensor, model: str, K: torch.Tensor | None,
-                width: int, height: int) -> torch.Tensor:
-    """Ground pixels (B, N, 2) + depth (B, N) -> camera-frame points (B, N, 3).
-
-    pinhole: z-depth with K (B, 3, 3) (X = d K^-1 [u, v, 1]); equirect: range along the ray.
-    """
-    if model == "pinhole":
-        return pinhole_unproject(uv, depth, K[:, None])
-    if model == "equirect":
-        return equirect_unproject(uv, depth, width, height)
-    raise ValueError(f"unknown ground camera model {model!r}")
+def backproject(uv: torch.Tensor, depth: torch.Tensor, camera: GroundCamera) -> torch.Tensor:
+    """Ground pixels (B, N, 2) + depth (B, N) of the (batched) camera's depth_kind ->
+    camera-frame points (B, N, 3): z-depth X = d K^-1 [u, v, 1], range d along the unit ray."""
+    return camera.unproject(uv, depth)
 
 
 def to_world(points_cam: torch.Tensor, poses: torch.Tensor, cam_z: torch.Tensor) -> torch.Tensor:
@@ -117,33 +109,31 @@ class GroundTarget:
     rel: list[torch.Tensor]   # [(B, 1, H/l, W/l)]
     pose: torch.Tensor        # (B, 3) reference (x, y, yaw)
     cam_z: torch.Tensor       # (B,) reference camera world z
-    model: str                # 'pinhole' or 'equirect'
-    K: torch.Tensor | None    # (B, 3, 3) for pinhole
-    width: int
-    height: int
+    camera: GroundCamera      # the reference images' (batched) camera
     outside_logit: float | None = None   # reliability logit of unseen nodes (None: 0)
 
     @property
+    def width(self) -> int:
+        return self.camera.width
+
+    @property
+    def height(self) -> int:
+        return self.camera.height
+
+    @property
     def wrap(self) -> bool:
-        return self.model == "equirect"
+        return self.camera.wraps
 
     def project(self, world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """World (B, K, N, 3) -> reference pixels (B, K, N, 2), visible mask (B, K, N)."""
         p = self.pose[:, None]
         cam = world_to_ground_cam(world, p[..., 0], p[..., 1], self.cam_z[:, None], p[..., 2])
-        if self.model == "pinhole":
-            uv, z = pinhole_project(cam, self.K[:, None, None])
-            inside = (z > 1e-6) & (uv >= 0).all(-1) & (uv[..., 0] < self.width) \
-                & (uv[..., 1] < self.height)
-        else:
-            uv, rng = equirect_project(cam, self.width, self.height)
-            inside = rng > 1e-6
-        return uv, inside
+        uv, _, visible = self.camera.in_view(cam)
+        return uv, visible
 
     def index(self, idx: torch.Tensor) -> "GroundTarget":
         return GroundTarget([e[idx] for e in self.emb], [r[idx] for r in self.rel],
-                            self.pose[idx], self.cam_z[idx], self.model,
-                            None if self.K is None else self.K[idx], self.width, self.height,
+                            self.pose[idx], self.cam_z[idx], self.camera.index(idx),
                             self.outside_logit)
 
 

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from simworld.geometry import GroundCamera
+
 from cross.data.batch import check_batch
 from cross.models.alignment import GroundTarget, SatelliteTarget, backproject
 from cross.models.config import ModelConfig
@@ -84,17 +86,15 @@ class CrossModel(nn.Module):
         """(B, 3, H, W) in [0, 1] -> [(B, C, H/l, W/l)] for l = 1, 2, 4, 8."""
         return self.decoder(self.encoder(image), image)
 
-    def ground_maps(self, image: torch.Tensor, ground_model: str = "equirect",
-                    K: torch.Tensor | None = None) -> GroundMaps:
-        """Per-scale ground outputs of images (B, 3, H, W); the camera model (and K (B, 3, 3)
-        for pinhole) matter only to a structure head that reads ray elevations."""
+    def ground_maps(self, image: torch.Tensor, camera: GroundCamera | None = None) -> GroundMaps:
+        """Per-scale ground outputs of images (B, 3, H, W); the (batched) camera matters only
+        to a structure head that reads ray elevations (ModelConfig.depth_ray_input)."""
         feats = self.features(image)
         sem = [self.semantic(f) for f in feats]
         rays = [None] * len(feats)
         if self.cfg.depth_ray_input:
             H, W = image.shape[-2:]
-            rays = ray_elevation_maps(ground_model, K, H, W, OUT_STRIDES, image.device,
-                                      feats[0].dtype)
+            rays = ray_elevation_maps(camera, H, W, OUT_STRIDES, image.device, feats[0].dtype)
         struct = [self.structure(f, r) for f, r in zip(feats, rays)]
         return GroundMaps([s[0] for s in sem], [s[1] for s in sem], [s[0] for s in struct],
                           [s[1] for s in struct])
@@ -103,44 +103,42 @@ class CrossModel(nn.Module):
         sem = [self.semantic(f) for f in self.features(image)]
         return [s[0] for s in sem], [s[1] for s in sem]
 
-    def nodes(self, ground: GroundMaps, image_size: tuple[int, int], wrap: bool,
-              ground_model: str = "equirect", K: torch.Tensor | None = None) -> Nodes:
+    def nodes(self, ground: GroundMaps, image_size: tuple[int, int],
+              camera: GroundCamera) -> Nodes:
         c = self.cfg
         far = None
         if c.node_max_range_m is not None:   # horizontal range d cos(e) of each map pixel
             H, W = image_size
-            rays = ray_elevation_maps(ground_model, K, H, W, OUT_STRIDES, ground.depth[0].device,
+            rays = ray_elevation_maps(camera, H, W, OUT_STRIDES, ground.depth[0].device,
                                       ground.depth[0].dtype)
             far = [(d.detach() * r[:, 1:2]) > c.node_max_range_m
                    for d, r in zip(ground.depth, rays)]
         return select_nodes(ground.emb, ground.rel, ground.depth, image_size, c.num_nodes,
-                            c.nms_radius, c.node_border, wrap, far)
+                            c.nms_radius, c.node_border, camera.wraps, far)
 
     def prepare(self, batch: dict) -> Prepared:
         check_batch(batch)
         image = batch["ground"]
         H, W = image.shape[-2:]
-        model = batch["ground_model"]
-        ground = self.ground_maps(image, model, batch.get("K"))
-        nodes = self.nodes(ground, (H, W), model == "equirect", model, batch.get("K"))
-        points = backproject(nodes.uv, nodes.depth, model, batch.get("K"), W, H)
+        camera = batch["ground_camera"]
+        ground = self.ground_maps(image, camera)
+        nodes = self.nodes(ground, (H, W), camera)
+        points = backproject(nodes.uv, nodes.depth, camera)
         sat_emb, sat_rel = self.satellite_maps(batch["sat"])
         target = SatelliteTarget(sat_emb, sat_rel, batch["sat_center"], batch["sat_mpp"],
                                  batch["sat"].shape[-1], self.outside_logit())
         return Prepared(ground, nodes, points, batch["cam_height"], target)
 
     def reference_target(self, image: torch.Tensor, pose: torch.Tensor, cam_height: torch.Tensor,
-                         ground_model: str, K: torch.Tensor | None = None) -> GroundTarget:
+                         camera: GroundCamera) -> GroundTarget:
         """A ground image with a known pose as the target (ground-to-ground transfer).
 
         image (B, 3, H, W) in [0, 1]; pose (B, 3) (x, y, yaw); cam_height (B,) world z;
-        K (B, 3, 3) for pinhole. Use it in place of `prep.target`:
+        camera: the images' (batched) camera. Use it in place of `prep.target`:
         `score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, target, poses)`.
         """
-        maps = self.ground_maps(image, ground_model, K)
-        H, W = image.shape[-2:]
-        return GroundTarget(maps.emb, maps.rel, pose, cam_height, ground_model, K, W, H,
-                            self.outside_logit())
+        maps = self.ground_maps(image, camera)
+        return GroundTarget(maps.emb, maps.rel, pose, cam_height, camera, self.outside_logit())
 
     def outside_logit(self) -> float | None:
         """Reliability logit of nodes the target cannot see (ModelConfig.outside_nodes)."""

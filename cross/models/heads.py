@@ -17,7 +17,7 @@ import math
 import torch
 from torch import nn
 
-from simworld.geometry import equirect_rays, pinhole_unproject
+from simworld.geometry import GroundCamera
 
 
 def mlp(cin: int, cout: int, hidden: int) -> nn.Sequential:
@@ -28,12 +28,12 @@ RAY_CHANNELS = 2   # sin and cos of the ray elevation
 INIT_LOG_SIGMA = 0.5   # width in log depth of the initial depth distribution (depth_init_m)
 
 
-def ray_elevation_maps(model: str, K: torch.Tensor | None, height: int, width: int,
+def ray_elevation_maps(camera: GroundCamera, height: int, width: int,
                        strides, device, dtype=torch.float32) -> list[torch.Tensor]:
     """(sin e, cos e) of the ray through every map pixel's centre, per stride.
 
-    model 'equirect' (K unused) or 'pinhole' (K (B, 3, 3) of the height x width image). Map
-    pixel (i, j) of stride l sits at image pixel ((j + 0.5) l, (i + 0.5) l) (SPEC convention).
+    camera: the (batched) camera of the height x width image. Map pixel (i, j) of stride l sits
+    at image pixel ((j + 0.5) l, (i + 0.5) l) (SPEC convention).
     Returns [(B or 1, 2, height / l, width / l)]; e > 0 looks up (camera y is down).
     """
     out = []
@@ -43,12 +43,7 @@ def ray_elevation_maps(model: str, K: torch.Tensor | None, height: int, width: i
                               (torch.arange(w, device=device, dtype=torch.float64) + 0.5) * l,
                               indexing="ij")
         uv = torch.stack([u, v], -1)
-        if model == "equirect":
-            ray = equirect_rays(uv, width, height)[None]                         # (1, h, w, 3)
-        elif model == "pinhole":
-            ray = pinhole_unproject(uv[None], 1.0, K.double()[:, None, None])    # (B, h, w, 3)
-        else:
-            raise ValueError(f"unknown ground camera model {model!r}")
+        ray = camera.rays_at(uv[None])                    # (B or 1, h, w, 3), float64
         ray = ray / ray.norm(dim=-1, keepdim=True)
         sin_e = -ray[..., 1]
         out.append(torch.stack([sin_e, (1 - sin_e ** 2).clamp_min(0).sqrt()], 1).to(dtype))

@@ -61,7 +61,7 @@ def sat_rot90(batch: dict, k: torch.Tensor) -> dict:
 
 def pano_roll(batch: dict, shift: torch.Tensor) -> dict:
     """Roll every panorama b right by shift[b] whole columns; yaws += 2 pi shift / W."""
-    if batch["ground_model"] != "equirect":
+    if not batch["ground_camera"].wraps:
         raise ValueError("pano_roll needs equirect ground images")
     W = batch["ground"].shape[-1]
     out = dict(batch)
@@ -87,7 +87,7 @@ def augment_batch(batch: dict, cfg: AugmentConfig, generator: RowSlice) -> dict:
     B = batch["ground"].shape[0]
     u = uniform_rows(generator, B, 2)
     out = batch
-    if cfg.pano_roll and batch["ground_model"] == "equirect":
+    if cfg.pano_roll and batch["ground_camera"].wraps:
         W = batch["ground"].shape[-1]
         out = pano_roll(out, (u[:, 0] * W).long().clamp_max(W - 1))
     if cfg.sat_rot90:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam, wrap_deg
+from simworld.geometry import GROUND_CAMERAS, GroundCamera, OrthoCamera, ground_T_world_cam, wrap_deg
 from simworld.geometry.poses import yaw_to_R_world_cam
 from simworld.dataset.errors import DatasetError
 
@@ -100,7 +100,7 @@ def town_dir(root: str | Path, town_id: str) -> Path:
 
 
 def build_meta(sample_id: str, town_id: str, split: str,
-               ground: PinholeCamera | EquirectCamera, x: float, y: float, z: float,
+               ground: GroundCamera, x: float, y: float, z: float,
                yaw_deg: float, satellite: OrthoCamera, *,
                sequence: tuple[str, int] | None = None,
                transients: list[dict] | None = None,
@@ -176,17 +176,15 @@ def validate_meta(meta: Any, source: str = "meta.json") -> dict:
     for key in ("model", "width", "height", "T_world_cam", "pose"):
         if key not in g:
             _fail(source, f"missing key 'ground.{key}'")
-    if g["model"] not in ("pinhole", "equirect"):
-        _fail(source, f"'ground.model' is {g['model']!r}, expected 'pinhole' or 'equirect'")
+    if g["model"] not in GROUND_CAMERAS:
+        _fail(source, f"'ground.model' is {g['model']!r}, expected one of "
+                      f"{', '.join(repr(m) for m in GROUND_CAMERAS)}")
     w, h = g["width"], g["height"]
     if not (_int(w) and _int(h) and w > 0 and h > 0 and w % 8 == 0 and h % 8 == 0):
         _fail(source, f"ground size {w}x{h} must be positive integers, multiples of 8")
-    if g["model"] == "pinhole":
-        K = _matrix(g.get("K"), 3, 3)
-        if K is None or K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]):
-            _fail(source, "'ground.K' must be a 3x3 intrinsics matrix with fx, fy > 0 and last row 0 0 1")
-    elif w != 2 * h:
-        _fail(source, f"equirect ground size {w}x{h} must be 2:1")
+    problem = GROUND_CAMERAS[g["model"]].meta_problem(g, "ground")
+    if problem:
+        _fail(source, problem)
     pose = g["pose"]
     if not isinstance(pose, dict) or any(not _num(pose.get(k)) for k in ("x", "y", "yaw_deg", "z")):
         _fail(source, "'ground.pose' needs finite numbers x, y, yaw_deg, z")
@@ -238,15 +236,11 @@ def validate_meta(meta: Any, source: str = "meta.json") -> dict:
     return meta
 
 
-def ground_camera(meta: dict) -> PinholeCamera | EquirectCamera:
-    from simworld.geometry import ground_camera_from_meta
-    return ground_camera_from_meta(meta["ground"])
-
-
 def pose_of(meta: dict) -> tuple[float, float, float, float]:
-    """(x, y, yaw radians, z) of a meta.json."""
+    """(x, y, z, yaw radians) of a meta.json: the order of `SamplePlan.pose` and
+    `simworld.Pose` (x, y, z, yaw_deg)."""
     p = meta["ground"]["pose"]
-    return float(p["x"]), float(p["y"]), math.radians(float(p["yaw_deg"])), float(p["z"])
+    return float(p["x"]), float(p["y"]), float(p["z"]), math.radians(float(p["yaw_deg"]))
 
 
 # ---------------------------------------------------------------------------------------------

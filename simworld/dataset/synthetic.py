@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from simworld.classes import BUILDING, ROAD, TERRAIN, VOID
-from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, pinhole_intrinsics
+from simworld.geometry import OrthoCamera, ground_camera_from_fov
 from simworld.dataset.layout import SampleData, build_meta
 
 
@@ -29,10 +29,7 @@ def make_sample(sample_id: str, town_id: str = "town0", split: str = "train", *,
     x = float(rng.uniform(-20, 20)) if x is None else float(x)
     y = float(rng.uniform(-20, 20)) if y is None else float(y)
     yaw_deg = float(rng.uniform(-179, 180)) if yaw_deg is None else float(yaw_deg)
-    if model == "pinhole":
-        cam = PinholeCamera(width, height, pinhole_intrinsics(width, height, 90.0))
-    else:
-        cam = EquirectCamera(width, height)
+    cam = ground_camera_from_fov(model, width, height, 90.0)
     extent = sat_size * mpp
     # Tile centre offset so the camera sits inside the central quarter (as vigor-like tiles do).
     off = rng.uniform(-extent / 8, extent / 8, size=2)
@@ -49,8 +46,8 @@ def make_sample(sample_id: str, town_id: str = "town0", split: str = "train", *,
     down = rays[..., 1]
     hit = down > 1e-6
     t = np.where(hit, z / np.where(hit, down, 1.0), 0.0)  # ray parameter to the plane z = 0
-    depth = t * (rays[..., 2] if model == "pinhole" else np.linalg.norm(rays, axis=-1))
-    depth = np.where(hit & (depth < 200.0), depth, 0.0).astype(np.float32)
+    depth = t * (rays[..., 2] if cam.depth_kind == "z" else np.linalg.norm(rays, axis=-1))
+    depth = np.where(hit & (depth < 200.0) & cam.valid_pixels(), depth, 0.0).astype(np.float32)
     sem = np.where(depth > 0, TERRAIN, VOID).astype(np.uint8)
     inst = np.zeros((height, width), np.uint16)
     # A road band in the lower third, and a few building boxes.

@@ -57,7 +57,9 @@ from simworld.dataset.georef import TOWN_SPACING_M, enu_to_latlon, latlon_to_enu
 from simworld.dataset.io import atomic_write_bytes, atomic_write_json, encode_png, read_json
 from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_array, read_dataset_json, read_meta
-from simworld.geometry import OrthoCamera, ortho_camera_from_meta, scale_intrinsics, wrap_rad
+from simworld.geometry import (
+    OrthoCamera, PinholeCamera, ground_camera_from_meta, ortho_camera_from_meta, scale_intrinsics, wrap_rad,
+)
 
 IMAGE_W, IMAGE_H = 1242, 375
 SATMAP_PX = 512          # satmap='tile': the stored tile resampled (black beyond it)
@@ -131,7 +133,7 @@ def export_kitti(dataset_root: str | Path, out_dir: str | Path, satmap: str = "r
     doc = read_dataset_json(root)
     metas = [read_meta(root, sid, split) for split in SPLIT_FILES for sid in doc["splits"].get(split, [])]
     for m in metas:
-        if m["ground"]["model"] != "pinhole":
+        if not isinstance(ground_camera_from_meta(m["ground"]), PinholeCamera):
             raise DatasetError(f"{root}/samples/{m['sample_id']}/meta.json: KITTI export needs "
                                f"pinhole samples, this one is {m['ground']['model']!r}.")
     towns = sorted({m["town_id"] for m in metas})
@@ -187,7 +189,7 @@ def export_kitti(dataset_root: str | Path, out_dir: str | Path, satmap: str = "r
         drive_dir = out / "raw_data" / date / drive
         img = resize_to(read_array(root, m, "ground_rgb"), IMAGE_W, IMAGE_H)
         _write(drive_dir / "image_02" / "data" / f"{frames[sid]:010d}.png", encode_png(img))
-        x, y, yaw, z = pose_of(m)
+        x, y, z, yaw = pose_of(m)
         yaw = float(wrap_rad(yaw))
         gx, gy = gps_from_camera(x, y, yaw)
         lat, lon = enu_to_latlon(gx + town_offset[m["town_id"]], gy, ORIGIN)

@@ -51,7 +51,7 @@ from simworld.dataset.georef import TOWN_SPACING_M, encode_jpeg, enu_to_latlon, 
 from simworld.dataset.io import atomic_write_bytes, atomic_write_json, encode_png, read_json
 from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_array, read_dataset_json, read_meta
-from simworld.geometry import OrthoCamera, ortho_camera_from_meta
+from simworld.geometry import EquirectCamera, OrthoCamera, ground_camera_from_meta, ortho_camera_from_meta
 from simworld.scenario import CITIES, CITY_MPP, CROSS_AREA_CITIES, SAME_AREA_CITIES
 
 CITY_ORIGIN = {"NewYork": (40.7128, -74.0060), "Seattle": (47.6062, -122.3321),
@@ -163,7 +163,7 @@ def export_vigor(dataset_root: str | Path, out_dir: str | Path, jpeg_quality: in
              for sid in doc["splits"].get(split, [])]
     metas = [read_meta(root, sid, split) for split, sid in order]
     for m in metas:
-        if m["ground"]["model"] != "equirect":
+        if not isinstance(ground_camera_from_meta(m["ground"]), EquirectCamera):
             raise DatasetError(f"{root}/samples/{m['sample_id']}/meta.json: VIGOR export needs "
                                f"equirect panoramas, this sample is {m['ground']['model']!r}.")
     city_of = assign_cities(metas, doc)

@@ -1,12 +1,19 @@
 """The one home of the SPEC's camera models, poses and angles (numpy and torch)."""
 
 from simworld.geometry.cameras import (
+    GROUND_CAMERAS,
     EquirectCamera,
+    FisheyeCamera,
+    GroundCamera,
     OrthoCamera,
     PinholeCamera,
     equirect_project,
     equirect_rays,
     equirect_unproject,
+    fisheye_project,
+    fisheye_rays,
+    ground_camera_class,
+    ground_camera_from_fov,
     ground_camera_from_meta,
     in_central_quarter,
     ortho_camera_from_meta,
@@ -18,6 +25,7 @@ from simworld.geometry.cameras import (
     pixel_centers,
     pixel_to_grid,
     scale_intrinsics,
+    stack_cameras,
 )
 from simworld.geometry.poses import (
     angle_error_deg,

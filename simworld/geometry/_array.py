@@ -25,6 +25,7 @@ _NUMPY = SimpleNamespace(
     ones_like=np.ones_like,
     zeros_like=np.zeros_like,
     abs=np.abs,
+    where=np.where,
     pi=math.pi,
 )
 
@@ -49,6 +50,7 @@ def _torch_ns() -> SimpleNamespace:
             ones_like=torch.ones_like,
             zeros_like=torch.zeros_like,
             abs=torch.abs,
+            where=torch.where,
             pi=math.pi,
         )
     return _TORCH

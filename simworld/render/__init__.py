@@ -18,6 +18,7 @@ PLATFORM: GLPlatform = select_platform()
 
 from simworld.render.appearance import Appearance, AppearanceConfig, ViewAppearanceConfig, sample_appearance  # noqa: E402
 from simworld.render.base import Renderer, RenderOptions, Views  # noqa: E402
+from simworld.render.cubemap import framebuffer_px  # noqa: E402
 
 BACKENDS = ("mujoco", "pyrender")
 
@@ -35,4 +36,4 @@ def make_renderer(scene, backend: str = "mujoco", options: RenderOptions | None 
 
 __all__ = ["Appearance", "AppearanceConfig", "ViewAppearanceConfig", "sample_appearance",
            "Renderer", "RenderOptions", "Views", "make_renderer", "BACKENDS", "PLATFORM",
-           "GLPlatform", "chosen_platform", "select_platform"]
+           "GLPlatform", "chosen_platform", "select_platform", "framebuffer_px"]

@@ -2,8 +2,9 @@
 
 A backend implements two primitives, a perspective render with a square-pixel symmetric
 frustum (`_render_perspective`) and a straight-down orthographic render (`_render_top`);
-`Renderer` turns them into the three SPEC camera models. Equirect panoramas are assembled from
-six cube faces by `simworld.render.cubemap`, the same way for every backend.
+`Renderer` turns them into every camera model: a pinhole directly, any other ground camera
+(equirect panoramas, fisheyes: central cameras with range depth) from six cube faces by
+`simworld.render.cubemap`, the same way for every backend; ortho from the top render.
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera
+from simworld.geometry import EquirectCamera, GroundCamera, OrthoCamera, PinholeCamera
+from simworld.render.cubemap import FACE_ROTATIONS, CubeRemap
 from simworld.scene import Scene, SceneObject
 from simworld.render.appearance import Appearance, apply_color_shift
 
@@ -23,7 +25,7 @@ class Views:
     """One capture. Void pixels (nothing hit) are 0 in depth, semantic and instance.
 
     rgb: (H, W, 3) uint8 (None if not requested); depth: (H, W) float32 metres: z-depth
-    (pinhole), range (equirect) or HEIGHT = world z of the top surface (ortho);
+    (pinhole), range (equirect, fisheye) or HEIGHT = world z of the top surface (ortho);
     semantic: (H, W) uint8 class ids; instance: (H, W) uint16 instance ids.
     """
     rgb: np.ndarray | None
@@ -135,13 +137,24 @@ class Renderer(ABC):
                                        appearance if self._want_rgb(appearance) else None)
         return self._finish(raw, raw.zdepth, appearance)
 
+    def render_ground(self, cam: GroundCamera, T_world_cam: np.ndarray,
+                      appearance: Appearance | None) -> Views:
+        """Any ground camera: depth of its `depth_kind` (z-depth for a pinhole, else range)."""
+        if isinstance(cam, PinholeCamera):
+            return self.render_pinhole(cam, T_world_cam, appearance)
+        return self.render_central(cam, T_world_cam, appearance)
+
     def render_equirect(self, cam: EquirectCamera, T_world_cam: np.ndarray,
                         appearance: Appearance | None) -> Views:
         """Range, from six cube faces of W/4 pixels (+1-pixel guard band)."""
-        from simworld.render.cubemap import CubeRemap, FACE_ROTATIONS
-        key = (cam.width, cam.height)
+        return self.render_central(cam, T_world_cam, appearance)
+
+    def render_central(self, cam: GroundCamera, T_world_cam: np.ndarray,
+                       appearance: Appearance | None) -> Views:
+        """A central camera with range depth (its `rays()`), from six guarded cube faces."""
+        key = (type(cam), repr(cam.to_meta()))
         if key not in self._cube:
-            self._cube[key] = CubeRemap(cam.width, cam.height)
+            self._cube[key] = CubeRemap(cam)
         cube = self._cube[key]
         T = np.asarray(T_world_cam, float)
         app = appearance if self._want_rgb(appearance) else None

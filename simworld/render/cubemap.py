@@ -1,21 +1,26 @@
-"""Equirect panoramas from six cube faces (notes/rendering.md, "Panoramas").
+"""Wide central cameras (equirect panoramas, fisheyes) from six cube faces (notes/rendering.md,
+"Panoramas").
 
-Each face is a 90-degree pinhole of F = W/4 pixels rendered with a 1-pixel guard band, i.e.
-(F + 2)^2 pixels with the same focal length F/2, so that bilinear lookups near a face edge stay
-inside that face. Per panorama pixel centre: the face whose axis is closest to the ray,
-the face-pixel position through `simworld.geometry` (equirect_rays + pinhole_project), then
+Each face is a 90-degree pinhole of F pixels (F = W/4 for a panorama: its angular resolution;
+`face_size` in general) rendered with a 1-pixel guard band, i.e. (F + 2)^2 pixels with the same
+focal length F/2, so that bilinear lookups near a face edge stay inside that face. Per camera
+pixel centre: the face whose axis is closest to the ray (the camera's own `rays()`), the
+face-pixel position through `simworld.geometry` (pinhole_project), then
 - RGB: bilinear (cv2.remap on the face atlas);
 - labels: nearest face pixel;
 - depth: inverse z-depth (affine in image coordinates across a plane) stepped from the nearest
   face pixel with one-sided differences to same-instance neighbours; range = z / (ray . axis).
+Pixels the camera's `valid_pixels()` excludes (a fisheye's corners) are void: black, depth 0.
 """
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 
-from simworld.geometry import EquirectCamera, PinholeCamera
+from simworld.geometry import GroundCamera, PinholeCamera
 
 # R_cam_face: columns = the face camera's x, y, z axes in the panorama's (OpenCV) camera frame.
 FACE_ROTATIONS = [
@@ -30,13 +35,31 @@ FACE_ROTATIONS = [
 ]
 
 
-class CubeRemap:
-    """Precomputed lookup from an equirect W x H image into six guarded faces (atlas stacked
-    vertically: face k occupies rows [k G, (k + 1) G), G = F + 2)."""
+def face_size(cam: GroundCamera) -> int:
+    """Cube face pixels matching the camera's angular resolution: W/4 for a panorama (2 pi over
+    W pixels), pi f / 2 for a fisheye of focal length f px (1 / f radians per pixel at the
+    centre); at least 8."""
+    fx = getattr(cam, "K", None)
+    if fx is None:
+        return max(cam.width // 4, 8)
+    return max(int(math.ceil(math.pi / 2.0 * float(np.asarray(cam.K)[0, 0]))), 8)
 
-    def __init__(self, width: int, height: int):
-        cam = EquirectCamera(width, height)
-        F = max(width // 4, 8)
+
+def framebuffer_px(cam: GroundCamera) -> int:
+    """Off-screen framebuffer side a ground render of `cam` needs (its image, or its cube faces
+    with the guard band)."""
+    if isinstance(cam, PinholeCamera):
+        return max(cam.width, cam.height)
+    return max(cam.width, cam.height, face_size(cam) + 2)
+
+
+class CubeRemap:
+    """Precomputed lookup from a central camera's W x H image into six guarded faces (atlas
+    stacked vertically: face k occupies rows [k G, (k + 1) G), G = F + 2)."""
+
+    def __init__(self, cam: GroundCamera):
+        width, height = cam.width, cam.height
+        F = face_size(cam)
         G = F + 2
         self.width, self.height, self.face, self.gsize = width, height, F, G
         self.fovy = float(2.0 * np.arctan(G / F))
@@ -70,6 +93,8 @@ class CubeRemap:
         self.dx = dx.astype(np.float32)
         self.dy = dy.astype(np.float32)
         self.inv_cos = (1.0 / self.cos).astype(np.float32)
+        valid = cam.valid_pixels()
+        self.invalid = None if valid.all() else ~valid
 
     @staticmethod
     def _gradients(q2, inst2, axis):
@@ -117,4 +142,8 @@ class CubeRemap:
             atlas = np.concatenate([f.rgb for f in faces])
             rgb = cv2.remap(atlas, self.map_x, self.map_y, cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_REPLICATE)
+        if self.invalid is not None:   # outside the camera's field of view: void
+            rng[self.invalid], inst[self.invalid], cls[self.invalid] = 0.0, 0, 0
+            if rgb is not None:
+                rgb[self.invalid] = 0
         return rgb, rng, inst, cls
