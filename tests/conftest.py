@@ -54,6 +54,15 @@ def tiny_pinhole_dataset(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="session")
+def tiny_fisheye_dataset(tmp_path_factory) -> Path:
+    """scenarios/tiny-fisheye.yaml: a 190-degree equidistant fisheye (the fourth camera)."""
+    from simworld.generate import generate
+    out = tmp_path_factory.mktemp("tiny_fisheye") / "ds"
+    generate(ROOT / "scenarios" / "tiny-fisheye.yaml", out, workers=1, progress=False)
+    return out
+
+
 @pytest.fixture(scope="module")
 def ray_cluster():
     """A fresh local Ray cluster with the machine's 2 CPUs (address="local": never an existing

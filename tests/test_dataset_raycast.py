@@ -43,8 +43,9 @@ def _agreement(root):
             if view == "ground":
                 depth = np.load(d / "ground_depth.npy")
                 sem = np.asarray(Image.open(d / "ground_semantic.png"))
-                fn = rc.pinhole if cam.model == "pinhole" else rc.equirect
-                ref, rcls, _ = fn(cam, np.array(m["ground"]["T_world_cam"]), uv)
+                ref, rcls, _ = rc.ground(cam, np.array(m["ground"]["T_world_cam"]), uv)
+                ref = np.where(cam.valid_at(uv), ref, 0.0)   # outside a fisheye's circle: void
+                rcls = np.where(cam.valid_at(uv), rcls, 0)
             else:
                 depth = np.load(d / "satellite_height.npy")
                 sem = np.asarray(Image.open(d / "satellite_semantic.png"))
@@ -83,6 +84,12 @@ def test_equirect_dataset_matches_usd_raycast(panorama_512):
 def test_pinhole_dataset_matches_usd_raycast(tiny_pinhole_dataset):
     a = _agreement(tiny_pinhole_dataset)
     assert a["ground"][0] >= 0.99 and a["ground"][1] >= 0.99, a
+    assert a["satellite"][0] >= 0.99 and a["satellite"][1] >= 0.99, a
+
+
+def test_fisheye_dataset_matches_usd_raycast(tiny_fisheye_dataset):
+    a = _agreement(tiny_fisheye_dataset)
+    assert a["ground"][0] >= 0.98 and a["ground"][1] >= 0.98, a      # fisheye (cube faces)
     assert a["satellite"][0] >= 0.99 and a["satellite"][1] >= 0.99, a
 
 

@@ -5,7 +5,8 @@ import pytest
 import torch
 
 from simworld.geometry import (
-    EquirectCamera, OrthoCamera, PinholeCamera, angle_error_deg, equirect_project,
+    GROUND_CAMERAS, EquirectCamera, FisheyeCamera, OrthoCamera, PinholeCamera, angle_error_deg,
+    equirect_project, ground_camera_from_fov, ground_camera_from_meta, stack_cameras,
     ground_T_world_cam, ground_cam_to_world, in_central_quarter, lateral_longitudinal,
     pinhole_intrinsics, pixel_to_grid, world_to_ground_cam, wrap_deg, yaw_to_R_world_cam,
 )
@@ -149,3 +150,66 @@ def test_wrap_deg_interval():
 def test_lateral_longitudinal():
     lat, lon = lateral_longitudinal(np.array([1.0, 2.0]), np.array([0.0, 0.0]), np.pi / 2)  # facing north
     assert lon == pytest.approx(2.0) and lat == pytest.approx(1.0)  # east of a north-facing camera is right
+
+
+# --------------------------------------------------------------------------------------------
+# the fisheye (equidistant) camera and the camera protocol
+
+
+def test_fisheye_equidistant_hand_values():
+    cam = FisheyeCamera.from_fov(200, 200, 180.0)          # f = 100 / (pi / 2) px per radian
+    f = 200 / np.pi
+    np.testing.assert_allclose(cam.K, [[f, 0, 100], [0, f, 100], [0, 0, 1]])
+    pts = np.array([[0.0, 0.0, 5.0],      # on the axis: the image centre
+                    [3.0, 0.0, 0.0],      # 90 deg to the right: r = f pi / 2 = the circle's rim
+                    [0.0, -2.0, 2.0],     # 45 deg up: r = f pi / 4 above the centre
+                    [-1.0, 0.0, -1.0]])   # 135 deg to the left (behind): r = f 3 pi / 4
+    uv, rng = cam.project(pts)
+    np.testing.assert_allclose(uv, [[100, 100], [200, 100], [100, 50], [-50, 100]], atol=1e-9)
+    np.testing.assert_allclose(rng, np.linalg.norm(pts, axis=1))
+    _, _, vis = cam.in_view(pts)
+    assert list(vis) == [True, False, True, False]   # the rim is at u = 200 = W; behind: > 90 deg
+
+
+def test_fisheye_round_trip_valid_pixels_and_rays():
+    cam = FisheyeCamera.from_fov(96, 64, 190.0)
+    uv = np.stack(np.meshgrid(np.arange(96) + 0.5, np.arange(64) + 0.5), -1)
+    rays = cam.rays()
+    np.testing.assert_allclose(np.linalg.norm(rays, axis=-1), 1.0, atol=1e-12)
+    theta = np.arccos(np.clip(rays[..., 2], -1, 1))
+    np.testing.assert_array_equal(cam.valid_pixels(), theta <= np.deg2rad(95.0))
+    back, rng = cam.project(cam.unproject(uv, np.full(uv.shape[:2], 7.0)))
+    np.testing.assert_allclose(back, uv, atol=1e-9)
+    np.testing.assert_allclose(rng, 7.0)
+    # resizing scales K like a pinhole's: the same rays at the same relative positions
+    half = cam.resized(48, 32)
+    np.testing.assert_allclose(half.rays_at(uv / 2), cam.rays_at(uv), atol=1e-12)
+    assert half.fov_deg == cam.fov_deg
+
+
+@pytest.mark.parametrize("cam", [PinholeCamera(64, 32, pinhole_intrinsics(64, 32, 81.0)),
+                                 EquirectCamera(64, 32), FisheyeCamera.from_fov(64, 64, 190.0)])
+def test_ground_camera_protocol(cam):
+    """meta round trip through the registry, unproject = depth x rays_at, and a batched
+    (torch) camera equal to each of its rows."""
+    assert GROUND_CAMERAS[cam.model] is type(cam)
+    assert ground_camera_from_meta(cam.to_meta()) == cam
+    uv = np.array([[10.5, 12.5], [40.25, 3.5], [31.0, 16.0]])
+    np.testing.assert_allclose(cam.unproject(uv, np.full(3, 4.0)), 4.0 * cam.rays_at(uv))
+    pts = cam.unproject(uv, np.full(3, 4.0))
+    _, depth = cam.project(pts)
+    np.testing.assert_allclose(depth, 4.0)
+    other = cam.resized(cam.width, cam.height)
+    batch = stack_cameras([cam, other])
+    assert batch.batch_size in (None, 2)
+    t = torch.from_numpy(np.stack([pts, pts]))
+    uv_b, d_b = batch.project(t)
+    for i, c in enumerate((cam, other)):
+        np.testing.assert_allclose(uv_b[i].numpy(), c.project(pts)[0], atol=1e-4)
+        np.testing.assert_allclose(d_b[i].numpy(), depth, atol=1e-5)
+    assert batch.index(torch.tensor([1])).batch_size in (None, 1)
+
+
+def test_unknown_camera_model_names_the_registry():
+    with pytest.raises(ValueError, match="pinhole, equirect, fisheye"):
+        ground_camera_from_fov("spherical", 64, 32, 90.0)

@@ -15,7 +15,7 @@ import pytest
 
 import simworld.render as R
 from simworld.classes import VEHICLE
-from simworld.geometry import (EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam,
+from simworld.geometry import (EquirectCamera, FisheyeCamera, OrthoCamera, PinholeCamera, ground_T_world_cam,
                                pinhole_intrinsics, transform_points)
 from simworld.raycast import RayCaster
 from simworld.render import Appearance, AppearanceConfig, make_renderer, sample_appearance
@@ -24,6 +24,7 @@ from testscene import MARKER_XYZ, make_test_scene, vehicle_T
 PIN = PinholeCamera(320, 240, pinhole_intrinsics(320, 240, 90.0))
 PIN_WIDE = PinholeCamera(496, 152, pinhole_intrinsics(496, 152, 81.0))  # kitti-like aspect
 EQ = EquirectCamera(512, 256)
+FISH = FisheyeCamera.from_fov(256, 256, 190.0)
 ORTHO = [OrthoCamera(256, 0.4, (0.0, 0.0)), OrthoCamera(200, 0.25, (-12.0, 8.0))]
 POSES = [ground_T_world_cam(0.0, -30.0, 1.6, np.deg2rad(80.0)),
          ground_T_world_cam(-2.0, 8.0, 1.7, np.deg2rad(-30.0)),
@@ -94,6 +95,22 @@ def test_equirect_matches_raycast(renderer, caster):
         same = (v.instance == ref[2]) & (ref[1] > 0)
         err = np.abs(v.depth - ref[0])[same] / ref[0][same]
         assert (err <= 0.01).mean() >= 0.99   # where the label is right, depth is right
+
+
+def test_fisheye_matches_raycast(renderer, caster):
+    """The equidistant fisheye (from cube faces, like the panorama): range and labels agree
+    with rays cast through its own pixel centres; outside the image circle is void and black."""
+    outside = ~FISH.valid_pixels()
+    assert 0.15 < outside.mean() < 0.25      # a 190-degree circle inscribed in the square
+    for T in POSES:
+        v = renderer.render_ground(FISH, T, Appearance())
+        ref = caster.ground(FISH, T)
+        _agree(v, ref, 0.985, 0.98)
+        same = (v.instance == ref[2]) & (ref[1] > 0)
+        err = np.abs(v.depth - ref[0])[same] / ref[0][same]
+        assert (err <= 0.01).mean() >= 0.99
+        assert (v.depth[outside] == 0).all() and (v.semantic[outside] == 0).all()
+        assert (v.rgb[outside] == 0).all() and (v.rgb[v.semantic > 0] > 0).any(-1).mean() > 0.99
 
 
 def test_ortho_matches_raycast(renderer, caster):

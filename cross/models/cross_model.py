@@ -24,7 +24,7 @@ from cross.models.alignment import GroundTarget, SatelliteTarget, backproject
 from cross.models.config import ModelConfig
 from cross.models.dpt import OUT_STRIDES, DPTDecoder
 from cross.models.encoders import build_encoder
-from cross.models.heads import SemanticHead, StructureHead, ray_elevation_maps
+from cross.models.heads import SemanticHead, StructureHead, map_pixel_uv, ray_elevation_maps
 from cross.models.matching import score_hypotheses, score_hypotheses_pointwise
 from cross.models.nodes import Nodes, select_nodes
 from cross.models.objectives import objective_of
@@ -113,8 +113,13 @@ class CrossModel(nn.Module):
                                       ground.depth[0].dtype)
             far = [(d.detach() * r[:, 1:2]) > c.node_max_range_m
                    for d, r in zip(ground.depth, rays)]
+        blind = None
+        if not camera.full_view:   # pixels outside the field of view never become nodes
+            H, W = image_size
+            blind = [~camera.valid_at(map_pixel_uv(H, W, l, ground.depth[0].device)[None])[:, None]
+                     for l in OUT_STRIDES]
         return select_nodes(ground.emb, ground.rel, ground.depth, image_size, c.num_nodes,
-                            c.nms_radius, c.node_border, camera.wraps, far)
+                            c.nms_radius, c.node_border, camera.wraps, far, blind)
 
     def prepare(self, batch: dict) -> Prepared:
         check_batch(batch)

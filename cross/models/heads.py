@@ -28,6 +28,16 @@ RAY_CHANNELS = 2   # sin and cos of the ray elevation
 INIT_LOG_SIGMA = 0.5   # width in log depth of the initial depth distribution (depth_init_m)
 
 
+def map_pixel_uv(height: int, width: int, stride: int, device) -> torch.Tensor:
+    """(height / l, width / l, 2) float64 image pixel positions of a stride-l map's pixel
+    centres: map pixel (i, j) sits at ((j + 0.5) l, (i + 0.5) l) (SPEC convention)."""
+    h, w = height // stride, width // stride
+    v, u = torch.meshgrid((torch.arange(h, device=device, dtype=torch.float64) + 0.5) * stride,
+                          (torch.arange(w, device=device, dtype=torch.float64) + 0.5) * stride,
+                          indexing="ij")
+    return torch.stack([u, v], -1)
+
+
 def ray_elevation_maps(camera: GroundCamera, height: int, width: int,
                        strides, device, dtype=torch.float32) -> list[torch.Tensor]:
     """(sin e, cos e) of the ray through every map pixel's centre, per stride.
@@ -38,11 +48,7 @@ def ray_elevation_maps(camera: GroundCamera, height: int, width: int,
     """
     out = []
     for l in strides:
-        h, w = height // l, width // l
-        v, u = torch.meshgrid((torch.arange(h, device=device, dtype=torch.float64) + 0.5) * l,
-                              (torch.arange(w, device=device, dtype=torch.float64) + 0.5) * l,
-                              indexing="ij")
-        uv = torch.stack([u, v], -1)
+        uv = map_pixel_uv(height, width, l, device)
         ray = camera.rays_at(uv[None])                    # (B or 1, h, w, 3), float64
         ray = ray / ray.norm(dim=-1, keepdim=True)
         sin_e = -ray[..., 1]

@@ -60,13 +60,16 @@ def border_mask(h: int, w: int, border: int, wrap: bool, device) -> torch.Tensor
 def select_nodes(emb_maps: list[torch.Tensor], rel_maps: list[torch.Tensor],
                  depth_maps: list[torch.Tensor], image_size: tuple[int, int], num_nodes: int,
                  radius: int | None = None, border: int | None = None,
-                 wrap: bool = False, far_maps: list[torch.Tensor] | None = None) -> Nodes:
+                 wrap: bool = False, far_maps: list[torch.Tensor] | None = None,
+                 blind_maps: list[torch.Tensor] | None = None) -> Nodes:
     """Pick N/4 nodes per level and sample their embedding, reliability and depth.
 
     emb_maps[l]: (B, E, h_l, w_l); rel_maps[l], depth_maps[l]: (B, 1, h_l, w_l);
     image_size: (H, W) of the full-resolution ground image. far_maps[l] (B, 1, h_l, w_l) bool,
     optional: pixels to pick only when nothing else is left (ModelConfig.node_max_range_m:
-    predicted beyond the range, e.g. sky). Returns `Nodes` with N nodes.
+    predicted beyond the range, e.g. sky). blind_maps[l] (B or 1, 1, h_l, w_l) bool, optional:
+    pixels the camera does not see (a fisheye's corners), picked after everything else.
+    Returns `Nodes` with N nodes.
     """
     H, W = image_size
     per = num_nodes // len(rel_maps)
@@ -86,6 +89,8 @@ def select_nodes(emb_maps: list[torch.Tensor], rel_maps: list[torch.Tensor],
             key = key[:, 0] - 1e6 * (~peaks).float() - 2e6 * (~inside).float()
             if far_maps is not None:
                 key = key - 4e6 * far_maps[level][:, 0].float()
+            if blind_maps is not None:
+                key = key - 8e6 * blind_maps[level][:, 0].float()
             idx = key.flatten(1).topk(per, dim=1).indices            # (B, per)
         i, j = idx // w, idx % w
         sy, sx = H / h, W / w

@@ -212,12 +212,14 @@ class GroundCamera:
     rays_at(uv) -> (..., 3): z = 1 rays for 'z' depth, unit rays for 'range'.
     in_view(points (..., 3)) -> (uv, depth, visible): visible = in front / within the field
     of view and inside the image.
-    valid_pixels() -> (H, W) bool: pixels that see the world (all but the fisheye's corners).
+    valid_at(uv (..., 2)) -> (...) bool: the pixel positions see the world (inside a fisheye's
+    image circle; everywhere for the others, `full_view`); valid_pixels(): at every centre.
     """
 
     model: ClassVar[str]
     depth_kind: ClassVar[str]           # 'z' (z-depth) or 'range' (distance from the centre)
     wraps: ClassVar[bool] = False       # periodic in u (equirect panoramas)
+    full_view: ClassVar[bool] = True    # every pixel sees the world
     width: int
     height: int
 
@@ -225,8 +227,12 @@ class GroundCamera:
         """(H, W, 3) rays through every pixel centre (numpy)."""
         return self.rays_at(pixel_centers(self.width, self.height))
 
+    def valid_at(self, uv):
+        ns = xp(uv)
+        return ns.ones_like(uv[..., 0]) > 0
+
     def valid_pixels(self) -> np.ndarray:
-        return np.ones((self.height, self.width), bool)
+        return self.valid_at(pixel_centers(self.width, self.height))
 
     def _inside(self, uv):
         return (uv >= 0).all(-1) & (uv[..., 0] < self.width) & (uv[..., 1] < self.height)
@@ -337,6 +343,11 @@ class EquirectCamera(GroundCamera):
         uv, rng = self.project(points_cam)
         return uv, rng, rng > 1e-6
 
+    @property
+    def px_per_rad(self) -> float:
+        """Angular resolution: W pixels over 2 pi."""
+        return self.width / (2.0 * np.pi)
+
     def resized(self, width: int, height: int) -> "EquirectCamera":
         return EquirectCamera(width, height)
 
@@ -370,6 +381,7 @@ class FisheyeCamera(GroundCamera):
 
     model: ClassVar[str] = "fisheye"
     depth_kind: ClassVar[str] = "range"
+    full_view: ClassVar[bool] = False
 
     @property
     def max_theta(self) -> float:
@@ -389,9 +401,15 @@ class FisheyeCamera(GroundCamera):
         uv, rng, theta = fisheye_project(points_cam, _lead(self.K, points_cam, 2))
         return uv, rng, (rng > 1e-6) & (theta <= self.max_theta) & self._inside(uv)
 
-    def valid_pixels(self) -> np.ndarray:
-        _, theta = fisheye_rays(pixel_centers(self.width, self.height), np.asarray(self.K, float))
-        return theta <= self.max_theta
+    def valid_at(self, uv):
+        return fisheye_rays(uv, _lead(self.K, uv, 2))[1] <= self.max_theta
+
+    @property
+    def px_per_rad(self) -> float:
+        """Finest angular resolution: along the rim of the image circle, f theta / sin(theta)
+        pixels per radian (f at the centre)."""
+        f, t = float(np.asarray(self.K)[..., 0, 0].max()), min(self.max_theta, np.pi * 0.95)
+        return f * max(1.0, t / np.sin(t))
 
     def resized(self, width: int, height: int) -> "FisheyeCamera":
         K = scale_intrinsics(np.asarray(self.K, float), width / self.width, height / self.height)

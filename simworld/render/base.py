@@ -164,7 +164,10 @@ class Renderer(ABC):
             Tf[:3, :3] = T[:3, :3] @ R_cam_face
             faces.append(self._render_perspective(cube.gsize, cube.gsize, cube.fovy, Tf, app))
         rgb, rng, inst, cls = cube.assemble(faces)
-        return self._finish(RawView(rgb, rng, inst, cls), rng, appearance)
+        views = self._finish(RawView(rgb, rng, inst, cls), rng, appearance)
+        if cube.invalid is not None and views.rgb is not None:
+            views.rgb[cube.invalid] = 0   # outside the image circle: no light, not sky
+        return views
 
     def render_ortho(self, cam: OrthoCamera, appearance: Appearance | None) -> Views:
         """Height = world z of the top surface."""

@@ -10,7 +10,8 @@ face-pixel position through `simworld.geometry` (pinhole_project), then
 - labels: nearest face pixel;
 - depth: inverse z-depth (affine in image coordinates across a plane) stepped from the nearest
   face pixel with one-sided differences to same-instance neighbours; range = z / (ray . axis).
-Pixels the camera's `valid_pixels()` excludes (a fisheye's corners) are void: black, depth 0.
+Pixels the camera's `valid_pixels()` excludes (a fisheye's corners) are void (depth 0, class
+and instance 0); the renderer paints them black, not sky, as a real fisheye records them.
 """
 
 from __future__ import annotations
@@ -36,13 +37,9 @@ FACE_ROTATIONS = [
 
 
 def face_size(cam: GroundCamera) -> int:
-    """Cube face pixels matching the camera's angular resolution: W/4 for a panorama (2 pi over
-    W pixels), pi f / 2 for a fisheye of focal length f px (1 / f radians per pixel at the
-    centre); at least 8."""
-    fx = getattr(cam, "K", None)
-    if fx is None:
-        return max(cam.width // 4, 8)
-    return max(int(math.ceil(math.pi / 2.0 * float(np.asarray(cam.K)[0, 0]))), 8)
+    """Cube face pixels (a face spans pi / 2) at the camera's finest angular resolution
+    (`px_per_rad`): W/4 for a panorama; at least 8."""
+    return max(int(math.ceil(math.pi / 2.0 * cam.px_per_rad - 1e-9)), 8)
 
 
 def framebuffer_px(cam: GroundCamera) -> int:
@@ -144,6 +141,4 @@ class CubeRemap:
                             borderMode=cv2.BORDER_REPLICATE)
         if self.invalid is not None:   # outside the camera's field of view: void
             rng[self.invalid], inst[self.invalid], cls[self.invalid] = 0.0, 0, 0
-            if rgb is not None:
-                rgb[self.invalid] = 0
         return rgb, rng, inst, cls
