@@ -13,7 +13,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from simworld.config import ConfigError, StrictModel, load_config
+from simworld.config import ConfigError, StrictModel, apply_overrides, load_yaml, validate
 from simworld.render.appearance import AppearanceConfig
 from simworld.town.config import TownConfig
 
@@ -133,10 +133,28 @@ class Scenario(StrictModel):
         return self.model_dump(mode="json")
 
 
+def _assets_dirs_from(data, folder: Path):
+    """The scenario mapping with each town's relative `assets_dir` made absolute against the
+    scenario file's folder (where a user keeps the assets beside the scenario)."""
+    towns = data.get("towns") if isinstance(data, dict) else None
+    if not isinstance(towns, dict):
+        return data
+    for group in towns.values():
+        for entry in group if isinstance(group, list) else ():
+            p = entry.get("assets_dir") if isinstance(entry, dict) else None
+            if isinstance(p, str) and p and not Path(p).expanduser().is_absolute():
+                entry["assets_dir"] = str((folder / p).resolve())
+    return data
+
+
 def load_scenario(path: str | Path, seed: int | None = None) -> Scenario:
-    """Read and validate a scenario; `seed` overrides its seed (the CLI's --seed)."""
-    overrides = {"seed": seed} if seed is not None else None
-    return load_config(Scenario, path, overrides)
+    """Read and validate a scenario; `seed` overrides its seed (the CLI's --seed). A town's
+    relative `assets_dir` is taken from the scenario file's folder."""
+    data = load_yaml(path)
+    if isinstance(data, dict) and seed is not None:
+        data = apply_overrides(data, {"seed": seed}, str(path))
+    data = _assets_dirs_from(data, Path(path).resolve().parent)
+    return validate(Scenario, data, str(path))
 
 
 __all__ = ["Scenario", "load_scenario", "ConfigError", "SPLITS", "CITIES", "CITY_MPP"]

@@ -23,6 +23,7 @@ from shapely.geometry import Point, box as sbox
 
 from simworld.classes import BUILDING, DEVELOPED, ROAD, TERRAIN, TREE
 from simworld.scene import Scene, SceneObject
+from simworld.town.assets import load_assets
 from simworld.town.buildings import Building, building_mesh, plan_buildings
 from simworld.town.config import TownConfig
 from simworld.town.markings import road_texcoords, road_texture
@@ -30,18 +31,19 @@ from simworld.town.meshutil import MeshBuilder, polygons_of
 from simworld.town.parcels import Parcel, make_parcels
 from simworld.town.physics import settle
 from simworld.town.roads import GRID, Lane, RoadNetwork, build_network
-from simworld.town.styles import STYLES, Style
+from simworld.town.styles import Style
 from simworld.town.terrain import Terrain, make_terrain
-from simworld.town.textures import facade_texture, noise_texture, paving_texture
+from simworld.town.textures import RECIPES, facade_texture, noise_texture, paving_texture
 from simworld.town.vegetation import Tree, plan_trees, tree_mesh
-from simworld.town.vehicles import (CAR_COLOURS, CAR_MODELS, VehicleSlot, car_texture, lot_polygons, make_slots, plan_slots, redraw,
-                       satellite_occupancy, vehicle_object)
+from simworld.town.vehicles import (CAR_MODELS, VehicleSlot, car_texture, footprint, initial_pose,
+                                    lot_polygons, make_slots, plan_slots, redraw,
+                                    satellite_occupancy, town_vehicle_models, vehicle_object)
 
 ROAD_DZ = 0.05
 DEVELOPED_DZ = 0.15
 TERRAIN_ID, ROAD_ID, DEVELOPED_ID, FIRST_OBJECT_ID = 1, 2, 3, 10
 PITCH = 0.65
-WINDOW_RGB = (0.16, 0.22, 0.30)
+WINDOW_RGB = RECIPES.facade.window_rgb
 
 
 @dataclass
@@ -64,6 +66,7 @@ class Town:
     developed_area: object                 # shapely: sidewalks, plazas, parking, paved lots
     sidewalk_area: object                  # shapely: sidewalks only
     timings: dict = field(default_factory=dict)
+    car_models: tuple = CAR_MODELS         # the vehicle models slot.model indexes
 
     def __repr__(self) -> str:
         return (f"Town({self.town_id!r}, style={self.style.name!r}, objects={len(self.scene.objects)}, "
@@ -121,7 +124,6 @@ class Town:
 
     def vehicle_footprints(self, objects: list[SceneObject], margin: float = 0.0):
         """Union of the ground footprints of vehicle objects (e.g. a capture's transients)."""
-        from simworld.town.vehicles import CAR_MODELS, footprint
         by_name = {s.name: s for s in self.vehicle_pool}
         polys = []
         for o in objects:
@@ -130,7 +132,7 @@ class Town:
                 continue
             T = o.T_world_obj
             yaw = float(np.arctan2(T[1, 0], T[0, 0]))
-            polys.append(footprint(T[0, 3], T[1, 3], yaw, CAR_MODELS[s.model], margin))
+            polys.append(footprint(T[0, 3], T[1, 3], yaw, s.car_model, margin))
         return shapely.union_all(polys) if polys else shapely.Polygon()
 
     def random_route(self, rng: np.random.Generator, length_m: float, step_m: float = 1.0):
@@ -203,7 +205,9 @@ def build_town(config: TownConfig, seed: int) -> Town:
     """
     t_start = time.perf_counter()
     tm = {}
-    style = STYLES[config.style]
+    assets = load_assets(config.assets_dir)
+    style = assets.styles[config.style]          # TownConfig checked that both exist
+    car_models, model_p = town_vehicle_models(assets, config.vehicles)
     layout_kind = style.layout if config.layout == "auto" else config.layout
     S = float(config.size_m)
     bounds = (-S / 2, -S / 2, S / 2, S / 2)
@@ -230,7 +234,7 @@ def build_town(config: TownConfig, seed: int) -> Town:
     yards = yards.difference(building_union.buffer(1.0)) if not yards.is_empty else yards
     trunk_blocked = shapely.union_all([building_union.buffer(1.0), *lots, net.road])
     trees = plan_trees(style, config.tree_density, street, net.road, parks, yards, building_union,
-                       trunk_blocked, r_trees)
+                       trunk_blocked, r_trees, assets.trees)
     for t in trees:
         t.z = float(terrain.height(t.x, t.y))
     tm["trees"] = time.perf_counter() - t_start
@@ -239,14 +243,14 @@ def build_town(config: TownConfig, seed: int) -> Town:
     textures: dict[str, np.ndarray] = {}
     tex = config.textures
     if tex:
-        textures["grass"] = noise_texture(style.grass_rgb, r_tex, 0.18)
+        textures["grass"] = noise_texture(style.grass_rgb, r_tex, RECIPES.grass_noise)
         textures["road"] = road_texture(style.road_rgb, r_tex)
         textures["paving"] = paving_texture(style.developed_rgb, r_tex)
         for k, wall in enumerate(style.wall_palette):
             roof = style.roof_palette[k % len(style.roof_palette)]
-            tall = (style.name != "downtown") != (k % 3 == 2)   # a few of the other pattern
+            tall = style.tall_windows != (k % 3 == 2)   # a few of the other pattern
             textures[f"facade_{k}"] = facade_texture(wall, roof, WINDOW_RGB, r_tex, tall=tall)
-        for k, rgb in enumerate(CAR_COLOURS):
+        for k, rgb in enumerate(assets.car_colours):
             textures[f"car_{k}"] = car_texture(rgb)
     objects: list[SceneObject] = []
 
@@ -277,7 +281,7 @@ def build_town(config: TownConfig, seed: int) -> Town:
         v, f, uv = tree_mesh(t, r_meshes)
         T = np.eye(4)
         T[:3, 3] = (t.x, t.y, t.z)
-        rgb = (0.16, 0.34, 0.12) if t.conifer else (0.22, 0.42, 0.14)
+        rgb = assets.trees[t.kind].rgb
         objects.append(SceneObject(f"tree_{k:04d}", TREE, iid, v, f, rgb=rgb, T_world_obj=T))
         iid += 1
     tm["meshes"] = time.perf_counter() - t_start
@@ -286,8 +290,8 @@ def build_town(config: TownConfig, seed: int) -> Town:
     vehicle_base = iid + 1
     trunks = [Point(t.x, t.y).buffer(t.trunk_r + 0.2, quad_segs=2) for t in trees]
     obstacles = shapely.union_all([building_union, *trunks])
-    cands = plan_slots(net, lots, obstacles, r_slots, config.max_vehicle_slots)
-    slots = make_slots(cands, vehicle_base, r_slots)
+    cands = plan_slots(net, lots, obstacles, r_slots, config.max_vehicle_slots, car_models, model_p)
+    slots = make_slots(cands, vehicle_base, r_slots, car_models, assets.car_colours)
     if vehicle_base + len(slots) >= 65535:
         raise ValueError("town too large: instance ids must fit in uint16 images")
     ground = _ground_fn(terrain, net.road, developed)
@@ -295,7 +299,6 @@ def build_town(config: TownConfig, seed: int) -> Town:
     if config.physics:
         mjcf, stats = settle(slots, ground, buildings)
     else:
-        from simworld.town.vehicles import initial_pose
         for s in slots:
             s.T_world_obj = initial_pose(s, float(ground(np.array([s.x]), np.array([s.y]))[0]))
             s.settled = True
@@ -307,7 +310,7 @@ def build_town(config: TownConfig, seed: int) -> Town:
     scene = Scene(objects, textures, bounds)
     tid = town_id_of(config, seed)
     town = Town(tid, config, int(seed), style, scene, {}, slots, occ, mjcf, terrain, net, parcels,
-                buildings, trees, net.road, developed, net.sidewalk, tm)
+                buildings, trees, net.road, developed, net.sidewalk, tm, car_models)
     town.layout = make_layout(town, stats)
     tm["total"] = time.perf_counter() - t_start
     return town
@@ -383,11 +386,11 @@ def make_layout(town: Town, stats: dict) -> dict:
                            "T_world_obj": _r(s.T_world_obj, 6)} for s in town.vehicle_pool],
         "vehicles": [{"slot": sid, "name": town.vehicle_pool[sid].name,
                       "instance": town.vehicle_pool[sid].instance_id, "class": 6,
-                      "model": CAR_MODELS[town.vehicle_pool[sid].model].name,
+                      "model": town.vehicle_pool[sid].car_model.name,
                       "T_world_obj": _r(town.vehicle_pool[sid].T_world_obj, 6)}
                      for sid in town.satellite_vehicles],
         "car_models": [{"name": m.name, "length": m.length, "width": m.width,
-                        "height": m.cabin_top} for m in CAR_MODELS],
+                        "height": m.cabin_top} for m in town.car_models],
         "physics": stats,
         "objects": [{"name": o.name, "class": o.semantic_class, "instance": o.instance_id}
                     for o in town.scene.objects],

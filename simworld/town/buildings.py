@@ -58,7 +58,7 @@ def _footprint(parcel: Polygon, style: Style, rng):
     inner = max(polygons_of(inner), key=lambda g: g.area, default=None)
     if inner is None or inner.area < 30:
         return None
-    if style.name == "downtown" and rng.random() < 0.6:
+    if style.outline_p > 0 and rng.random() < style.outline_p:   # block-filling outline
         fp = inner.simplify(0.3)
         fp = max(polygons_of(fp), key=lambda g: g.area, default=None)
         if fp is not None and fp.area >= 30 and fp.is_valid:
@@ -68,8 +68,8 @@ def _footprint(parcel: Polygon, style: Style, rng):
     aspect = rng.uniform(1.15, 1.8)
     long_ = min(np.sqrt(area * aspect), 0.92 * L)
     short = min(area / max(long_, 1e-6), 0.92 * W)
-    if style.name != "downtown":
-        long_, short = min(long_, 22.0), min(short, 13.0)
+    if style.max_footprint_m is not None:
+        long_, short = min(long_, style.max_footprint_m[0]), min(short, style.max_footprint_m[1])
     yaw = float(np.arctan2(u[1], u[0]))
     centre = np.asarray(inner.centroid.coords[0])
     for _ in range(6):

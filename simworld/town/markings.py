@@ -15,7 +15,7 @@ import shapely
 from shapely.geometry import LineString
 
 from simworld.town.roads import RoadNetwork
-from simworld.town.textures import _rgb8, noise_texture
+from simworld.town.textures import RECIPES, _rgb8, noise_texture
 
 DASH_PERIOD_M = 6.0       # dash 3 m, gap 3 m
 PLAIN_UV = (0.5, 0.25)
@@ -24,7 +24,8 @@ MIN_MARKED_WIDTH = 6.5
 
 def road_texture(base, rng: np.random.Generator) -> np.ndarray:
     """(128, 64, 3): asphalt noise, white edge lines near v = 0.03 / 0.97, dashed centre."""
-    img = np.concatenate([noise_texture(base, rng, 0.12), noise_texture(base, rng, 0.12)], 0)
+    img = np.concatenate([noise_texture(base, rng, RECIPES.road_noise),
+                          noise_texture(base, rng, RECIPES.road_noise)], 0)
     white = _rgb8((0.85, 0.85, 0.82))
     H, W = img.shape[:2]
     row = lambda v: int(round((1 - v) * H))  # noqa: E731  (v = 0 is the bottom row)

@@ -13,7 +13,7 @@ import numpy as np
 
 from simworld.geometry import yaw_to_R_world_obj
 from simworld.town.meshutil import polygon_triangles
-from simworld.town.vehicles import CAR_MODELS, VehicleSlot, initial_pose
+from simworld.town.vehicles import MeshCarModel, VehicleSlot, initial_pose
 
 PATCH_RES_M = 0.25
 # Collision groups (contype, conaffinity): wheels touch ground and buildings, bodies touch
@@ -22,6 +22,7 @@ GROUND = (1, 2)
 BUILDING_GEOM = (1 | 8, 2 | 4)
 WHEEL = (2, 1)
 BODY = (4, 8)
+MESH_CAR = (2 | 4, 1 | 8)   # a mesh car's one collision shape: ground and buildings, no cars
 DROP_M = 0.03
 
 
@@ -32,7 +33,7 @@ def _yaw_quat(yaw: float) -> list[float]:
 
 
 def _patch(spec, name: str, slot: VehicleSlot, ground_height, pad: float = 1.0):
-    m = CAR_MODELS[slot.model]
+    m = slot.car_model
     rx, ry = m.length / 2 + pad, m.width / 2 + pad
     ncol = int(np.ceil(2 * rx / PATCH_RES_M)) + 1
     nrow = int(np.ceil(2 * ry / PATCH_RES_M)) + 1
@@ -82,6 +83,26 @@ def _building_geoms(spec, buildings, slots) -> None:
             g.contype, g.conaffinity = BUILDING_GEOM
 
 
+def _mesh_car_geom(spec, body, m: MeshCarModel) -> None:
+    """A mesh car's collision: its bounding box, or its convex hull (MuJoCo hulls mesh geoms)."""
+    g = body.add_geom()
+    if m.collision == "hull":
+        name = f"car_{m.name}"
+        if spec.mesh(name) is None:
+            mesh = spec.add_mesh()
+            mesh.name = name
+            mesh.uservert = m.vertices.ravel().tolist()
+        g.type = mujoco.mjtGeom.mjGEOM_MESH
+        g.meshname = name
+    else:
+        lo, hi = (np.asarray(c) for c in m.boxes()[0])
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.size = ((hi - lo) / 2).tolist()
+        g.pos = ((hi + lo) / 2).tolist()
+    g.density = 300.0
+    g.contype, g.conaffinity = MESH_CAR
+
+
 def settle(slots: list[VehicleSlot], ground_height, buildings, max_steps: int = 2500,
            vel_tol: float = 2e-3) -> tuple[str, dict]:
     """Settle all slots in place (fills slot.T_world_obj, slot.settled); returns (MJCF, stats)."""
@@ -91,7 +112,7 @@ def settle(slots: list[VehicleSlot], ground_height, buildings, max_steps: int = 
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     for s in slots:
         top = _patch(spec, f"ground_{s.slot_id}", s, ground_height)
-        m = CAR_MODELS[s.model]
+        m = s.car_model
         # lowest wheel-contact drop: start just above the highest ground under the patch
         body = spec.worldbody.add_body()
         body.name = s.name
@@ -99,6 +120,9 @@ def settle(slots: list[VehicleSlot], ground_height, buildings, max_steps: int = 
         body.pos = T[:3, 3].tolist()
         body.quat = _yaw_quat(s.yaw)
         body.add_freejoint()
+        if isinstance(m, MeshCarModel):
+            _mesh_car_geom(spec, body, m)
+            continue
         for k, (lo, hi) in enumerate(m.boxes()):
             g = body.add_geom()
             lo, hi = np.asarray(lo), np.asarray(hi)

@@ -1,6 +1,7 @@
 """Trees: along streets, in parks and in yards; a hexagonal trunk plus a low-poly crown
 (squashed icosahedron for broadleaf, cone for conifers). Crowns never touch buildings, other
-crowns, or the space a vehicle may occupy (crown bottom above 2.6 m)."""
+crowns, or the space a vehicle may occupy (crown bottom above 2.6 m). Tree kinds (sizes, crown
+shape, colour) are data: assets/trees/<kind>.yaml, mixed per style by `Style.tree_mix`."""
 
 from __future__ import annotations
 
@@ -10,9 +11,11 @@ import numpy as np
 import shapely
 from shapely.geometry import Point
 
+from simworld.town.assets import Style, TreeKind, shipped
 from simworld.town.meshutil import MeshBuilder, polygons_of
 
 CROWN_CLEARANCE_M = 2.6   # no crown below this height above ground (vehicles are < 2 m)
+TREE_KINDS: dict[str, TreeKind] = shipped().trees
 
 
 @dataclass
@@ -23,8 +26,9 @@ class Tree:
     trunk_h: float        # trunk height above ground (it goes on into the crown)
     crown_r: float        # horizontal crown radius
     crown_h: float        # vertical crown extent
-    conifer: bool
+    conifer: bool         # cone crown (else icosahedron)
     z: float = 0.0        # ground z at the trunk
+    kind: str = ""        # its TreeKind's name
 
 
 def _poisson(region, spacing: float, n_max: int, rng):
@@ -45,8 +49,19 @@ def _poisson(region, spacing: float, n_max: int, rng):
     return pts
 
 
-def plan_trees(style, density: float, street, road, parks, yards, crown_blocked, trunk_blocked,
-               rng) -> list[Tree]:
+def pick_kind(mix: dict[str, float], u: float) -> str:
+    """The first kind of `mix` whose running share exceeds the uniform draw `u`."""
+    names = list(mix)
+    acc = 0.0
+    for name in names[:-1]:
+        acc += mix[name]
+        if u < acc:
+            return name
+    return names[-1]
+
+
+def plan_trees(style: Style, density: float, street, road, parks, yards, crown_blocked,
+               trunk_blocked, rng, kinds: dict[str, TreeKind] = TREE_KINDS) -> list[Tree]:
     """street: road ∪ sidewalk ∪ plazas (street trees line its edge); parks / yards: areas for
     park / yard trees; crown_blocked: what a crown must clear (buildings); trunk_blocked:
     where no trunk may stand (roads, parking, a margin around buildings). Crowns may overhang
@@ -59,18 +74,19 @@ def plan_trees(style, density: float, street, road, parks, yards, crown_blocked,
     shapely.prepare(trunk_blocked)
 
     def try_add(x, y, big: bool) -> None:
-        conifer = bool(rng.random() < style.conifer_p)
-        cr = rng.uniform(2.0, 3.6) if big else rng.uniform(1.6, 2.8)
-        if conifer:
-            cr *= 0.75
+        kind = kinds[pick_kind(style.tree_mix, rng.random())]
+        cr = rng.uniform(*kind.crown_r_big_m) if big else rng.uniform(*kind.crown_r_m)
+        if kind.crown_scale != 1.0:
+            cr *= kind.crown_scale
         if trunk_blocked.distance(Point(x, y)) < 0.6 or crown_blocked.distance(Point(x, y)) < cr + 0.4:
             return
         for a, b, r in placed:
             if (x - a) ** 2 + (y - b) ** 2 < (cr + r + 0.3) ** 2:
                 return
-        th = rng.uniform(CROWN_CLEARANCE_M + 0.2, CROWN_CLEARANCE_M + 1.4)
-        ch = rng.uniform(1.6, 2.2) * cr if conifer else rng.uniform(1.4, 1.9) * cr
-        trees.append(Tree(float(x), float(y), float(rng.uniform(0.14, 0.26)), float(th), float(cr), float(ch), conifer))
+        th = rng.uniform(CROWN_CLEARANCE_M + kind.trunk_h_m[0], CROWN_CLEARANCE_M + kind.trunk_h_m[1])
+        ch = rng.uniform(*kind.crown_h_per_r) * cr
+        trees.append(Tree(float(x), float(y), float(rng.uniform(*kind.trunk_r_m)), float(th), float(cr),
+                          float(ch), kind.crown == "cone", kind=kind.name))
         placed.append((x, y, cr))
 
     # street trees: on the verge just outside the sidewalk (or road edge), at a spacing

@@ -5,20 +5,30 @@ Vehicle frame: origin at the centre of the wheels' ground contact, x forward, y 
 Each slot owns one vehicle identity (model, colour, instance id = VEHICLE_ID_BASE-relative);
 a car moved between captures keeps its identity, so moves go only to slots of its own model,
 whose settled pose for that very model the physics pass computed.
+
+Models, weights and paint colours are data (assets/vehicles/*.yaml, assets/palettes/cars.yaml):
+a model is a procedural box car (`CarModel`) or a user-supplied mesh (`MeshCarModel`, OBJ /
+glTF read with trimesh). CAR_MODELS / MODEL_P / CAR_COLOURS are the shipped ones; a town with
+an extra asset folder or a `vehicles` list has its own (`town_vehicle_models`).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
+import trimesh
 
 from simworld.classes import VEHICLE
+from simworld.config import ConfigError
 from simworld.geometry import yaw_to_R_world_obj
 from simworld.scene import SceneObject
+from simworld.town.assets import Assets, MeshCar, VehicleModel, normalised, shipped
 from simworld.town.meshutil import MeshBuilder, box, oriented_rect
 from simworld.town.roads import RoadNetwork, offset_polyline
+from simworld.town.textures import RECIPES
 
 
 BODY_UV, GLASS_UV, TYRE_UV = (1 / 6, 0.5), (0.5, 0.5), (5 / 6, 0.5)
@@ -28,8 +38,8 @@ def car_texture(rgb) -> np.ndarray:
     """(8, 24, 3): body colour | glass | tyre, one third each (see *_UV)."""
     img = np.zeros((8, 24, 3), np.uint8)
     img[:, :8] = np.round(np.asarray(rgb) * 255)
-    img[:, 8:16] = (40, 52, 66)
-    img[:, 16:] = (22, 22, 24)
+    img[:, 8:16] = RECIPES.car_glass_rgb8
+    img[:, 16:] = RECIPES.car_tyre_rgb8
     return img
 
 
@@ -72,14 +82,75 @@ class CarModel:
         return mb.build()
 
 
-CAR_MODELS: tuple[CarModel, ...] = (
-    CarModel("compact", 3.9, 1.72, (0.30, 0.95), 2.0, 1.45),
-    CarModel("sedan", 4.6, 1.82, (0.32, 1.00), 2.4, 1.47),
-    CarModel("van", 5.0, 2.00, (0.34, 1.25), 3.3, 1.95),
-)
-MODEL_P = (0.35, 0.45, 0.20)
-CAR_COLOURS = ((0.85, 0.85, 0.86), (0.08, 0.08, 0.09), (0.55, 0.56, 0.58), (0.60, 0.08, 0.07),
-               (0.10, 0.18, 0.45), (0.80, 0.70, 0.30), (0.20, 0.35, 0.22), (0.92, 0.92, 0.90))
+_AXES = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
+         "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
+
+
+@dataclass(frozen=True, eq=False)
+class MeshCarModel:
+    """A user-supplied mesh in the vehicle frame (footprint centred on the origin, lowest point
+    at z = 0), flat-shaded (three vertices per face); painted all over in the slot's colour.
+    Under physics it is its bounding box or its convex hull (`collision`)."""
+    name: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    collision: str
+    length: float
+    width: float
+    cabin_top: float           # its height (what the layout calls a model's height)
+
+    def boxes(self) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+        """[(lo, hi)]: the bounding box (vehicle frame)."""
+        lo, hi = self.vertices.min(0), self.vertices.max(0)
+        return [(tuple(map(float, lo)), tuple(map(float, hi)))]
+
+    def mesh(self):
+        return (self.vertices.copy(), self.faces.copy(),
+                np.tile(np.asarray(BODY_UV, float), (len(self.vertices), 1)))
+
+
+def load_mesh_car(name: str, spec: MeshCar) -> MeshCarModel:
+    """Read spec.file with trimesh, scale it and turn it into the vehicle frame."""
+    try:
+        m = trimesh.load(spec.file, force="mesh")
+    except Exception as e:   # trimesh raises many kinds (parse errors, unknown formats)
+        raise ConfigError(f"{spec.file}: vehicle {name!r}: cannot be read as a mesh ({e}).") from None
+    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
+        raise ConfigError(f"{spec.file}: vehicle {name!r}: the file holds no triangles.")
+    fwd, up = np.array(_AXES[spec.forward]), np.array(_AXES[spec.up])
+    R = np.stack([fwd, np.cross(up, fwd), up])    # rows: vehicle x, y (left), z in mesh axes
+    v = (np.asarray(m.vertices, np.float64) * spec.scale) @ R.T
+    lo, hi = v.min(0), v.max(0)
+    v = v - np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    ext = hi - lo
+    if not (0.3 <= ext[0] <= 20.0 and 0.3 <= ext[1] <= 6.0 and 0.3 <= ext[2] <= 6.0):
+        raise ConfigError(f"{spec.file}: vehicle {name!r} measures {ext[0]:.3g} x {ext[1]:.3g} x "
+                          f"{ext[2]:.3g} m (length x width x height) after scale {spec.scale}; "
+                          f"expected a car's size (check 'scale', 'up' and 'forward').")
+    tris = v[np.asarray(m.faces)]
+    verts = tris.reshape(-1, 3)
+    faces = np.arange(len(verts), dtype=np.int32).reshape(-1, 3)
+    return MeshCarModel(name, verts, faces, spec.collision, float(ext[0]), float(ext[1]),
+                        float(ext[2]))
+
+
+@functools.lru_cache(maxsize=64)
+def car_model(spec: VehicleModel) -> CarModel | MeshCarModel:
+    """The runtime model of a vehicle asset (a mesh is read once per process)."""
+    if spec.mesh is not None:
+        return load_mesh_car(spec.name, spec.mesh)
+    p = spec.procedural
+    return CarModel(spec.name, p.length, p.width, p.body_z, p.cabin_len, p.cabin_top, p.wheel_r)
+
+
+def town_vehicle_models(assets: Assets, names=None) -> tuple[tuple, tuple[float, ...]]:
+    """(models, weights summing to 1): the models `names` (default: all, in listing order)."""
+    specs = [assets.vehicles[n] for n in (assets.vehicles if names is None else names)]
+    return tuple(car_model(s) for s in specs), normalised([s.weight for s in specs])
+
+
+CAR_MODELS, MODEL_P = town_vehicle_models(shipped())
+CAR_COLOURS = shipped().car_colours
 
 
 @dataclass
@@ -95,6 +166,11 @@ class VehicleSlot:
     T_world_obj: np.ndarray = field(default_factory=lambda: np.eye(4))   # settled pose
     settled: bool = False
     colour: int = 0             # index into CAR_COLOURS (texture car_<colour>)
+    car_model: CarModel | MeshCarModel | None = None   # the model (None: CAR_MODELS[model])
+
+    def __post_init__(self):
+        if self.car_model is None:
+            self.car_model = CAR_MODELS[self.model]
 
     @property
     def name(self) -> str:
@@ -110,9 +186,11 @@ def footprint(x, y, yaw, model: CarModel, margin: float = 0.0):
 
 
 def plan_slots(net: RoadNetwork, parking_lots, obstacles, rng: np.random.Generator,
-               max_slots: int) -> list[tuple[str, float, float, float, int]]:
+               max_slots: int, models=CAR_MODELS,
+               weights=MODEL_P) -> list[tuple[str, float, float, float, int]]:
     """Candidate (kind, x, y, yaw, model) slots that never overlap each other, buildings or
-    trunks (`obstacles`), nor leave the road / lot surface."""
+    trunks (`obstacles`), nor leave the road / lot surface; model indexes `models`, drawn
+    with probabilities `weights`."""
     road_in = net.road.buffer(-0.15)
     shapely.prepare(road_in)
     shapely.prepare(obstacles)
@@ -130,7 +208,7 @@ def plan_slots(net: RoadNetwork, parking_lots, obstacles, rng: np.random.Generat
             k = min(np.searchsorted(cum, s, side="right") - 1, len(seg) - 1)
             p = poly[k] + seg[k] * (s - cum[k]) / max(sl[k], 1e-9)
             yaw = float(np.arctan2(seg[k][1], seg[k][0]))
-            cands.append((kind, float(p[0]), float(p[1]), yaw, int(rng.choice(len(CAR_MODELS), p=MODEL_P))))
+            cands.append((kind, float(p[0]), float(p[1]), yaw, int(rng.choice(len(models), p=weights))))
             s += rng.uniform(*spacing) + (rng.uniform(0, jitter) if jitter else 0.0)
 
     for lane in net.lanes:
@@ -141,11 +219,11 @@ def plan_slots(net: RoadNetwork, parking_lots, obstacles, rng: np.random.Generat
             q = offset_polyline(lane.polyline, e.parking_offset - e.lane_offset)
             along(q, (6.2, 7.0), "parking", 3.0)
     for lot in parking_lots:
-        cands += _lot_slots(lot, rng)
+        cands += _lot_slots(lot, rng, len(models), weights)
     keep = []
     polys = []
     for kind, x, y, yaw, m in cands:
-        model = CAR_MODELS[m]
+        model = models[m]
         fp = footprint(x, y, yaw, model, 0.25)
         if kind == "lane":
             if len(junction) and np.min(np.hypot(*(junction - (x, y)).T)) < 16.0:
@@ -167,7 +245,7 @@ def plan_slots(net: RoadNetwork, parking_lots, obstacles, rng: np.random.Generat
     return keep
 
 
-def _lot_slots(lot, rng):
+def _lot_slots(lot, rng, n_models: int, weights):
     """Double rows of perpendicular stalls (2.7 x 5.4 m) with 6 m aisles across a lot."""
     from simworld.town.parcels import _axis
     c, u, L, W = _axis(lot)
@@ -183,15 +261,17 @@ def _lot_slots(lot, rng):
                 yaw = float(np.arctan2(n[1], n[0])) + (0.0 if side > 0 else np.pi)
                 if inner.contains(shapely.Point(p).buffer(2.2)):
                     out.append(("parking", float(p[0]), float(p[1]), yaw,
-                                int(rng.choice(len(CAR_MODELS), p=MODEL_P))))
+                                int(rng.choice(n_models, p=weights))))
     return out
 
 
-def make_slots(cands, id_base: int, rng) -> list[VehicleSlot]:
+def make_slots(cands, id_base: int, rng, models=CAR_MODELS,
+               colours=CAR_COLOURS) -> list[VehicleSlot]:
     slots = []
     for k, (kind, x, y, yaw, m) in enumerate(cands):
-        c = int(rng.integers(len(CAR_COLOURS)))
-        slots.append(VehicleSlot(k, kind, x, y, yaw, m, CAR_COLOURS[c], id_base + k, colour=c))
+        c = int(rng.integers(len(colours)))
+        slots.append(VehicleSlot(k, kind, x, y, yaw, m, colours[c], id_base + k, colour=c,
+                                 car_model=models[m]))
     return slots
 
 
@@ -202,15 +282,16 @@ def initial_pose(slot: VehicleSlot, z: float) -> np.ndarray:
     return T
 
 
-_MESHES: dict[int, tuple] = {}
+_MESHES: dict[CarModel | MeshCarModel, tuple] = {}
 
 
 def vehicle_object(identity: VehicleSlot, at: VehicleSlot, textured: bool = False) -> SceneObject:
     """The SceneObject of vehicle `identity` standing in slot `at` (same model); textured
     ones use the scene texture car_<colour> (see car_texture)."""
-    if identity.model not in _MESHES:
-        _MESHES[identity.model] = CAR_MODELS[identity.model].mesh()
-    v, f, uv = _MESHES[identity.model]
+    model = identity.car_model
+    if model not in _MESHES:
+        _MESHES[model] = model.mesh()
+    v, f, uv = _MESHES[model]
     return SceneObject(identity.name, VEHICLE, identity.instance_id, v.copy(), f.copy(),
                        rgb=identity.rgb, texture=f"car_{identity.colour}" if textured else None,
                        texcoords=uv.copy() if textured else None,
