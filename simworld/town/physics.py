@@ -22,7 +22,6 @@ GROUND = (1, 2)
 BUILDING_GEOM = (1 | 8, 2 | 4)
 WHEEL = (2, 1)
 BODY = (4, 8)
-MESH_CAR = (2 | 4, 1 | 8)   # a mesh car's one collision shape: ground and buildings, no cars
 DROP_M = 0.03
 
 
@@ -84,8 +83,12 @@ def _building_geoms(spec, buildings, slots) -> None:
 
 
 def _mesh_car_geom(spec, body, m: MeshCarModel) -> None:
-    """A mesh car's collision: its bounding box, or its convex hull (MuJoCo hulls mesh geoms)."""
+    """A mesh car's collision: its bounding box or convex hull (MuJoCo hulls mesh geoms)
+    against buildings, and four spheres inside the box's bottom corners, touching z = 0,
+    against the ground -- as the procedural cars' wheels: a box or hull lying flat on a
+    height field tipped or slid about one car in five in our tests, the spheres rest."""
     g = body.add_geom()
+    lo, hi = (np.asarray(c) for c in m.boxes()[0])
     if m.collision == "hull":
         name = f"car_{m.name}"
         if spec.mesh(name) is None:
@@ -95,12 +98,20 @@ def _mesh_car_geom(spec, body, m: MeshCarModel) -> None:
         g.type = mujoco.mjtGeom.mjGEOM_MESH
         g.meshname = name
     else:
-        lo, hi = (np.asarray(c) for c in m.boxes()[0])
         g.type = mujoco.mjtGeom.mjGEOM_BOX
         g.size = ((hi - lo) / 2).tolist()
         g.pos = ((hi + lo) / 2).tolist()
     g.density = 300.0
-    g.contype, g.conaffinity = MESH_CAR
+    g.contype, g.conaffinity = BODY
+    r = min(0.3, 0.25 * (hi[2] - lo[2]), 0.25 * (hi[1] - lo[1]))
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            f = body.add_geom()
+            f.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            f.size = [r, 0, 0]
+            f.pos = [sx * (hi[0] - lo[0]) / 2 - sx * r, sy * (hi[1] - lo[1]) / 2 - sy * r, lo[2] + r]
+            f.density = 900.0
+            f.contype, f.conaffinity = WHEEL
 
 
 def settle(slots: list[VehicleSlot], ground_height, buildings, max_steps: int = 2500,
