@@ -57,7 +57,7 @@ class Style(StrictModel):
     (low, high) drawn uniformly unless said otherwise; colours are linear RGB in [0, 1]."""
     name: str = Field(pattern=NAME_PATTERN)
     layout: Literal["grid", "radial"]
-    block_m: Range = Field(description="grid spacing between street centre lines")
+    block_m: Range                                 # grid spacing between street centre lines
     jitter_m: float = Field(ge=0.0)                 # node jitter of the grid
     local_width_m: Range
     main_width_m: float = Field(gt=0.0)            # arterials / ring roads; >= 11 gets parking lanes
@@ -158,7 +158,7 @@ class TreeKind(StrictModel):
     """One tree kind: a hexagonal trunk and a low-poly crown; metres."""
     name: str = Field(pattern=NAME_PATTERN)
     crown: Literal["icosahedron", "cone"]          # broadleaf (lumpy, squashed) or conifer
-    crown_r_m: Range = Field(description="crown radius of street trees")
+    crown_r_m: Range                               # crown radius of street trees
     crown_r_big_m: Range                           # crown radius of park and yard trees
     crown_scale: float = Field(gt=0.0, le=2.0)     # times the drawn crown radius
     crown_h_per_r: Range                           # vertical crown extent / crown radius
@@ -214,9 +214,6 @@ class Assets:
     textures: TextureRecipes
     files: dict[tuple[str, str], Path]             # (kind, name) -> the file that defines it
     folders: tuple[Path, ...]
-
-    def names(self, kind: str) -> list[str]:
-        return list(getattr(self, kind))
 
 
 def _read(kind: str, path: Path):
