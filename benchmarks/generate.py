@@ -67,8 +67,9 @@ def main() -> None:
 
     import torch
 
-    from cross.data.loader import CrossViewDataset
     from simworld.generate import generate
+
+    from cross.data.loader import CrossViewDataset
 
     torch.set_num_threads(1)
     if "ray" in args.executors:

@@ -59,9 +59,10 @@ def _job_speed(args) -> dict:
     config, name, ori, pairs, threads = args
     import torch
     torch.set_num_threads(threads)
-    from cross.models.inference import model_score_fn, search
-    from cross.models.cross_model import CrossModel
     from simworld.geometry import EquirectCamera
+
+    from cross.models.cross_model import CrossModel
+    from cross.models.inference import model_score_fn, search
     cfg, scfg = _search_cfg(config, name, ori)
     torch.manual_seed(0)
     model = CrossModel(cfg.model).eval()
@@ -102,10 +103,10 @@ def _job_error(args) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     from test_cross_rendered import oracle_score_fn
 
-    from cross.evaluation.metrics import pose_errors
-    from cross.models.inference import search
     from cross.data.derive import NoiseSetting
     from cross.data.loader import CrossViewDataset, collate
+    from cross.evaluation.metrics import pose_errors
+    from cross.models.inference import search
     cfg, scfg = _search_cfg(config, name, ori)
     ds = CrossViewDataset(dataset, "test_same", ground_size=tuple(cfg.data.ground_size),
                           sat_size=cfg.data.sat_size, experiment_seed=0,

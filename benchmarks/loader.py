@@ -18,10 +18,12 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader
 
-from cross.data.derive import MonoPriorConfig, NoiseSetting
-from cross.data.loader import BATCH_KEYS, CrossViewDataset, collate
 from simworld.dataset.synthetic import make_sample, write_towns
 from simworld.dataset.writer import DatasetWriter
+from simworld.geometry import GROUND_CAMERAS
+
+from cross.data.derive import MonoPriorConfig, NoiseSetting
+from cross.data.loader import BATCH_KEYS, CrossViewDataset, collate
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -45,7 +47,7 @@ def throughput(ds, workers: int, batch: int, passes: int = 2) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=64)
-    ap.add_argument("--model", default="equirect", choices=["equirect", "pinhole"])
+    ap.add_argument("--model", default="equirect", choices=list(GROUND_CAMERAS))
     ap.add_argument("--stored", type=_size, default=(1024, 512))
     ap.add_argument("--ground", type=_size, default=(512, 256))
     ap.add_argument("--sat-stored", type=int, default=512)

@@ -40,12 +40,11 @@ def _worker(args):
     # one llvmpipe thread per worker process: processes, not GL threads, use the cores
     os.environ.setdefault("LP_NUM_THREADS", "1")
     import simworld.render as R
-    from simworld.geometry import (EquirectCamera, OrthoCamera, PinholeCamera,
-                                   ground_T_world_cam, pinhole_intrinsics)
+    from simworld.geometry import OrthoCamera, ground_camera_from_fov, ground_T_world_cam
     from simworld.render import AppearanceConfig, make_renderer, sample_appearance
     scene, ground_h, _ = _scene()
     model, (w, h), osz, mpp = PAIRS[pair]
-    gcam = EquirectCamera(w, h) if model == "equirect" else PinholeCamera(w, h, pinhole_intrinsics(w, h, 81.0))
+    gcam = ground_camera_from_fov(model, w, h, 81.0)
     cfg = AppearanceConfig(shadows=shadows)
     rng = np.random.default_rng(seed)
     x0, y0, x1, y1 = scene.bounds
@@ -55,7 +54,7 @@ def _worker(args):
         x, y = rng.uniform(x0 + 20, x1 - 20), rng.uniform(y0 + 20, y1 - 20)
         T = ground_T_world_cam(x, y, float(ground_h(x, y)) + 1.6, rng.uniform(-np.pi, np.pi))
         ga, sa = sample_appearance(cfg, "ground", rng), sample_appearance(cfg, "satellite", rng)
-        g = (r.render_equirect(gcam, T, ga) if model == "equirect" else r.render_pinhole(gcam, T, ga))
+        g = r.render_ground(gcam, T, ga)
         s = r.render_ortho(OrthoCamera(osz, mpp, (x, y)), sa)
         return g, s
 

@@ -33,7 +33,7 @@ def synthetic(root: Path, model: str, n: int) -> Path:
     scen = {"name": "bench"}
     w = DatasetWriter.create(root, scen)
     ids = []
-    size = (512, 256) if model == "equirect" else (624, 192)
+    size = {"equirect": (512, 256), "pinhole": (624, 192)}[model]   # each scenario's
     for i in range(n):
         s = make_sample(f"b{i:05d}", model=model, width=size[0], height=size[1], sat_size=256,
                         seed=i)
@@ -46,9 +46,10 @@ def synthetic(root: Path, model: str, n: int) -> Path:
 
 def one(config: str, steps: int, data: str | None) -> dict:
     import torch
+
+    from cross.data.datasets import to_device
     from cross.train.checkpoint import lr_at
     from cross.train.config import load_train_config
-    from cross.data.datasets import to_device
     from cross.train.data import train_dataset, train_loader
     from cross.train.distributed import DistInfo, step_loss
     from cross.train.run_folder import build_model, select_device

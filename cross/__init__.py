@@ -18,7 +18,7 @@ Camera and pose math lives in `simworld.geometry` only.
 
 from importlib import import_module
 
-# Lazy exports: `import cross.cli` (the console script) must not pay for importing torch.
+# Lazy exports: `import cross` stays cheap until a name is used.
 _EXPORTS = {
     "CrossModel": "cross.models.cross_model",
     "HypothesisConfig": "cross.models.config", "LossConfig": "cross.models.config",

@@ -7,7 +7,22 @@ exits 2; a training run stopped by a non-finite loss exits 1.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
+
+from simworld.config import ConfigError, check_out_dir, check_out_file
+from simworld.dataset.errors import DatasetError
+
+from cross.analysis.registry import analyze, check_names, doc_path
+from cross.experiments.experiment import describe_plan, plan_experiment, run_experiment
+from cross.experiments.report import write_report
+from cross.experiments.report_browser import check_report, find_chromium
+from cross.experiments.reuse import index_finished_runs
+from cross.experiments.summary import summarize, summarize_claims
+from cross.train.config import load_train_config
+from cross.train.run_folder import evaluate_run, run_data
+from cross.train.trainer import train
 
 SUBCOMMANDS = {
     "train": "train CROSS: cross train CONFIG --data DATASET --out RUN [--resume] [--max-steps N]",
@@ -96,21 +111,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _run(args) -> int:
     if args.command == "train":
-        from cross.train.config import load_train_config
-        from cross.train.trainer import train
         cfg = load_train_config(args.config)
         res = train(cfg, args.data, args.out, resume=args.resume, max_steps=args.max_steps,
                     progress=not args.no_progress)
         best = "n/a" if res.best_val is None else f"{res.best_val:.2f} m"
-        import os
         if os.environ.get("RANK", "0") == "0":
                 print(f"trained {res.run_dir} to step {res.step} ({res.stopped}); best validation "
                   f"median localization error {best}")
         return 0
     if args.command == "eval":
-        from cross.train.run_folder import evaluate_run
         if args.max_samples is not None and args.max_samples < 1:
-            from simworld.config import ConfigError
             raise ConfigError(f"--max-samples must be at least 1, got {args.max_samples}.")
         doc = evaluate_run(args.run, args.data, args.split, max_samples=args.max_samples,
                            checkpoint=args.checkpoint, progress=not args.no_progress,
@@ -122,16 +132,11 @@ def _run(args) -> int:
         print(f"wrote {args.run}/metrics-{args.split}.json")
         return 0
     if args.command == "experiment" and args.dry_run:
-        from cross.experiments.experiment import describe_plan, plan_experiment
-        from cross.experiments.reuse import index_finished_runs
         print(describe_plan(plan_experiment(args.experiment, args.out, args.datasets),
                             index_finished_runs(args.reuse_runs)))
         return 0
     if args.command == "experiment":
-        from cross.experiments.experiment import run_experiment
-        from simworld.config import check_out_dir
         check_out_dir(args.out)
-        from pathlib import Path
         out = run_experiment(args.experiment, Path(args.out).resolve(),
                              workers=args.workers, progress=not args.no_progress,
                              datasets_dir=args.datasets and Path(args.datasets).resolve(),
@@ -142,23 +147,16 @@ def _run(args) -> int:
     if args.command == "analyze":
         return _analyze(args)
     if args.command == "summarize":
-        from cross.experiments.summary import summarize
-        from simworld.config import check_out_file
         check_out_file(args.out)
         if not args.experiments and not args.claims:
-            from simworld.config import ConfigError
             raise ConfigError("summarize needs at least one experiment folder (or --claims).")
         if args.claims:
-            from cross.experiments.summary import summarize_claims
             path = summarize_claims(args.experiments, args.claims, args.out)
         else:
             path = summarize(args.experiments, args.out, notes=args.note)
         print(f"wrote {path}")
         return 0
     if args.command == "report":
-        from cross.experiments.report import write_report
-        from cross.experiments.report_browser import check_report, find_chromium
-        from simworld.config import ConfigError, check_out_file
         check_out_file(args.out)
         if args.check and find_chromium() is None:
             raise ConfigError("--check needs Chromium (Debian's 'chromium' package).")
@@ -176,12 +174,8 @@ def _run(args) -> int:
 
 
 def _analyze(args) -> int:
-    from pathlib import Path
 
-    from simworld.config import ConfigError
 
-    from cross.analysis.registry import analyze, check_names, doc_path
-    from cross.train.run_folder import run_data
     names = [n.strip() for n in args.what.split(",") if n.strip()]
     if not names:
         raise ConfigError("--what names no analysis.")
@@ -214,8 +208,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    from simworld.config import ConfigError
-    from simworld.dataset.errors import DatasetError
     try:
         return _run(args)
     except (ConfigError, DatasetError) as e:

@@ -67,11 +67,12 @@ def test_cross_oracle_localizes(simworld_pairs):
     the known yaw (pose_init = the tile centre at the true yaw)."""
     torch = pytest.importorskip("torch")
     import simworld
+
     from cross.analysis.oracle import apply_swaps
     from cross.data.pairs import to_batch
     from cross.models.config import SearchConfig
-    from cross.models.inference import localize
     from cross.models.cross_model import CrossModel
+    from cross.models.inference import localize
     from cross.train.config import load_train_config
 
     pairs = simworld_pairs(n=8, max_offset_m=6.0, seed=1)

@@ -22,13 +22,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 from simworld.config import ConfigError
 from simworld.dataset.layout import build_meta
 from simworld.geometry import GROUND_CAMERAS, GroundCamera, OrthoCamera, ground_T_world_cam
 from simworld.jobs import capture_renderer, ground_camera, render_scene
 from simworld.render import framebuffer_px, sample_appearance
-from simworld.sampling import _camera_z, _tile_mpp, _uniform_in, camera_free_space, town_config, town_slots
+from simworld.sampling import (
+    _camera_z, _tile_mpp, _uniform_in, camera_free_space, town_config, town_slots,
+)
 from simworld.scenario import Scenario, load_scenario
 from simworld.town.build import build_town
 
@@ -131,7 +134,6 @@ class Town:
 
     def is_free(self, x: float, y: float) -> bool:
         """True where a ground camera may stand."""
-        import shapely
         return bool(shapely.contains_xy(self.free_space(), x, y))
 
     # -- rendering -----------------------------------------------------------------------------

@@ -9,6 +9,14 @@ from __future__ import annotations
 import argparse
 import sys
 
+from simworld.config import ConfigError, check_out_dir
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.verify import report, verify
+from simworld.export.kitti import export_kitti
+from simworld.export.vigor import export_vigor
+from simworld.generate import generate
+from simworld.preview import preview
+
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="simworld", description="Procedural towns rendered into "
@@ -59,7 +67,6 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _generate(a) -> int:
-    from simworld.generate import generate
     doc = generate(a.scenario, a.out, workers=a.workers, resume=a.resume, limit=a.limit,
                    seed=a.seed, progress=not a.quiet, executor=a.executor,
                    ray_address=a.ray_address)
@@ -71,33 +78,27 @@ def _generate(a) -> int:
 
 
 def _verify(a) -> int:
-    from simworld.dataset.verify import report, verify
     problems = verify(a.dataset)
     print(report(problems, a.dataset), file=sys.stderr if problems else sys.stdout)
     return 1 if problems else 0
 
 
 def _export(a) -> int:
-    from simworld.config import ConfigError, check_out_dir
     check_out_dir(a.out)
     if a.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {a.workers}.")
     if a.format == "vigor":
-        from simworld.export.vigor import export_vigor
         export_vigor(a.dataset, a.out, workers=a.workers, progress=not a.quiet)
     else:
         if a.workers != 1:
             raise ConfigError("--workers applies to the VIGOR export only; the KITTI export "
                               "writes in one process.")
-        from simworld.export.kitti import export_kitti
         export_kitti(a.dataset, a.out, satmap=a.satmap, progress=not a.quiet)
     print(f"wrote {a.format} layout to {a.out}")
     return 0
 
 
 def _preview(a) -> int:
-    from simworld.preview import preview
-    from simworld.config import check_out_dir
     check_out_dir(a.out)
     written = preview(a.scenario, a.out, samples=a.samples, seed=a.seed)
     for p in written:
@@ -111,8 +112,6 @@ def main(argv: list[str] | None = None) -> int:
     if a.command is None:
         parser.print_help()
         return 0
-    from simworld.config import ConfigError
-    from simworld.dataset.errors import DatasetError
     try:
         return {"generate": _generate, "verify": _verify, "export": _export,
                 "preview": _preview}[a.command](a)

@@ -13,6 +13,7 @@ import os
 import time
 from pathlib import Path
 
+import numpy
 from tqdm import tqdm
 
 from simworld import stages
@@ -27,10 +28,10 @@ from simworld.scenario import SPLITS, load_scenario
 from simworld.town.io import town_files
 from simworld.version import __version__
 
+
 def library_versions() -> dict:
     # imported here, after simworld.render chose the GL platform (mujoco reads MUJOCO_GL once)
     import mujoco
-    import numpy
     out = {"simworld": __version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__}
     try:
         from pxr import Usd

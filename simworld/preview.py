@@ -7,11 +7,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from PIL import Image, ImageDraw
 
 from simworld.classes import CLASSES
 from simworld.geometry import OrthoCamera
+from simworld.jobs import SampleRenderer, build_towns, make_jobs, render_scene
+from simworld.render import Appearance
 from simworld.sampling import plan_scenario
 from simworld.scenario import SPLITS, load_scenario
 
@@ -32,7 +35,6 @@ def colorize_depth(depth: np.ndarray, vmax: float | None = None,
                    valid: np.ndarray | None = None) -> np.ndarray:
     """(H, W) metres -> (H, W, 3) uint8 with a perceptual colormap; invalid pixels (default:
     depth 0, nothing hit) are black. Heights may be negative: pass valid = class != 0."""
-    import matplotlib
     valid = depth > 0 if valid is None else valid
     if vmax is None:
         vmax = float(np.percentile(depth[valid], 98)) if valid.any() else 1.0
@@ -65,7 +67,6 @@ def _row(images: list[tuple[np.ndarray, str]], height: int) -> np.ndarray:
 
 def town_overview(renderer, town, plans, size: int = 1024, max_poses: int = 400) -> np.ndarray:
     """Satellite view of the whole town with sample poses drawn (dot + heading, split colour)."""
-    from simworld.render import Appearance
     xmin, ymin, xmax, ymax = town.bounds
     ext = max(xmax - xmin, ymax - ymin)
     cam = OrthoCamera(size, ext / size, ((xmin + xmax) / 2, (ymin + ymax) / 2))
@@ -117,7 +118,6 @@ def legend() -> str:
 
 def preview(scenario_path, out, samples: int = 4, seed: int | None = None) -> list[Path]:
     """Write overview_<town>.png for every town and pair_<sample>.png for a few samples."""
-    from simworld.jobs import SampleRenderer, build_towns, make_jobs, render_scene
     scenario = load_scenario(scenario_path, seed)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -14,7 +14,10 @@ pairs in every run and process. Nothing is imported until a fixture is used.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+
+from simworld.api import load_town
 
 
 def pytest_addoption(parser):
@@ -26,7 +29,6 @@ def pytest_addoption(parser):
 @pytest.fixture(scope="session")
 def simworld_town(pytestconfig):
     """A `simworld.api.Town`, built once per session (and cached per process)."""
-    from simworld.api import load_town
     return load_town(pytestconfig.getini("simworld_scenario"),
                      seed=int(pytestconfig.getini("simworld_seed")))
 
@@ -37,7 +39,6 @@ def simworld_pairs(simworld_town):
     -> n Pairs at random valid poses, each tile centred so that the true position lies
     `offset_m` (east, north) from its centre; offsets are uniform in +-max_offset_m unless
     given. pair_kw go to `Town.pair` (camera, sat_size, mpp, appearance_seed)."""
-    import numpy as np
 
     def make(n: int = 10, max_offset_m: float = 5.0, seed: int = 0, offsets=None, **pair_kw):
         poses = simworld_town.random_poses(n, seed=seed)

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from simworld.geometry import EquirectCamera, GroundCamera, OrthoCamera, PinholeCamera, pixel_centers
+from simworld.geometry import (
+    EquirectCamera, GroundCamera, OrthoCamera, PinholeCamera, pixel_centers,
+)
 
 
 @dataclass

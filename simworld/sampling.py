@@ -25,9 +25,10 @@ import shapely
 from shapely.geometry import Point
 from shapely.geometry import box as sbox
 
-from simworld.geometry import OrthoCamera, ground_T_world_cam
 from simworld.config import ConfigError
+from simworld.geometry import OrthoCamera, ground_T_world_cam
 from simworld.scenario import CITY_MPP, CROSS_AREA_CITIES, SAME_AREA_CITIES, SPLITS, Scenario
+from simworld.town.config import TownConfig
 
 SPLIT_INDEX = {name: i for i, name in enumerate(SPLITS)}
 _CELL_STREAM, _SEQ_STREAM = 0x5CE11, 0x5E0
@@ -81,7 +82,6 @@ def town_slots(scenario: Scenario) -> list[TownSlot]:
 
 def town_config(scenario: Scenario, index: int):
     """The TownConfig of town `index` (the scenario entry without its seed)."""
-    from simworld.town.config import TownConfig
     entries = list(scenario.towns.same_area) + list(scenario.towns.cross_area)
     return TownConfig(**entries[index].model_dump(exclude={"seed"}))
 

@@ -85,6 +85,7 @@ def test_model_row_matches_a_recomputation_from_the_features(tiny_run, tiny_data
 def test_saved_analysis_is_reused_only_while_its_inputs_hold(tiny_run, tiny_dataset, tmp_path,
                                                              monkeypatch):
     import shutil
+
     from cross.analysis import registry
     from cross.train import checkpoint as ckpt
     run = tmp_path / "run"

@@ -21,15 +21,15 @@ import torch
 
 from cross.analysis import oracle
 from cross.analysis.oracle import ORACLE_KEYS, ROWS, SWAPS, apply_swaps
-from cross.models.config import SearchConfig
-from cross.evaluation.metrics import localization_metrics, pose_errors
-from cross.evaluation.predict import eval_dataset, predict
-from cross.train.run_folder import load_run
-from cross.models.hypotheses import centre_index, grid_hypotheses
-from cross.models.inference import localize
 from cross.data.datasets import make_dataset
 from cross.data.derive import NoiseSetting
 from cross.data.loader import cameras_at, collate
+from cross.evaluation.metrics import localization_metrics, pose_errors
+from cross.evaluation.predict import eval_dataset, predict
+from cross.models.config import SearchConfig
+from cross.models.hypotheses import centre_index, grid_hypotheses
+from cross.models.inference import localize
+from cross.train.run_folder import load_run
 
 SPLITS = ("train", "val", "test_same", "test_cross")
 

@@ -14,10 +14,11 @@ import simworld
 from simworld.classes import VEHICLE
 from simworld.config import ConfigError
 from simworld.dataset.layout import pose_of
-from cross.data.loader import CrossViewDataset, collate
-from cross.data.pairs import to_batch
 from simworld.dataset.reader import read_array, read_dataset_json, read_meta
 from simworld.geometry import ortho_camera_from_meta
+
+from cross.data.loader import CrossViewDataset, collate
+from cross.data.pairs import to_batch
 
 from conftest import ROOT
 

@@ -8,11 +8,12 @@ import math
 import pytest
 import torch
 
-from cross.models.alignment import backproject, to_world
-from cross.train.augment import augment_batch, augment_generator, pano_roll, sat_rot90
+from simworld.geometry import EquirectCamera, ortho_project
+
 from cross.data.config import AugmentConfig
 from cross.data.loader import collate
-from simworld.geometry import EquirectCamera, ortho_project
+from cross.models.alignment import backproject, to_world
+from cross.train.augment import augment_batch, augment_generator, pano_roll, sat_rot90
 
 
 def _batch(B=4, H=16, W=32, S=24, seed=0):

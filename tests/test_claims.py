@@ -111,6 +111,7 @@ def test_summarize_claims_cli(tmp_path):
 
 def test_duplicate_claim_ids_are_one_sentence(tmp_path):
     import yaml
+
     from simworld.config import ConfigError
     doc = yaml.safe_load((ROOT / "scenarios" / "claims" / "cross-paper.yaml").read_text())
     doc["claims"].append(doc["claims"][0])

@@ -12,6 +12,10 @@ import pytest
 import torch
 from pydantic import ValidationError
 
+from simworld.config import ConfigError
+from simworld.geometry import EquirectCamera, angle_error_deg
+
+from cross.data.datasets import to_device
 from cross.models.alignment import GroundTarget, SatelliteTarget
 from cross.models.config import LossConfig, ModelConfig, SearchConfig
 from cross.models.hypotheses import grid_hypotheses
@@ -24,13 +28,10 @@ from cross.models.regression import (
     weighted_procrustes,
 )
 from cross.train.config import load_train_config
-from cross.data.datasets import to_device
 from cross.train.data import train_dataset, train_loader
 from cross.train.distributed import DistInfo, step_loss
 from cross.train.run_folder import build_model
 from cross.train.trainer import build_optimizer
-from simworld.config import ConfigError
-from simworld.geometry import EquirectCamera, angle_error_deg
 
 from conftest import TRAIN_TINY
 
@@ -258,6 +259,7 @@ def test_baseline_trains_depth_through_the_2d_points(tiny_batches):
 
 def test_baseline_through_the_trainer_and_validation(tiny_dataset, tmp_path):
     import json
+
     from cross.train.trainer import train
     cfg = _variant_cfg("baseline", **{"optim.max_steps": 2, "eval.val_max_samples": 2})
     res = train(cfg, tiny_dataset, tmp_path / "run", progress=False)

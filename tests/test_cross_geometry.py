@@ -6,13 +6,16 @@ import numpy as np
 import pytest
 import torch
 
-from cross.models.alignment import GroundTarget, SatelliteTarget, align, backproject, sample_maps, to_world
+from simworld.geometry import (
+    EquirectCamera, PinholeCamera, equirect_project, ortho_project, ortho_unproject,
+    pinhole_project, world_to_ground_cam,
+)
+
+from cross.models.alignment import (
+    GroundTarget, SatelliteTarget, align, backproject, sample_maps, to_world,
+)
 from cross.models.matching import score_hypotheses
 from cross.models.nodes import Nodes
-from simworld.geometry import (
-    EquirectCamera, PinholeCamera, equirect_project, ortho_project, ortho_unproject, pinhole_project,
-    world_to_ground_cam,
-)
 
 S, MPP = 64, 0.5
 CENTER = torch.tensor([[100.0, -50.0]], dtype=torch.float64)

@@ -13,9 +13,9 @@ import torch
 from simworld.geometry import EquirectCamera, PinholeCamera
 
 from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
-from cross.models.losses import mono_loss_multiscale, training_loss
 from cross.models.cross_model import CrossModel
 from cross.models.dinov2 import build_dinov2
+from cross.models.losses import mono_loss_multiscale, training_loss
 
 TINY = dict(num_nodes=32, cnn_width=8, feat_dim=16)
 HYP = HypothesisConfig(n_xy=3, n_yaw=5, max_xy_m=4.0, max_yaw_deg=40.0)

@@ -4,16 +4,16 @@ import math
 
 import pytest
 import torch
+from pydantic import ValidationError
 
 from simworld.geometry import EquirectCamera, PinholeCamera
-from pydantic import ValidationError
 
 from cross.data.batch import BatchError, check_batch
 from cross.models.config import HypothesisConfig, LossConfig, ModelConfig, SearchConfig
-from cross.models.inference import localize
-from cross.models.losses import training_loss
 from cross.models.cross_model import CrossModel
 from cross.models.dinov2 import build_dinov2, load_dinov2
+from cross.models.inference import localize
+from cross.models.losses import training_loss
 
 TINY = dict(num_nodes=32, cnn_width=8, feat_dim=16)
 HYP = HypothesisConfig(n_xy=5, n_yaw=5, max_xy_m=6.0, max_yaw_deg=60.0)

@@ -13,14 +13,15 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from simworld.geometry import (
+    EquirectCamera, PinholeCamera, equirect_project, pinhole_project, world_to_ground_cam,
+)
+
 from cross.models.alignment import SatelliteTarget, backproject
 from cross.models.hypotheses import grid_step
 from cross.models.inference import search_c2f, search_exhaustive
 from cross.models.matching import score_hypotheses
 from cross.models.nodes import Nodes
-from simworld.geometry import (
-    EquirectCamera, PinholeCamera, equirect_project, pinhole_project, world_to_ground_cam,
-)
 
 S, MPP, E = 64, 1.0, 8
 STATIC_REL, TRANSIENT_REL = 3.0, -4.0
@@ -119,6 +120,7 @@ def test_oracle_transients_are_downweighted():
 
 def test_coarse_peaks_picks_one_seed_per_basin():
     from cross.models.inference import coarse_peaks
+
     # two basins on a 9 x 9 x 8 map (full-circle yaw): a broad high one and a narrow lower one
     ix, iy, iyaw = torch.meshgrid(torch.arange(9.0), torch.arange(9.0), torch.arange(8.0),
                                   indexing="ij")

@@ -26,13 +26,14 @@ import math
 import torch
 import torch.nn.functional as F
 
-from cross.models.alignment import SatelliteTarget, backproject
+from simworld.classes import VEHICLE, VOID
+
 from cross.data.batch import check_batch
+from cross.models.alignment import SatelliteTarget, backproject
 from cross.models.hypotheses import grid_step
 from cross.models.inference import search_c2f, search_exhaustive
 from cross.models.matching import score_hypotheses
 from cross.models.nodes import select_nodes
-from simworld.classes import VEHICLE, VOID
 
 STRIDES = (1, 2, 4, 8)
 N_XY, N_YAW, MAX_XY, MAX_YAW = 13, 17, 3.0, math.radians(8)        # steps 0.5 m, 1 deg

@@ -23,12 +23,13 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from cross.models.alignment import SatelliteTarget, backproject, to_world
 from simworld.classes import DEVELOPED, ROAD, TERRAIN, VEHICLE
 from simworld.geometry import (
-    ground_T_world_cam, ground_camera_from_meta, ortho_camera_from_meta, pixel_to_grid,
+    ground_camera_from_meta, ground_T_world_cam, ortho_camera_from_meta, pixel_to_grid,
     transform_points,
 )
+
+from cross.models.alignment import SatelliteTarget, backproject, to_world
 
 VISIBLE_FROM_ABOVE = (ROAD, DEVELOPED, TERRAIN)
 MAX_DEPTH_M = 40.0

@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 
 from simworld.dataset import DatasetError
-from simworld.dataset.io import (atomic_write_bytes, decode_png, encode_npy, encode_png,
-                                 is_temp_name, read_npy, read_png)
+from simworld.dataset.io import (
+    atomic_write_bytes, decode_png, encode_npy, encode_png, is_temp_name, read_npy, read_png,
+)
 from simworld.dataset.layout import SPLITS, build_meta, validate_meta
 from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.reader import read_sample
@@ -57,8 +58,9 @@ def test_png_round_trip_and_deterministic_bytes():
         assert b == encode_png(a.copy())  # identical arrays, identical bytes
         back = decode_png(b)
         assert back.dtype == a.dtype and np.array_equal(back, a)
-    from PIL import Image  # an independent decoder agrees (16-bit stays 16-bit)
     import io
+
+    from PIL import Image  # an independent decoder agrees (16-bit stays 16-bit)
     a16 = rng.integers(0, 65536, (8, 16), dtype=np.uint16)
     assert np.array_equal(np.asarray(Image.open(io.BytesIO(encode_png(a16)))).astype(np.uint16), a16)
     with pytest.raises(ValueError):

@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 
 from simworld.config import ConfigError, validate
-from cross.data.derive import (ORIENTATION_NOISE_DEG, MonoPriorConfig, NoiseSetting,
-                               boundary_mask, initial_pose, mono_prior, mono_prior_params)
 from simworld.dataset.streams import sample_key
 from simworld.dataset.synthetic import make_sample
 from simworld.geometry import angle_error_deg
+
+from cross.data.derive import (
+    ORIENTATION_NOISE_DEG, MonoPriorConfig, NoiseSetting, boundary_mask, initial_pose, mono_prior,
+    mono_prior_params,
+)
 
 
 def test_sample_key_is_stable():

@@ -11,9 +11,9 @@ import pytest
 from PIL import Image
 
 from simworld.classes import VEHICLE
-from simworld.town.usd import read_usd_triangles
 from simworld.geometry import ground_camera_from_meta, ortho_camera_from_meta
 from simworld.raycast import RayCaster
+from simworld.town.usd import read_usd_triangles
 
 N_PIXELS = 4000
 
@@ -65,6 +65,7 @@ def panorama_512(tmp_path_factory, tiny_scenario_path):
     """tiny.yaml at VIGOR's training resolution (512x256 panoramas from 128 px cube faces):
     tiny's own 256x128 panoramas come from 64 px faces, where silhouettes are a larger share."""
     import yaml
+
     from simworld.generate import generate
     d = yaml.safe_load(tiny_scenario_path.read_text())
     d["ground"].update(width=512, height=256)

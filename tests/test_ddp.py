@@ -40,6 +40,7 @@ def _grads(cfg, data, cache_dir, rank, world):
 
 def _worker(rank, world, port, cfg_json, data, cache_dir, out_path):
     import torch.distributed as dist
+
     from cross.train.config import config_from_json
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port))
     dist.init_process_group("gloo", rank=rank, world_size=world)

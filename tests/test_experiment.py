@@ -7,8 +7,9 @@ import json
 
 import yaml
 
-from cross.experiments.experiment import ExperimentConfig, run_experiment
 from simworld.config import load_config
+
+from cross.experiments.experiment import ExperimentConfig, run_experiment
 
 from conftest import ROOT
 
@@ -24,6 +25,7 @@ def test_shipped_experiments_validate():
 
 def test_tiny_experiment_resumes(tiny_dataset, tmp_path):
     import pytest
+
     from simworld.config import ConfigError
     doc = yaml.safe_load((ROOT / "scenarios" / "experiments" / "tiny.yaml").read_text())
     doc["datasets"] = [{"name": "tiny", "path": str(tiny_dataset)}]  # reuse the session dataset
@@ -74,9 +76,11 @@ import sys
 
 import pytest
 
-from cross.experiments.experiment import (dataset_key, describe_plan, plan_experiment, settings_of,
-                              value_token)
 from simworld.config import ConfigError
+
+from cross.experiments.experiment import (
+    dataset_key, describe_plan, plan_experiment, settings_of, value_token,
+)
 
 EXPERIMENTS = ROOT / "scenarios" / "experiments"
 SHIPPED = sorted(p.stem for p in EXPERIMENTS.glob("*.yaml"))
@@ -144,9 +148,8 @@ def test_paper_experiments_have_their_rows(tmp_path):
 
 
 def test_transient_and_appearance_sweeps_change_only_their_scenario_key(tmp_path):
-    from simworld.scenario import load_scenario
     from simworld.config import apply_overrides, load_yaml, validate
-    from simworld.scenario import Scenario
+    from simworld.scenario import Scenario, load_scenario
     base = load_scenario(ROOT / "scenarios" / "vigor-like.yaml").resolved()
     tr = plan_experiment(EXPERIMENTS / "sweep-transients.yaml", tmp_path / "t")
     assert [d.scenario_overrides for d in tr.datasets] == [
@@ -236,8 +239,9 @@ def test_scenario_override_of_existing_dataset_is_refused(tiny_dataset, tmp_path
 
 
 def test_dataset_key_unchanged_without_overrides():
-    from cross.experiments.experiment import DatasetEntry
     import hashlib
+
+    from cross.experiments.experiment import DatasetEntry
     e = DatasetEntry(name="t", scenario="scenarios/tiny.yaml", limit=8)
     text = (ROOT / "scenarios" / "tiny.yaml").read_text()
     old = hashlib.sha256(json.dumps({"scenario": text, "limit": 8, "seed": None})
@@ -371,6 +375,7 @@ def test_reuse_runs_adopts_identical_training_and_evaluates_it_anew(rich, tmp_pa
     weights and logs (no training) and is evaluated under this experiment's settings; a run
     with another training config trains."""
     import torch
+
     from cross.experiments.experiment import run_experiment
     from cross.experiments.reuse import index_finished_runs
     _, src_out, doc = rich
@@ -432,8 +437,8 @@ def rows_fp(out):
 
 
 def test_same_training_ignores_cache_and_test_settings_not_validation():
-    from cross.train.config import TrainConfig, same_training
     from cross.evaluation.config import EvalSetting
+    from cross.train.config import TrainConfig, same_training
     base = TrainConfig()
     a = base.model_copy(update={"data": base.data.model_copy(update={"cache_dir": "/x"})})
     assert same_training(base, a)
@@ -475,6 +480,7 @@ def test_summarize_builds_one_document(rich, tmp_path):
 
 def test_summarize_stores_a_figure_shared_by_experiments_once(rich, tmp_path):
     import shutil
+
     from cross.experiments.summary import summarize
     _, out, _ = rich
     twin = tmp_path / "twin"
@@ -567,8 +573,9 @@ def test_analyze_cli(tiny_run, tiny_dataset, tmp_path, capsys):
 
 
 def test_override_through_a_non_mapping_is_one_sentence(tmp_path):
-    from cross.train.config import TrainConfig
     from simworld.config import load_config
+
+    from cross.train.config import TrainConfig
     with pytest.raises(ConfigError, match="override 'seed.x' goes through 'seed', which is not "
                                           "a mapping"):
         load_config(TrainConfig, ROOT / "scenarios" / "train" / "tiny.yaml", {"seed.x": 1})

@@ -10,8 +10,9 @@ from PIL import Image
 
 from simworld.dataset.synthetic import make_sample, write_towns
 from simworld.dataset.writer import DatasetWriter
-from simworld.export.kitti import (CAMERA_GPS_SHIFT, IMAGE_H, IMAGE_W, SATMAP_MPP, SATMAP_PX,
-                                   export_kitti, read_kitti_export)
+from simworld.export.kitti import (
+    CAMERA_GPS_SHIFT, IMAGE_H, IMAGE_W, SATMAP_MPP, SATMAP_PX, export_kitti, read_kitti_export,
+)
 from simworld.geometry import angle_error_deg, ortho_camera_from_meta, scale_intrinsics
 
 SCEN = {"name": "kitti-test"}

@@ -3,14 +3,14 @@ square, and no black pixel anywhere HighlyAccurate's rotated, shifted 512 px cro
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 from PIL import Image
 
 from simworld.dataset.reader import read_array, read_dataset_json, read_meta
-from simworld.export.kitti import (CAMERA_GPS_SHIFT, SATMAP_MPP, SATMAP_RENDER_PX, export_kitti,
-                                   read_kitti_export)
+from simworld.export.kitti import (
+    CAMERA_GPS_SHIFT, SATMAP_MPP, SATMAP_RENDER_PX, export_kitti, read_kitti_export,
+)
 from simworld.export.satmap import SatelliteRenderer
 from simworld.geometry import ortho_camera_from_meta
 

@@ -13,8 +13,9 @@ from simworld.dataset import DatasetError
 from simworld.dataset.georef import latlon_to_enu
 from simworld.dataset.synthetic import make_sample, write_towns
 from simworld.dataset.writer import DatasetWriter
-from simworld.export.vigor import (CITIES, CITY_MPP, CITY_ORIGIN, TILE_PX, export_vigor,
-                                   read_vigor_export, roll_north_to_center)
+from simworld.export.vigor import (
+    CITIES, CITY_MPP, CITY_ORIGIN, TILE_PX, export_vigor, read_vigor_export, roll_north_to_center,
+)
 from simworld.geometry import OrthoCamera, ortho_camera_from_meta
 
 SCEN = {"name": "vigor-test"}

@@ -11,6 +11,7 @@ import torch
 
 from simworld.dataset.verify import verify
 from simworld.geometry import FisheyeCamera
+
 from cross.data.batch import check_batch
 from cross.data.loader import CrossViewDataset, collate
 from cross.train.config import load_train_config

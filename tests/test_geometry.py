@@ -6,9 +6,9 @@ import torch
 
 from simworld.geometry import (
     GROUND_CAMERAS, EquirectCamera, FisheyeCamera, OrthoCamera, PinholeCamera, angle_error_deg,
-    equirect_project, ground_camera_from_fov, ground_camera_from_meta, stack_cameras,
-    ground_T_world_cam, ground_cam_to_world, in_central_quarter, lateral_longitudinal,
-    pinhole_intrinsics, pixel_to_grid, world_to_ground_cam, wrap_deg, yaw_to_R_world_cam,
+    equirect_project, ground_cam_to_world, ground_camera_from_fov, ground_camera_from_meta,
+    ground_T_world_cam, in_central_quarter, lateral_longitudinal, pinhole_intrinsics, pixel_to_grid,
+    stack_cameras, world_to_ground_cam, wrap_deg, yaw_to_R_world_cam,
 )
 
 

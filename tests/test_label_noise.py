@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from cross.train.config import load_train_config
-from cross.train.label_noise import YAW_LABEL_STREAM, noisy_yaw_labels, yaw_label_offset_rad
 from simworld.config import ConfigError
 from simworld.dataset.streams import sample_key
+
+from cross.train.config import load_train_config
+from cross.train.label_noise import YAW_LABEL_STREAM, noisy_yaw_labels, yaw_label_offset_rad
 
 from conftest import TRAIN_TINY
 

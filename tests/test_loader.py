@@ -8,12 +8,14 @@ import torch
 from torch.utils.data import DataLoader
 
 from simworld.dataset import DatasetError
-from cross.data.derive import MonoPriorConfig, NoiseSetting
-from cross.data.loader import (BATCH_KEYS, CrossViewDataset, collate, nearest_index,
-                                     resize_nearest, resize_rgb)
 from simworld.dataset.synthetic import make_sample, write_towns
 from simworld.dataset.writer import DatasetWriter
 from simworld.geometry import EquirectCamera, world_to_ground_cam
+
+from cross.data.derive import MonoPriorConfig, NoiseSetting
+from cross.data.loader import (
+    BATCH_KEYS, CrossViewDataset, collate, nearest_index, resize_nearest, resize_rgb,
+)
 
 SCEN = {"name": "loader-test"}
 

@@ -2,10 +2,13 @@
 
 import numpy as np
 
-from simworld.geometry import EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam, pinhole_intrinsics
+from simworld.geometry import (
+    EquirectCamera, OrthoCamera, PinholeCamera, ground_T_world_cam, pinhole_intrinsics,
+)
 from simworld.raycast import RayCaster
-from testscene import box_mesh, quad_mesh
 from simworld.scene import Scene, SceneObject
+
+from testscene import box_mesh, quad_mesh
 
 
 def _scene():

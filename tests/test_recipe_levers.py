@@ -10,13 +10,14 @@ import pytest
 import torch
 from pydantic import ValidationError
 
+from simworld.geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
+
 from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
-from cross.models.losses import mono_loss, training_loss
 from cross.models.cross_model import CrossModel
 from cross.models.heads import StructureHead, ray_elevation_maps
+from cross.models.losses import mono_loss, training_loss
 from cross.models.nodes import Nodes, select_nodes
 from cross.train.health import depth_health
-from simworld.geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
 
 TINY = dict(num_nodes=32, cnn_width=8, feat_dim=16)
 

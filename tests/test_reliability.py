@@ -16,11 +16,12 @@ import pytest
 import torch
 import yaml
 
+from simworld.config import ConfigError
+from simworld.dataset.errors import DatasetError
+
 from cross.train import checkpoint as ckpt
 from cross.train import trainer
 from cross.train.config import load_train_config
-from simworld.config import ConfigError
-from simworld.dataset.errors import DatasetError
 
 from conftest import ROOT, TINY, TRAIN_TINY
 
@@ -161,6 +162,7 @@ def test_train_refuses_a_run_folder_without_resume(tiny_dataset, tmp_path):
 
 def test_resume_of_a_finished_dataset_changes_nothing(tiny_dataset, tmp_path):
     import shutil
+
     from simworld.generate import generate
     ds = tmp_path / "ds"
     shutil.copytree(tiny_dataset, ds)
@@ -320,6 +322,7 @@ def test_reconcile_copies_latest_when_best_was_never_written(tmp_path):
 
 def test_disk_full_during_generation_then_resume(tiny_dataset, tmp_path, monkeypatch, capsys):
     import errno
+
     from simworld import cli
     from simworld.dataset import writer
     write = writer.atomic_write_bytes
@@ -406,6 +409,7 @@ def test_nonfinite_array_values_are_refused(tiny_dataset, tmp_path):
     only the value check can catch it): training refuses it, naming the file."""
     import io
     import json
+
     import numpy as np
     ds = _copy(tiny_dataset, tmp_path)
     sid = json.loads((ds / "dataset.json").read_text())["splits"]["train"][0]
@@ -425,7 +429,9 @@ def test_nonfinite_array_values_are_refused(tiny_dataset, tmp_path):
 
 def test_changed_file_fails_the_cache_hash_check(tiny_dataset, tmp_path):
     import json
+
     import numpy as np
+
     from simworld.dataset.reader import read_array, read_meta
     ds = _copy(tiny_dataset, tmp_path)
     sid = json.loads((ds / "dataset.json").read_text())["splits"]["train"][0]
@@ -470,6 +476,7 @@ def test_unfinished_dataset_of_another_encoding_is_not_resumed(tmp_path):
     """A dataset started by a version that wrote PNGs at zlib level 6 is not finished by this
     one (its samples would mix two byte encodings of the same content)."""
     import json
+
     from simworld.dataset.writer import DatasetWriter
     out = tmp_path / "ds"
     DatasetWriter.create(out, {"name": "x"})
@@ -488,6 +495,7 @@ def test_unfinished_dataset_of_another_encoding_is_not_resumed(tmp_path):
 def test_datasets_of_the_older_encoding_still_verify(tiny_dataset, tmp_path):
     import json
     import shutil
+
     from simworld.dataset.verify import verify
     ds = tmp_path / "old"
     shutil.copytree(tiny_dataset, ds)

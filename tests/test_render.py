@@ -15,10 +15,13 @@ import pytest
 
 import simworld.render as R
 from simworld.classes import VEHICLE
-from simworld.geometry import (EquirectCamera, FisheyeCamera, OrthoCamera, PinholeCamera, ground_T_world_cam,
-                               pinhole_intrinsics, transform_points)
+from simworld.geometry import (
+    EquirectCamera, FisheyeCamera, OrthoCamera, PinholeCamera, ground_T_world_cam,
+    pinhole_intrinsics, transform_points,
+)
 from simworld.raycast import RayCaster
 from simworld.render import Appearance, AppearanceConfig, make_renderer, sample_appearance
+
 from testscene import MARKER_XYZ, make_test_scene, vehicle_T
 
 PIN = PinholeCamera(320, 240, pinhole_intrinsics(320, 240, 90.0))

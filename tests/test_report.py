@@ -32,6 +32,7 @@ def test_report_refuses_an_unknown_folder(tmp_path):
 
 def _chromium():
     import pytest
+
     from cross.experiments.report_browser import find_chromium
     if find_chromium() is None:
         pytest.skip("Chromium is not installed (scripts/setup.sh installs it where apt can)")

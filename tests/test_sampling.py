@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import shapely
 
-from simworld.jobs import build_towns
 from simworld.geometry import in_central_quarter
+from simworld.jobs import build_towns
 from simworld.sampling import camera_regions, limit_plan, plan_scenario, position_pixel, town_slots
 from simworld.scenario import load_scenario
 

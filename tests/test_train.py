@@ -11,9 +11,9 @@ import sys
 import pytest
 import torch
 
+from cross.data.datasets import to_device
 from cross.train import checkpoint as ckpt
 from cross.train.config import load_train_config
-from cross.data.datasets import to_device
 from cross.train.data import train_dataset, train_loader
 from cross.train.distributed import DistInfo, step_loss
 from cross.train.run_folder import build_model
@@ -136,7 +136,7 @@ def test_weak_step_never_reads_hidden_labels(tiny_dataset, tiny_train_config, tm
 def test_shipped_train_configs_validate():
     from cross.train.config import config_from_json
     names = sorted(p.stem for p in (TRAIN_TINY.parent).glob("*.yaml"))
-    assert names == sorted(["tiny", "paper-vigor", "paper-kitti", "vigor-ablation"] +
+    assert names == sorted(["tiny", "tiny-fisheye", "paper-vigor", "paper-kitti", "vigor-ablation"] +
                            [f"{d}-{s}" for d in ("vigor", "kitti")
                             for s in ("full", "weak_2dof", "weak_3dof")])
     for name in names:

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
-from simworld.town.usd import read_usd_triangles, scene_usd_bytes, write_scene_usd
 from simworld.town import TownConfig, build_town
 from simworld.town.io import town_files, write_mjcf, write_town_json
+from simworld.town.usd import read_usd_triangles, scene_usd_bytes, write_scene_usd
 
 
 @pytest.fixture(scope="module")

@@ -23,12 +23,14 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
-
-from cross.data.derive import MonoPriorConfig
-from cross.data.derive import mono_prior as derive_mono_prior
+from matplotlib.colors import LogNorm
 
 from cross.analysis.features import PairFeatures, iter_pairs, run_sources
+from cross.data.derive import MonoPriorConfig
+from cross.data.derive import mono_prior as derive_mono_prior
 
 MIN_DEPTH_M, MAX_DEPTH_M = 1.0, 100.0
 FIGURE = "depth_maps.png"
@@ -102,10 +104,7 @@ def mono_prior_of(pair: PairFeatures, seed: int, cfg: MonoPriorConfig) -> np.nda
 
 
 def _figure(shown: list[tuple[PairFeatures, np.ndarray, np.ndarray]], path: Path) -> None:
-    import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import LogNorm
 
     H, W = shown[0][0].ground_depth.shape
     fig, axes = plt.subplots(len(shown), 5, squeeze=False,

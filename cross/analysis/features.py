@@ -31,16 +31,16 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader, Subset
+from tqdm import tqdm
 
 from simworld.geometry import GroundCamera
-from cross.data.loader import collate
 
-from cross.train.run_folder import load_run
+from cross.data.datasets import cache_path, make_dataset, to_device
+from cross.data.loader import collate
 from cross.models.cross_model import CrossModel
 from cross.models.encoders import DinoV2Encoder, EfficientNetLite0Encoder
 from cross.train.config import TrainConfig
-from cross.data.datasets import cache_path, make_dataset, to_device
-from cross.train.run_folder import build_model
+from cross.train.run_folder import build_model, load_run
 
 FEATURE_KEYS = ("ground", "ground_camera", "sat", "ground_depth", "ground_semantic", "ground_instance",
                 "sat_semantic")
@@ -239,7 +239,6 @@ def iter_pairs(cfg: TrainConfig, data_root: Path, split: str, sources: dict[str,
     loader = DataLoader(ds, batch_size=cfg.eval.batch_size, shuffle=False, collate_fn=collate,
                         num_workers=cfg.data.num_workers)
     if progress:
-        from tqdm import tqdm
         loader = tqdm(loader, desc=f"features {split}", unit="batch", leave=False)
     index = 0
     for batch in loader:

@@ -21,21 +21,24 @@ import dataclasses
 import time
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from simworld.dataset.layout import pose_of
-from cross.data.loader import collate
 from simworld.dataset.reader import read_dataset_json, read_meta, split_ids
 
-from cross.models.alignment import GroundTarget, to_world
-from cross.models.config import SearchConfig
+from cross.data.datasets import to_device
+from cross.data.loader import collate
+from cross.evaluation.config import EvalSetting, search_config
 from cross.evaluation.metrics import flat_metrics
 from cross.evaluation.predict import eval_dataset, sync_device
-from cross.train.run_folder import load_run
+from cross.models.alignment import GroundTarget, to_world
+from cross.models.config import SearchConfig
 from cross.models.inference import SearchResult, localize
-from cross.evaluation.config import EvalSetting, search_config
-from cross.data.datasets import to_device
+from cross.train.run_folder import load_run
 
 ROWS = ("ground_to_satellite", "ground_to_ground")
 FIGURE = "ground_to_ground.png"
@@ -143,9 +146,7 @@ def eval_setting(base: EvalSetting, translation_noise_m: float | None,
 def _figure(path: Path, seq_xy: np.ndarray, seq_rows: dict[str, np.ndarray], seq_id: str,
             images: tuple[np.ndarray, np.ndarray], nodes: np.ndarray, proj: np.ndarray,
             visible: np.ndarray, pair: tuple[str, str]) -> None:
-    import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     fig = plt.figure(figsize=(12, 6))
     top = fig.add_subplot(1, 2, 1)
@@ -206,7 +207,6 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
     B = cfg.eval.batch_size
     chunks = range(0, len(pairs), B)
     if progress:
-        from tqdm import tqdm
         chunks = tqdm(chunks, desc=f"ground-to-ground {split}", unit="batch", leave=False)
     model.eval()
     for b0 in chunks:

@@ -28,22 +28,25 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
+from tqdm import tqdm
 
 from simworld.classes import CLASSES, TRANSIENT_CLASSES, VOID
-from cross.data.loader import collate, nearest_index
 
-from cross.models.alignment import backproject
+from cross.data.datasets import to_device
+from cross.data.loader import collate, nearest_index
+from cross.evaluation.config import EvalSetting, search_config
 from cross.evaluation.metrics import flat_metrics, pose_errors
 from cross.evaluation.predict import EVAL_KEYS, eval_dataset
-from cross.train.run_folder import load_run
-from cross.models.inference import localize
+from cross.models.alignment import backproject
 from cross.models.cross_model import GroundMaps, Prepared
+from cross.models.inference import localize
 from cross.models.nodes import sample_at_nodes
-from cross.evaluation.config import EvalSetting, search_config
-from cross.data.datasets import to_device
+from cross.train.run_folder import load_run
 
 SWAPS = ("depth", "semantics", "reliability")
 ROWS = {"none": set(), "depth": {"depth"}, "semantics": {"semantics"},
@@ -167,9 +170,7 @@ def apply_swaps(prep: Prepared, batch: dict, swaps: set[str]) -> Prepared:
 
 
 def _figure(rows: dict, init_median: float, title: str, path: Path) -> None:
-    import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     names = list(rows)
     vals = [rows[n]["loc_median_m"] for n in names]
@@ -210,7 +211,6 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
     loader = DataLoader(ds, batch_size=cfg.eval.batch_size, shuffle=False, collate_fn=collate,
                         num_workers=cfg.data.num_workers)
     if progress:
-        from tqdm import tqdm
         loader = tqdm(loader, desc=f"oracle {split} {setting.name}", unit="batch", leave=False)
     preds = {name: [] for name in ROWS}
     misses = {name: [] for name in ROWS}

@@ -23,6 +23,10 @@ import time
 from pathlib import Path
 
 from simworld.config import ConfigError
+from simworld.dataset.reader import read_dataset_json
+
+from cross.train import checkpoint as ckpt
+from cross.train.config import config_from_json
 
 ANALYSES: dict[str, str] = {
     "semantics": "cross.analysis.semantics",   # cross-view segmentation / prototype consistency
@@ -89,9 +93,6 @@ def _inputs(run_dir: Path, data_root: Path) -> dict:
     """What an analysis document depends on besides its name, split and max_samples: the
     checkpoint (its step and evaluation settings, which pick the searched poses) and the
     dataset. A saved document is reused only if they all still hold."""
-    from simworld.dataset.reader import read_dataset_json
-    from cross.train import checkpoint as ckpt
-    from cross.train.config import config_from_json
     out: dict = {"checkpoint_step": None, "eval": None,
                  "dataset_fingerprint": read_dataset_json(data_root).get("fingerprint")}
     for name in (ckpt.BEST, ckpt.LATEST):

@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 import torch
 from scipy.optimize import linear_sum_assignment
@@ -365,9 +367,7 @@ def _over_white(rgb: np.ndarray, alpha: np.ndarray | None) -> np.ndarray:
 def _pca_figure(pairs: list[PairFeatures], names: list[str], path: Path, seed: int) -> None:
     """RGB row, then per source a row of each pair's joint-PCA colours (ground | satellite);
     "trained" twice: with its reliability as transparency over white (the paper) and opaque."""
-    import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     panels = []   # (row label, source, with alpha)
     for name in names:
@@ -411,9 +411,7 @@ def _pca_figure(pairs: list[PairFeatures], names: list[str], path: Path, seed: i
 
 
 def _similarity_figure(mean_S: dict[str, np.ndarray], path: Path) -> None:
-    import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     names = list(mean_S)
     fig, axes = plt.subplots(1, len(names), squeeze=False, figsize=(3.6 * len(names) + 1, 3.4),

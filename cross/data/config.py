@@ -11,6 +11,7 @@ from typing import Optional
 from pydantic import Field, model_validator
 
 from simworld.config import StrictModel
+
 from cross.data.derive import MonoPriorConfig
 
 

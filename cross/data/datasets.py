@@ -7,6 +7,7 @@ from pathlib import Path
 import torch
 
 from simworld.geometry import GroundCamera
+
 from cross.data.config import DataConfig
 from cross.data.derive import NoiseSetting
 from cross.data.loader import BATCH_KEYS, CrossViewDataset

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from typing import Optional
 
+import cv2
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -93,7 +94,6 @@ def boundary_mask(instance: np.ndarray, valid: np.ndarray, width: int) -> np.nda
         edge[:, 1:] |= dh
         edge[:, :-1] |= dh
     if width > 1:
-        import cv2
         k = np.ones((2 * width - 1, 2 * width - 1), np.uint8)
         edge = cv2.dilate(edge.astype(np.uint8), k) > 0
     return edge
@@ -102,7 +102,6 @@ def boundary_mask(instance: np.ndarray, valid: np.ndarray, width: int) -> np.nda
 def mono_prior(depth: np.ndarray, instance: np.ndarray, seed: int, sample_id: str,
                cfg: MonoPriorConfig) -> np.ndarray:
     """Simulated monocular depth (H, W) float32 from true depth (H, W) and instances (H, W)."""
-    import cv2
 
     depth = np.asarray(depth, np.float32)
     if cfg.sky_depth_m is not None:

@@ -50,19 +50,22 @@ from __future__ import annotations
 
 import json
 import os
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import h5py
 import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from simworld.geometry import ground_camera_from_meta, ortho_camera_from_meta, stack_cameras
-from cross.data.derive import MonoPriorConfig, NoiseSetting, initial_pose
-from cross.data.derive import mono_prior as derive_mono_prior
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.georef import resize_to
 from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_array, read_dataset_json, read_meta, split_ids
+from simworld.geometry import ground_camera_from_meta, ortho_camera_from_meta, stack_cameras
+
+from cross.data.derive import MonoPriorConfig, NoiseSetting, initial_pose
+from cross.data.derive import mono_prior as derive_mono_prior
 
 CACHE_VERSION = 1
 BATCH_KEYS = ("ground", "ground_camera", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
@@ -160,7 +163,6 @@ def _cache_attrs(doc: dict, split: str, ids: list[str], ground_size, sat_size) -
 
 
 def _cache_matches(path: Path, attrs: dict) -> bool:
-    import h5py
     try:
         with h5py.File(path, "r") as f:
             return all(f.attrs.get(k) == v for k, v in attrs.items())
@@ -177,7 +179,6 @@ def build_cache(root: str | Path, split: str, path: str | Path, ground_size=None
     """Write the HDF5 cache of `split` at the given resolution (atomically) unless a matching
     one exists; `workers` > 0 decodes and resizes samples in that many processes (the file is
     written by this one, in sample order). Returns its path."""
-    import h5py
 
     root, path = Path(root), Path(path)
     doc = read_dataset_json(root)
@@ -193,7 +194,6 @@ def build_cache(root: str | Path, split: str, path: str | Path, ground_size=None
     jobs = [(root, m, ground_size, sat_size, True) for m in metas]
     pool = None
     if workers > 0 and len(jobs) > 1:  # started before any HDF5 file is open in this process
-        from concurrent.futures import ProcessPoolExecutor
         pool = ProcessPoolExecutor(workers)
     try:
         results = pool.map(_load_for_cache, jobs, chunksize=4) if pool else map(_load_for_cache, jobs)
@@ -254,7 +254,6 @@ class CrossViewDataset(Dataset):
             _check_size(self.ground_size, sat_size, None)
             self.cache_path = build_cache(self.root, split, cache, self.ground_size, sat_size,
                                           workers=cache_workers)
-            import h5py
             with h5py.File(self.cache_path, "r") as f:
                 self.metas = [json.loads(m) for m in f["meta"].asstr()[()]]
         else:
@@ -275,7 +274,6 @@ class CrossViewDataset(Dataset):
     def _cache_datasets(self) -> dict:
         """This process's open HDF5 datasets (opened on first use after a fork or unpickling)."""
         if self._h5 is None or self._h5_pid != os.getpid():
-            import h5py
             try:
                 f = h5py.File(self.cache_path, "r")
                 self._h5 = {k: f[k] for k in _ARRAYS}

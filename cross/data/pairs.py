@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from simworld.api import Pair
+
 from cross.data.loader import collate, make_item, resize_sample
 
 

@@ -10,6 +10,7 @@ from typing import Literal, Optional
 from pydantic import Field
 
 from simworld.config import StrictModel
+
 from cross.models.config import SearchConfig
 
 MAX_STEPS = 100_000_000   # step counts beyond this are typos (bounds every step-valued count)

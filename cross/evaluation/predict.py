@@ -15,15 +15,15 @@ from pathlib import Path
 
 import torch
 from torch.utils.data import DataLoader, Subset
+from tqdm import tqdm
 
-from cross.data.derive import NoiseSetting
-from cross.data.loader import collate
-
-from cross.models.inference import localize
 from cross.data.config import DataConfig
 from cross.data.datasets import cache_path, make_dataset, to_device
+from cross.data.derive import NoiseSetting
+from cross.data.loader import collate
 from cross.evaluation.config import EvalConfig, EvalSetting, search_config
 from cross.evaluation.metrics import pose_errors
+from cross.models.inference import localize
 
 EVAL_KEYS = ("ground", "ground_camera", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
              "pose_init")
@@ -66,7 +66,6 @@ def predict(model, ds, evaluation: EvalConfig, setting: EvalSetting, split: str,
     records = []
     it = loader
     if progress:
-        from tqdm import tqdm
         it = tqdm(loader, desc=f"eval {split} {setting.name}", unit="batch", leave=False)
     for batch in it:
         batch = to_device(batch, device)

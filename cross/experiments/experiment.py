@@ -59,9 +59,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Optional
 
+import yaml
 from pydantic import Field, model_validator
+from tqdm import tqdm
 
 from simworld.config import ConfigError, StrictModel, apply_overrides, load_config, load_yaml
+from simworld.executors import check_executor, ray_session
+from simworld.generate import generate
+from simworld.scenario import SPLITS, Scenario
+
+from cross.analysis.registry import ANALYSES, analyze, available
+from cross.experiments.results import write_knob_plots, write_plots, write_results_md
+from cross.experiments.reuse import adopt_run, find_same_training, index_finished_runs
+from cross.train.config import TrainConfig, config_from_json, same_training
+from cross.train.run_folder import evaluate_run
+from cross.train.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
 SAFE_NAME = r"^[A-Za-z0-9][A-Za-z0-9._=+-]*$"
@@ -123,7 +135,6 @@ class ExperimentConfig(StrictModel):
 
     @model_validator(mode="after")
     def _configs(self) -> "ExperimentConfig":
-        from cross.analysis.registry import ANALYSES
         for d in self.datasets:
             if d.train_config is None and self.train_config is None:
                 raise ValueError(f"dataset '{d.name}' has no train_config and the experiment "
@@ -279,7 +290,6 @@ class DatasetPlan:
 
 def validate_scenario(entry: DatasetEntry, overrides: dict, source: str):
     """The entry's Scenario with `overrides` applied (ConfigError naming the key otherwise)."""
-    from simworld.scenario import Scenario
     scen = resolve_path(entry.scenario)
     if not scen.is_file():
         raise ConfigError(f"{source}: scenario '{entry.scenario}' of dataset '{entry.name}' "
@@ -303,7 +313,6 @@ def prepare_dataset(plan: DatasetPlan, workers: int, progress: bool) -> Path:
         return root
     scen = resolve_path(entry.scenario)
     if plan.scenario_overrides:
-        import yaml
         root.parent.mkdir(parents=True, exist_ok=True)
         scen_out = root.parent / f"{root.name}.scenario.yaml"
         doc = apply_overrides(load_yaml(scen), plan.scenario_overrides, str(scen))
@@ -311,7 +320,6 @@ def prepare_dataset(plan: DatasetPlan, workers: int, progress: bool) -> Path:
                             f"{json.dumps(plan.scenario_overrides, sort_keys=True)}\n"
                             + yaml.safe_dump(doc, sort_keys=False))
         scen = scen_out
-    from simworld.generate import generate
     generate(scen, root, workers=workers, resume=root.exists(), limit=entry.limit,
              seed=entry.seed, progress=progress)
     return root
@@ -328,7 +336,6 @@ def _template_fields(template: str) -> list[str]:
 def run_config(exp: ExperimentConfig, entry: DatasetEntry, setting, seed: int,
                cache_dir: Path, source: str = "experiment"):
     """(TrainConfig, train config path) of one run; `setting` is a Setting or a grid dict."""
-    from cross.train.config import TrainConfig
     overrides = setting.train_overrides if isinstance(setting, Setting) else dict(setting)
     name = setting.name if isinstance(setting, Setting) else setting_name(setting)
     template = entry.train_config or exp.train_config
@@ -387,7 +394,6 @@ def plan_experiment(path: str | Path, out: str | Path,
 
     `datasets_dir` (default DIR/datasets) holds the generated datasets; experiments may share
     one (names carry the content key), run one after the other then."""
-    from simworld.scenario import SPLITS
     path, out = Path(path), Path(out)
     ds_dir = Path(datasets_dir) if datasets_dir is not None else out / "datasets"
     exp = load_config(ExperimentConfig, path)
@@ -514,7 +520,6 @@ def _recorded_eval(state: dict, run_dir: Path) -> dict | None:
     ones of the config the run was evaluated with."""
     rec = state.get("eval")
     if rec is not None and "settings" not in rec and (run_dir / "config.json").is_file():
-        from cross.train.config import config_from_json
         cfg = config_from_json((run_dir / "config.json").read_text(), str(run_dir))
         rec = dict(rec, settings=_settings_record(cfg))
     return rec
@@ -522,7 +527,6 @@ def _recorded_eval(state: dict, run_dir: Path) -> dict | None:
 
 def _donor(r: RunPlan, fp: str | None, finished: list):
     """The finished run `r` would adopt (cross/experiments/reuse.py); none once `r` has trained itself."""
-    from cross.experiments.reuse import find_same_training
     if (r.run_dir / "latest.pt").is_file():
         return None
     return find_same_training(r.config, fp, list(finished))
@@ -530,7 +534,6 @@ def _donor(r: RunPlan, fp: str | None, finished: list):
 
 def _check_finished(r: RunPlan, root: Path, fp: str | None, state: dict) -> None:
     """A finished run is reused only if it was trained with this config on this dataset."""
-    from cross.train.config import config_from_json, same_training
     cfg_path = r.run_dir / "config.json"
     if cfg_path.is_file():
         if not same_training(config_from_json(cfg_path.read_text(), str(cfg_path)), r.config):
@@ -546,10 +549,6 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
              progress: bool, finished: list) -> dict:
     """Train (or adopt an equal finished run from `finished`) + evaluate (unless done) +
     analyses (unless saved) of one run; its results row."""
-    from cross.analysis.registry import analyze
-    from cross.train.run_folder import evaluate_run
-    from cross.experiments.reuse import adopt_run
-    from cross.train.trainer import train
     exp = plan.exp
     done, timing_path = r.run_dir / "done.json", r.run_dir / "timing.json"
     r.run_dir.mkdir(parents=True, exist_ok=True)
@@ -637,8 +636,6 @@ def _execute_on_ray(plan: ExperimentPlan, jobs: list, finished: list, address: s
     threads as CPUs (and a GPU when its device is cuda, or auto on a cluster with GPUs); rows
     in plan order. A run's folder is its only output, so its bytes are a local run's; a failed
     task ends the experiment with its error, and rerunning resumes (done runs are skipped)."""
-    from tqdm import tqdm
-    from simworld.executors import ray_session
     with ray_session(address) as ray:
         task = ray.remote(max_retries=0)(_execute_task)
         plan_ref, finished_ref = ray.put(plan), ray.put(finished)
@@ -669,13 +666,10 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
     `executor`: 'local' (one run after another here) or 'ray' (every run a Ray task on the
     cluster `ray_address` / RAY_ADDRESS, or a local Ray instance; `out` must then be a path
     every node sees). Datasets are prepared here first either way."""
-    from cross.analysis.registry import available
-    from cross.experiments.reuse import index_finished_runs
     if executor not in RUN_EXECUTORS:
         raise ConfigError(f"--executor must be one of {', '.join(RUN_EXECUTORS)}, got "
                           f"{executor!r}.")
     if executor == "ray":
-        from simworld.executors import check_executor
         check_executor("ray")
     t_start = time.perf_counter()
     plan = plan_experiment(path, out, datasets_dir)   # every run's config validated first
@@ -719,7 +713,6 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
            "time": {"runs_s": runs_s, "invocation_s": time.perf_counter() - t_start},
            "rows": rows}
     _atomic_json(out / "results.json", doc)
-    from cross.experiments.results import write_knob_plots, write_plots, write_results_md
     write_plots(rows, out / "plots")
     if exp.x_key is not None:
         write_knob_plots(rows, out / "plots", exp.x_key)

@@ -17,20 +17,29 @@ import io
 import json
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
 from simworld.config import ConfigError
+from simworld.geometry import ortho_project
 
+from cross.data.datasets import make_dataset
+from cross.data.derive import NoiseSetting
+from cross.data.loader import collate
+from cross.evaluation.config import search_config
 from cross.evaluation.metrics import read_predictions
+from cross.evaluation.predict import EVAL_KEYS
+from cross.models.alignment import to_world
+from cross.models.inference import localize
+from cross.train.run_folder import load_run, run_data
 
 SCALE_COLOURS = ("#e41a1c", "#ff7f00", "#4daf4a", "#377eb8")
 
 
 def _plt():
-    import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     return plt
 
 
@@ -113,21 +122,12 @@ def _arrow(ax, uv, yaw, colour, label, length=10.0):
 
 @torch.no_grad()
 def sample_panels(run_dir: Path, split: str, n: int, match_m: float = 2.0) -> str:
-    from cross.data.loader import collate
-    from simworld.geometry import ortho_project
-    from cross.models.alignment import to_world
-    from cross.evaluation.predict import EVAL_KEYS
-    from cross.train.run_folder import load_run, run_data
-    from cross.models.inference import localize
-    from cross.evaluation.config import search_config
-    from cross.data.datasets import make_dataset
 
     data = run_data(run_dir)
     if data is None:
         return "<p>No run.json: no sample panels.</p>"
     cfg, model, _, dev = load_run(run_dir)
     setting = cfg.eval.settings[0]
-    from cross.data.derive import NoiseSetting
     ds = make_dataset(cfg.data, Path(data), split, noise=NoiseSetting(
         translation_m=setting.translation_noise_m, orientation_deg=setting.orientation_noise_deg),
         experiment_seed=cfg.eval.noise_seed, cache=None, mono=False,

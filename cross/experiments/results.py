@@ -11,9 +11,12 @@ Input: the results.json document of cross/experiments/experiment.py; its rows ar
 
 from __future__ import annotations
 
+import re
 from collections import OrderedDict
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
 from cross.evaluation.metrics import read_predictions
@@ -296,9 +299,7 @@ def write_results_md(doc: dict, path: Path) -> None:
 
 def cdf_plot(curves: "OrderedDict[str, np.ndarray]", title: str, xlabel: str, path: Path,
              xmax: float | None = None) -> None:
-    import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     for label, err in curves.items():
         e = np.sort(np.asarray(err, float))
@@ -369,16 +370,13 @@ def knob_series(rows: list[dict], metric: str):
 
 
 def knob_name(x_key: str) -> str:
-    import re
     return re.sub(r"[^A-Za-z0-9._-]", "-", x_key.split(".")[-1])
 
 
 def write_knob_plots(rows: list[dict], folder: Path, x_key: str) -> list[Path]:
     """plots/<metric>-vs-<knob>.png: mean ± std over seeds vs the knob, one line per
     (dataset, split, eval setting, other settings)."""
-    import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     folder.mkdir(parents=True, exist_ok=True)
     knob, paths = knob_name(x_key), []
     for metric, ylabel in KNOB_METRICS:

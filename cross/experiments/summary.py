@@ -20,6 +20,7 @@ from pathlib import Path
 
 from simworld.config import ConfigError
 
+from cross.experiments.claims import claims_markdown, load_claims
 from cross.experiments.results import results_markdown
 
 
@@ -78,7 +79,6 @@ def experiment_figures(exp_dir: Path, doc: dict) -> list[tuple[str, Path, str]]:
 def summarize_claims(exp_dirs: list[str | Path], claims_path: str | Path,
                      out: str | Path) -> Path:
     """Write the claims document `out` (cross/experiments/claims.py) from the finished experiments."""
-    from cross.experiments.claims import claims_markdown, load_claims
     claims = load_claims(claims_path)
     docs = {d["experiment"]: d for d in (load_experiment(Path(p)) for p in exp_dirs)}
     out = Path(out)

@@ -20,7 +20,9 @@ import torch
 import torch.nn.functional as F
 
 from cross.models.config import SearchConfig
-from cross.models.hypotheses import FULL_CIRCLE, apply_offsets, grid_offsets, grid_hypotheses, grid_step
+from cross.models.hypotheses import (
+    FULL_CIRCLE, apply_offsets, grid_hypotheses, grid_offsets, grid_step,
+)
 
 ScoreFn = Callable[[torch.Tensor], torch.Tensor]
 

@@ -33,11 +33,11 @@ import torch.nn.functional as F
 
 from cross.data.batch import hide_unsupervised
 from cross.models.config import HypothesisConfig, LossConfig
+from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 from cross.models.hypotheses import (
     FULL_CIRCLE, apply_offsets, axis_offsets, centre_index, grid_hypotheses, random_hypotheses,
     uniform_rows, yaw_offsets,
 )
-from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 
 
 def nll_rank(logits: torch.Tensor, target: torch.Tensor, reduction: str = "mean") -> torch.Tensor:

@@ -24,8 +24,8 @@ import torch
 
 from simworld.geometry import wrap_rad
 
-from cross.models.hypotheses import RowSlice, uniform_rows
 from cross.data.config import AugmentConfig
+from cross.models.hypotheses import RowSlice, uniform_rows
 
 AUGMENT_STREAM = 0xA06   # keeps augmentation draws independent of the hypothesis draws
 

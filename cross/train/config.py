@@ -22,10 +22,10 @@ from typing import Literal, Optional
 from pydantic import Field, model_validator
 
 from simworld.config import ConfigError, StrictModel, load_config, validate
+
 from cross.data.config import DataConfig
 from cross.evaluation.config import MAX_STEPS, EvalConfig
 from cross.models.config import LossConfig, ModelConfig
-
 
 Supervision = Literal["full", "weak_2dof", "weak_3dof"]
 

@@ -14,10 +14,9 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader, Sampler
 
-from cross.data.derive import NoiseSetting
 from cross.data.datasets import cache_path, make_dataset
+from cross.data.derive import NoiseSetting
 from cross.data.loader import BATCH_KEYS, CrossViewDataset, collate
-
 from cross.train.config import TrainConfig
 
 # The exact depth rides along for the trainer's health figures only (cross/train/health.py);

@@ -21,13 +21,14 @@ from dataclasses import dataclass
 import torch
 import torch.distributed as dist
 import torch.nn.functional as F
+from torch.distributed.nn.functional import all_gather
 
-from cross.models.alignment import SatelliteTarget
 from cross.data.batch import hide_unsupervised
+from cross.models.alignment import SatelliteTarget
 from cross.models.config import LossConfig
-from cross.models.losses import combine_terms, hypotheses_around, training_loss
-from cross.models.hypotheses import RowSlice
 from cross.models.cross_model import Prepared
+from cross.models.hypotheses import RowSlice
+from cross.models.losses import combine_terms, hypotheses_around, training_loss
 
 
 @dataclass
@@ -79,7 +80,6 @@ def reduce_scalar(x: torch.Tensor, world: int, op: str = "mean") -> torch.Tensor
 def _gather(t: torch.Tensor, grad: bool) -> torch.Tensor:
     """(B_local, ...) on every rank -> (B_global, ...) in rank order."""
     if grad:
-        from torch.distributed.nn.functional import all_gather
         return torch.cat(all_gather(t.contiguous()), 0)
     out = [torch.empty_like(t) for _ in range(dist.get_world_size())]
     dist.all_gather(out, t.contiguous())

@@ -17,14 +17,13 @@ from simworld.config import ConfigError
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.reader import read_dataset_json, split_ids
 
-from cross.train import checkpoint as ckpt
 from cross.evaluation.config import EvalSetting
-from cross.train.config import TrainConfig, config_from_json
-from cross.models.cross_model import CrossModel
-from cross.train.distributed import DistInfo
 from cross.evaluation.metrics import metrics_file
 from cross.evaluation.predict import eval_dataset, predict
-
+from cross.models.cross_model import CrossModel
+from cross.train import checkpoint as ckpt
+from cross.train.config import TrainConfig, config_from_json
+from cross.train.distributed import DistInfo
 
 # The files of a run folder besides the checkpoints (cross/train/checkpoint.py).
 LOG, VAL_LOG, RUN_JSON, CONFIG_JSON = "train_log.jsonl", "val_log.jsonl", "run.json", "config.json"

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from simworld.config import ConfigError, check_out_dir
 from simworld.dataset.errors import DatasetError
@@ -38,21 +39,21 @@ from simworld.dataset.layout import DATASET_JSON
 from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.reader import read_dataset_json, split_ids
 
+from cross.data.datasets import to_device
+from cross.evaluation.predict import eval_dataset, predict
 from cross.train import checkpoint as ckpt
 from cross.train.augment import augment_batch, augment_generator
 from cross.train.config import TrainConfig, config_from_json, same_training
-from cross.data.datasets import to_device
 from cross.train.data import train_dataset, train_loader
+from cross.train.distributed import (
+    average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
+)
 from cross.train.health import depth_health
 from cross.train.label_noise import noisy_yaw_labels
 from cross.train.run_folder import (
     CONFIG_JSON, LOG, RUN_JSON, VAL_LOG, build_model, load_trainable_state, select_device,
     trainable_state,
 )
-from cross.train.distributed import (
-    average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
-)
-
 
 
 class TrainingError(RuntimeError):
@@ -146,7 +147,6 @@ def _tensorboard(run_dir: Path, enabled: bool):
 def validate_model(model, cfg: TrainConfig, data_root: Path, run_dir: Path,
                    device: torch.device) -> dict:
     """Median localization error on the validation split (the best-checkpoint criterion)."""
-    from cross.evaluation.predict import eval_dataset, predict
     setting = cfg.eval.validation_setting()
     ds = eval_dataset(cfg.data, cfg.eval, data_root, cfg.data.val_split, setting, run_dir)
     recs = predict(model, ds, cfg.eval, setting, cfg.data.val_split, device,
@@ -259,7 +259,6 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
     tb = _tensorboard(run_dir, cfg.tensorboard and info.main)
     bar = None
     if progress and info.main:
-        from tqdm import tqdm
         bar = tqdm(total=stop, initial=start, desc="train", unit="step", dynamic_ncols=True)
     log = open(run_dir / LOG, "a") if info.main else None
     t_start = time.perf_counter()

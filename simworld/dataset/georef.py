@@ -9,9 +9,12 @@ metres east of the group's origin; the export's simworld_export.json records the
 
 from __future__ import annotations
 
+import io
 import math
 
+import cv2
 import numpy as np
+from PIL import Image
 
 from simworld.geometry import OrthoCamera
 
@@ -39,7 +42,6 @@ def resample_ortho(image: np.ndarray, src: OrthoCamera, dst: OrthoCamera, neares
     Pixel centres map through world coordinates with the SPEC ortho model; OpenCV's remap
     addresses pixel i at coordinate i, hence the -0.5.
     """
-    import cv2
 
     c = np.arange(dst.size, dtype=np.float64) + 0.5
     # The ortho model is separable: u depends on x only, v on y only.
@@ -55,7 +57,6 @@ def resample_ortho(image: np.ndarray, src: OrthoCamera, dst: OrthoCamera, neares
 
 def resize_to(image: np.ndarray, width: int, height: int) -> np.ndarray:
     """RGB resize in the half-pixel-centre convention (so intrinsics scale exactly)."""
-    import cv2
     if image.shape[1] == width and image.shape[0] == height:
         return image
     shrink = width <= image.shape[1] and height <= image.shape[0]
@@ -64,8 +65,6 @@ def resize_to(image: np.ndarray, width: int, height: int) -> np.ndarray:
 
 def encode_jpeg(rgb: np.ndarray, quality: int = 95) -> bytes:
     """JPEG bytes (Pillow, fixed quality, 4:4:4, no EXIF): deterministic for one libjpeg."""
-    import io
-    from PIL import Image
     buf = io.BytesIO()
     Image.fromarray(np.ascontiguousarray(rgb)).save(buf, "JPEG", quality=quality, subsampling=0,
                                                     optimize=False)

@@ -24,6 +24,7 @@ import uuid
 import zlib
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from simworld.dataset.errors import DatasetError
@@ -212,7 +213,6 @@ def decode_png(data: bytes, source: str | Path = "<bytes>") -> np.ndarray:
     zlib checks the compressed stream and PNG chunk CRCs are checked here, so a flipped byte
     or a truncated file is an error, never a silently wrong image.
     """
-    import cv2
 
     if not data.startswith(PNG_SIGNATURE):
         raise DatasetError(f"{source}: not a PNG file (damaged or truncated).")

@@ -21,9 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from simworld.geometry import GROUND_CAMERAS, GroundCamera, OrthoCamera, ground_T_world_cam, wrap_deg
-from simworld.geometry.poses import yaw_to_R_world_cam
 from simworld.dataset.errors import DatasetError
+from simworld.geometry import (
+    GROUND_CAMERAS, GroundCamera, OrthoCamera, ground_T_world_cam, wrap_deg,
+)
+from simworld.geometry.poses import yaw_to_R_world_cam
 
 FORMAT_VERSION = 1
 DATASET_JSON = "dataset.json"

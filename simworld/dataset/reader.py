@@ -10,9 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from simworld.dataset.errors import DatasetError
-from simworld.dataset.io import check_inside, read_bytes, read_json, read_npy, read_png, sha256_bytes
-from simworld.dataset.layout import (DATASET_JSON, META_JSON, SAMPLE_FILES, SEMI_FIELDS, SPLITS, SampleData,
-                     check_id, sample_path, validate_meta)
+from simworld.dataset.io import (
+    check_inside, read_bytes, read_json, read_npy, read_png, sha256_bytes,
+)
+from simworld.dataset.layout import (
+    DATASET_JSON, META_JSON, SAMPLE_FILES, SEMI_FIELDS, SPLITS, SampleData, check_id, sample_path,
+    validate_meta,
+)
 
 _KIND_READ = {"rgb": (np.uint8, 3), "u8": (np.uint8, 2), "u16": (np.uint16, 2)}
 # Plausible value ranges of the float arrays (metres): far beyond any town, so only damage

@@ -14,8 +14,8 @@ import math
 import numpy as np
 
 from simworld.classes import BUILDING, ROAD, TERRAIN, VOID
-from simworld.geometry import OrthoCamera, ground_camera_from_fov
 from simworld.dataset.layout import SampleData, build_meta
+from simworld.geometry import OrthoCamera, ground_camera_from_fov
 
 
 def make_sample(sample_id: str, town_id: str = "town0", split: str = "train", *,

@@ -17,8 +17,8 @@ from pathlib import Path
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.io import check_inside, read_json, sha256_file
 from simworld.dataset.layout import DATASET_JSON, FORMAT_VERSION, META_JSON, SPLITS, sample_relpath
-from simworld.dataset.reader import split_problems
 from simworld.dataset.manifest import fingerprint, list_files
+from simworld.dataset.reader import split_problems
 
 REQUIRED_KEYS = ("format_version", "generator", "scenario", "classes", "splits", "files",
                  "fingerprint")

@@ -29,13 +29,17 @@ import shutil
 from pathlib import Path
 
 from simworld.classes import CLASSES
-from simworld.stages import stage
 from simworld.dataset.errors import DatasetError
-from simworld.dataset.io import (ENCODING, atomic_write_bytes, atomic_write_json, encode_json, encode_npy,
-                 encode_png, fsync_dir, is_temp_name, read_json, sha256_bytes, sha256_file)
-from simworld.dataset.layout import (DATASET_JSON, FORMAT_VERSION, META_JSON, SAMPLES_DIR, SPLITS, TOWN_FILES,
-                     SampleData, check_id, sample_dir, town_dir, town_relpath, validate_meta)
+from simworld.dataset.io import (
+    ENCODING, atomic_write_bytes, atomic_write_json, encode_json, encode_npy, encode_png, fsync_dir,
+    is_temp_name, read_json, sha256_bytes, sha256_file,
+)
+from simworld.dataset.layout import (
+    DATASET_JSON, FORMAT_VERSION, META_JSON, SAMPLES_DIR, SPLITS, TOWN_FILES, SampleData, check_id,
+    sample_dir, town_dir, town_relpath, validate_meta,
+)
 from simworld.dataset.manifest import WRITING_MARKER, fingerprint, hash_files
+from simworld.stages import stage
 
 GENERATOR_NAME = "simworld"
 

@@ -50,15 +50,21 @@ import os
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
+from tqdm import tqdm
 
-from simworld.dataset.streams import sample_rng
 from simworld.dataset.errors import DatasetError
-from simworld.dataset.georef import TOWN_SPACING_M, enu_to_latlon, latlon_to_enu, resample_ortho, resize_to
+from simworld.dataset.georef import (
+    TOWN_SPACING_M, enu_to_latlon, latlon_to_enu, resample_ortho, resize_to,
+)
 from simworld.dataset.io import atomic_write_bytes, atomic_write_json, encode_png, read_json
 from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_array, read_dataset_json, read_meta
+from simworld.dataset.streams import sample_rng
+from simworld.export.satmap import SatelliteRenderer
 from simworld.geometry import (
-    OrthoCamera, PinholeCamera, ground_camera_from_meta, ortho_camera_from_meta, scale_intrinsics, wrap_rad,
+    OrthoCamera, PinholeCamera, ground_camera_from_meta, ortho_camera_from_meta, scale_intrinsics,
+    wrap_rad,
 )
 
 IMAGE_W, IMAGE_H = 1242, 375
@@ -170,9 +176,7 @@ def export_kitti(dataset_root: str | Path, out_dir: str | Path, satmap: str = "r
 
     renderer = None
     if satmap == "render":
-        from simworld.export.satmap import SatelliteRenderer
         renderer = SatelliteRenderer(root, doc)
-    from tqdm import tqdm
     written_calib = set()
     lines: dict[str, list[str]] = {s: [] for s in SPLIT_FILES}
     samples = {}
@@ -233,7 +237,6 @@ def read_kitti_export(root: str | Path, split_file: str = "train_files.txt") -> 
     shifts (tests), K at 1242 x 375 in KITTI and SPEC conventions, heading, antenna lat/lon,
     camera east/north (antenna + HighlyAccurate's shift), image and satmap sizes; plus the
     sample id and `xy` in the town frame when simworld_export.json is there."""
-    from PIL import Image
 
     root = Path(root)
     with open(root / split_file, "r") as f:

@@ -24,6 +24,10 @@ import numpy as np
 from simworld.classes import TERRAIN
 from simworld.dataset.errors import DatasetError
 from simworld.geometry import OrthoCamera
+from simworld.jobs import build_towns, capture_renderer, render_scene
+from simworld.render import sample_appearance
+from simworld.sampling import plan_scenario
+from simworld.scenario import Scenario
 from simworld.scene import SceneObject
 
 SKIRT_M = 400.0   # beyond the town edge: more than any satmap reaches from a camera inside
@@ -56,9 +60,6 @@ class SatelliteRenderer:
     """
 
     def __init__(self, dataset_root: str | Path, doc: dict, backend: str | None = None):
-        from simworld.jobs import build_towns
-        from simworld.sampling import plan_scenario
-        from simworld.scenario import Scenario
         self.root = Path(dataset_root)
         try:
             self.scenario = Scenario.model_validate(doc.get("scenario"))
@@ -73,7 +74,6 @@ class SatelliteRenderer:
         self._renderers: dict[tuple[str, int], object] = {}
 
     def _renderer(self, town_id: str, size: int):
-        from simworld.jobs import capture_renderer, render_scene
         key = (town_id, size)
         if key not in self._renderers:
             if town_id not in self.towns:
@@ -89,7 +89,6 @@ class SatelliteRenderer:
         return self._renderers[key]
 
     def render(self, meta: dict, camera: OrthoCamera) -> np.ndarray:
-        from simworld.render import sample_appearance
         plan = self.plans.get(meta["sample_id"])
         if plan is None:
             raise DatasetError(f"{self.root}: sample {meta['sample_id']!r} is not in the plan of "

@@ -45,13 +45,18 @@ import os
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from simworld.dataset.errors import DatasetError
-from simworld.dataset.georef import TOWN_SPACING_M, encode_jpeg, enu_to_latlon, latlon_to_enu, resample_ortho
+from simworld.dataset.georef import (
+    TOWN_SPACING_M, encode_jpeg, enu_to_latlon, latlon_to_enu, resample_ortho,
+)
 from simworld.dataset.io import atomic_write_bytes, atomic_write_json, encode_png, read_json
 from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_array, read_dataset_json, read_meta
-from simworld.geometry import EquirectCamera, OrthoCamera, ground_camera_from_meta, ortho_camera_from_meta
+from simworld.geometry import (
+    EquirectCamera, OrthoCamera, ground_camera_from_meta, ortho_camera_from_meta,
+)
 from simworld.scenario import CITIES, CITY_MPP, CROSS_AREA_CITIES, SAME_AREA_CITIES
 
 CITY_ORIGIN = {"NewYork": (40.7128, -74.0060), "Seattle": (47.6062, -122.3321),
@@ -135,7 +140,6 @@ def _write_sample(job) -> None:
 def _run_jobs(fn, jobs: list, workers: int, progress: bool, desc: str) -> None:
     """fn(job) for every job, in `workers` processes (each file depends on its job alone, so
     the bytes do not depend on the number of workers)."""
-    from tqdm import tqdm
     bar = tqdm(total=len(jobs), desc=desc, unit="sample", disable=not progress,
                dynamic_ncols=True)
     try:

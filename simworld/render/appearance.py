@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+import cv2
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -143,7 +144,6 @@ def apply_color_shift(rgb: np.ndarray, app: Appearance, void: np.ndarray | None 
     if np.all(gain == 1.0) and np.all(off == 0.0):
         out = rgb.copy()
     else:
-        import cv2
         x = np.arange(256, dtype=np.float64)[:, None]
         lut = np.clip(np.floor(x * gain + off + 0.5), 0, 255).astype(np.uint8)  # (256, 3)
         out = cv2.LUT(np.ascontiguousarray(rgb), lut.reshape(256, 1, 3))

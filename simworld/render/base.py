@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from simworld.geometry import EquirectCamera, GroundCamera, OrthoCamera, PinholeCamera
+from simworld.render.appearance import Appearance, apply_color_shift
 from simworld.render.cubemap import FACE_ROTATIONS, CubeRemap
 from simworld.scene import Scene, SceneObject
-from simworld.render.appearance import Appearance, apply_color_shift
 
 
 @dataclass

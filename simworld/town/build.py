@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
-from shapely.geometry import Point, box as sbox
+from shapely.geometry import Point
+from shapely.geometry import box as sbox
 
 from simworld.classes import BUILDING, DEVELOPED, ROAD, TERRAIN, TREE
 from simworld.scene import Scene, SceneObject
@@ -35,9 +36,10 @@ from simworld.town.styles import Style
 from simworld.town.terrain import Terrain, make_terrain
 from simworld.town.textures import RECIPES, facade_texture, noise_texture, paving_texture
 from simworld.town.vegetation import Tree, plan_trees, tree_mesh
-from simworld.town.vehicles import (CAR_MODELS, VehicleSlot, car_texture, footprint, initial_pose,
-                                    lot_polygons, make_slots, plan_slots, redraw,
-                                    satellite_occupancy, town_vehicle_models, vehicle_object)
+from simworld.town.vehicles import (
+    CAR_MODELS, VehicleSlot, car_texture, footprint, initial_pose, lot_polygons, make_slots,
+    plan_slots, redraw, satellite_occupancy, town_vehicle_models, vehicle_object,
+)
 
 ROAD_DZ = 0.05
 DEVELOPED_DZ = 0.15

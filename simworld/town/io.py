@@ -6,6 +6,8 @@ import json
 import os
 from pathlib import Path
 
+from simworld.town.usd import scene_usd_bytes
+
 
 def _atomic_write_text(path: Path, text: str) -> Path:
     path = Path(path)
@@ -35,6 +37,5 @@ def town_json_bytes(town) -> bytes:
 
 def town_files(town) -> dict[str, bytes]:
     """{file name: bytes} of a town's folder: scene.usdc, town.json and the settled MJCF."""
-    from simworld.town.usd import scene_usd_bytes
     return {"scene.usdc": scene_usd_bytes(town.scene), "town.json": town_json_bytes(town),
             MJCF_NAME: town.mjcf.encode("utf-8")}

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, box as sbox
+from shapely.geometry import LineString, Point
+from shapely.geometry import box as sbox
 
 from simworld.town.styles import Style
 

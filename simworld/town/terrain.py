@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from shapely.geometry import Polygon, box as sbox
+from shapely.geometry import Polygon
+from shapely.geometry import box as sbox
 
 from simworld.town.meshutil import MeshBuilder, ccw
 

@@ -12,9 +12,11 @@ axis and left-handed orientation, and fan-triangulates polygons.
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 from simworld.classes import CLASSES
 from simworld.scene import Scene
@@ -29,7 +31,6 @@ def _atomic_target(path: Path) -> Path:
 
 def write_scene_usd(scene: Scene, path: str | os.PathLike) -> Path:
     """Write `scene` as a .usdc (atomically: temporary name, then rename)."""
-    from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
     path = Path(path)
     if path.suffix != ".usdc":
@@ -88,7 +89,6 @@ def read_usd_triangles(path: str | os.PathLike):
     Returns (vertices (V, 3) float64 world metres, faces (F, 3) int64, face_class (F,) uint8,
     face_instance (F,) int32); faces keep each polygon's winding (fan from its first vertex).
     """
-    from pxr import Usd, UsdGeom
 
     stage = Usd.Stage.Open(str(path))
     if stage is None:
@@ -148,7 +148,6 @@ def _fan(counts: np.ndarray, idx: np.ndarray) -> np.ndarray:
 
 def scene_usd_bytes(scene: Scene) -> bytes:
     """The exact bytes `write_scene_usd` writes (via a private temporary directory)."""
-    import tempfile
 
     with tempfile.TemporaryDirectory() as d:
         p = write_scene_usd(scene, Path(d) / "scene.usdc")

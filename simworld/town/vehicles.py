@@ -27,9 +27,9 @@ from simworld.geometry import yaw_to_R_world_obj
 from simworld.scene import SceneObject
 from simworld.town.assets import Assets, MeshCar, VehicleModel, normalised, shipped
 from simworld.town.meshutil import MeshBuilder, box, oriented_rect
+from simworld.town.parcels import _axis
 from simworld.town.roads import RoadNetwork, offset_polyline
 from simworld.town.textures import RECIPES
-
 
 BODY_UV, GLASS_UV, TYRE_UV = (1 / 6, 0.5), (0.5, 0.5), (5 / 6, 0.5)
 
@@ -247,7 +247,6 @@ def plan_slots(net: RoadNetwork, parking_lots, obstacles, rng: np.random.Generat
 
 def _lot_slots(lot, rng, n_models: int, weights):
     """Double rows of perpendicular stalls (2.7 x 5.4 m) with 6 m aisles across a lot."""
-    from simworld.town.parcels import _axis
     c, u, L, W = _axis(lot)
     n = np.array([-u[1], u[0]])
     out = []
