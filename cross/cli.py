@@ -15,7 +15,8 @@ from simworld.config import ConfigError, check_out_dir, check_out_file
 from simworld.dataset.errors import DatasetError
 
 from cross.analysis.registry import analyze, check_names, doc_path
-from cross.experiments.experiment import describe_plan, plan_experiment, run_experiment
+from cross.experiments.experiment import run_experiment
+from cross.experiments.plan import describe_plan, plan_experiment
 from cross.experiments.report import write_report
 from cross.experiments.report_browser import check_report, find_chromium
 from cross.experiments.reuse import index_finished_runs

@@ -26,7 +26,7 @@ PACKAGES = ("simworld", "cross")
 # each other.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("foundations", ("simworld.geometry", "simworld.classes", "simworld.config",
-                     "simworld.stages", "simworld.version")),
+                     "simworld.stages", "simworld.version", "simworld.paths")),
     ("dataset format", ("simworld.dataset",)),
     ("scene", ("simworld.scene", "simworld.raycast")),
     ("town, render", ("simworld.town", "simworld.render")),

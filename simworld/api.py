@@ -28,6 +28,7 @@ from simworld.config import ConfigError
 from simworld.dataset.layout import build_meta
 from simworld.geometry import GROUND_CAMERAS, GroundCamera, OrthoCamera, ground_T_world_cam
 from simworld.jobs import capture_renderer, ground_camera, render_scene
+from simworld.paths import SCENARIOS_DIR
 from simworld.render import framebuffer_px, sample_appearance
 from simworld.sampling import (
     _camera_z, _tile_mpp, _uniform_in, camera_free_space, town_config, town_slots,
@@ -35,7 +36,6 @@ from simworld.sampling import (
 from simworld.scenario import Scenario, load_scenario
 from simworld.town.build import build_town
 
-SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 _APPEARANCE_STREAM = 0xA99
 
 

@@ -23,7 +23,8 @@ from cross.analysis import oracle
 from cross.analysis.oracle import ORACLE_KEYS, ROWS, SWAPS, apply_swaps
 from cross.data.datasets import make_dataset
 from cross.data.derive import NoiseSetting
-from cross.data.loader import cameras_at, collate
+from cross.data.loader import collate
+from cross.data.resize import cameras_at
 from cross.evaluation.metrics import localization_metrics, pose_errors
 from cross.evaluation.predict import eval_dataset, predict
 from cross.models.config import SearchConfig

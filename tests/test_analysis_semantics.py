@@ -9,6 +9,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from cross.analysis import semantic_metrics as M
 from cross.analysis import semantics as S
 from cross.analysis.features import ViewFeatures, iter_pairs, run_sources
 
@@ -22,13 +23,13 @@ def test_kmeans_recovers_well_separated_blobs():
     x = centres[np.repeat(np.arange(4), 200)] + rng.normal(0, 0.5, (800, 3))
     perm = rng.permutation(800)
     x, truth = x[perm], truth[perm]
-    clusters, found = S.kmeans(x, 4, np.random.default_rng(0))
-    assert S.hungarian_accuracy(truth, clusters) == 1.0
-    assert S.segmentation_scores(truth, clusters)["miou"] == 1.0
+    clusters, found = M.kmeans(x, 4, np.random.default_rng(0))
+    assert M.hungarian_accuracy(truth, clusters) == 1.0
+    assert M.segmentation_scores(truth, clusters)["miou"] == 1.0
     # the centres are the blob means (up to order)
     d = np.linalg.norm(found[:, None] - centres[None], axis=-1).min(1)
     assert d.max() < 0.2
-    again, _ = S.kmeans(x, 4, np.random.default_rng(0))
+    again, _ = M.kmeans(x, 4, np.random.default_rng(0))
     assert np.array_equal(clusters, again)
 
 
@@ -36,9 +37,9 @@ def test_hungarian_mapping_of_permuted_cluster_ids():
     labels = np.array([ROAD, ROAD, BUILDING, TREE, TREE, TREE, DEVELOPED, 0, 5])
     ids = {ROAD: 2, BUILDING: 0, TREE: 3, DEVELOPED: 1, 0: 1, 5: 0}
     clusters = np.array([ids[c] for c in labels])
-    mapping = S.hungarian_mapping(labels, clusters, n_clusters=4)
+    mapping = M.hungarian_mapping(labels, clusters, n_clusters=4)
     assert mapping.tolist() == [BUILDING, DEVELOPED, ROAD, TREE]
-    sc = S.segmentation_scores(labels, clusters)      # void / terrain pixels left out
+    sc = M.segmentation_scores(labels, clusters)      # void / terrain pixels left out
     assert sc == {"miou": 1.0, "acc": 1.0, "n": 7.0}
 
 
@@ -46,7 +47,7 @@ def test_segmentation_scores_by_hand():
     labels = np.array([ROAD, ROAD, ROAD, BUILDING, BUILDING, TREE])
     pred_cluster = np.array([0, 0, 1, 1, 1, 2])
     mapping = np.array([ROAD, BUILDING, TREE, DEVELOPED])
-    sc = S.segmentation_scores(labels, pred_cluster, mapping=mapping)
+    sc = M.segmentation_scores(labels, pred_cluster, mapping=mapping)
     # road: tp 2, union 3; building: tp 2, union 3; tree 1/1; developed: no pixel -> left out
     assert sc["miou"] == pytest.approx((2 / 3 + 2 / 3 + 1) / 3)
     assert sc["acc"] == pytest.approx(5 / 6)
@@ -56,41 +57,41 @@ def test_css_and_recall_by_hand():
     Sm = np.array([[0.9, 0.2, 0.1],
                    [0.3, 0.4, 0.5],
                    [0.0, 0.6, 0.8]])
-    m = S.css_and_recall(Sm)
+    m = M.css_and_recall(Sm)
     # rows: argmax 0, 2, 2 -> 2 / 3 on the diagonal; columns: argmax 0, 2, 2 -> 2 / 3
     assert m["r1_g2s"] == pytest.approx(2 / 3)
     assert m["r1_s2g"] == pytest.approx(2 / 3)
     off = (0.2 + 0.1 + 0.3 + 0.5 + 0.0 + 0.6) / 6
     assert m["css"] == pytest.approx((0.9 + 0.4 + 0.8) / 3 - off)
     Sm2 = np.array([[1.0, 0.2, 0.1], [0.3, 1.0, 0.9], [0.0, 0.95, 0.8]])
-    m2 = S.css_and_recall(Sm2)
+    m2 = M.css_and_recall(Sm2)
     assert m2["r1_g2s"] == pytest.approx(2 / 3)   # row 2's best is column 1
     assert m2["r1_s2g"] == pytest.approx(2 / 3)   # column 2's best is row 1
     with pytest.raises(ValueError):
-        S.css_and_recall(np.ones((1, 1)))
+        M.css_and_recall(np.ones((1, 1)))
 
 
 def test_prototypes_leave_out_absent_classes():
     feats = np.array([[1.0, 0.0], [3.0, 0.0], [0.0, 2.0], [5.0, 5.0]])
     labels = np.array([ROAD, ROAD, TREE, 0])
-    protos, present = S.class_prototypes(feats, labels)
+    protos, present = M.class_prototypes(feats, labels)
     assert present.tolist() == [True, False, True, False]     # road, building, tree, developed
     assert protos[0].tolist() == [2.0, 0.0] and protos[2].tolist() == [0.0, 2.0]
     assert np.isnan(protos[1]).all() and np.isnan(protos[3]).all()
     # map form (D, H, W) with labels (H, W) gives the same
-    p2, pr2 = S.class_prototypes(feats.T.reshape(2, 2, 2), labels.reshape(2, 2))
+    p2, pr2 = M.class_prototypes(feats.T.reshape(2, 2, 2), labels.reshape(2, 2))
     assert np.array_equal(pr2, present) and np.allclose(p2[present], protos[present])
     # a class absent from the satellite view is dropped from S for that pair
-    s_protos, s_present = S.class_prototypes(np.array([[1.0, 0.1], [0.2, 1.0], [0.0, 1.0]]),
+    s_protos, s_present = M.class_prototypes(np.array([[1.0, 0.1], [0.2, 1.0], [0.0, 1.0]]),
                                              np.array([ROAD, BUILDING, BUILDING]))
-    Sfull, m = S.pair_consistency(protos, present, s_protos, s_present)
+    Sfull, m = M.pair_consistency(protos, present, s_protos, s_present)
     assert np.isfinite(Sfull).sum() == 1            # only road is in both views
     assert m is None                                # < 2 shared classes: left out of R@1 / CSS
 
 
 def test_pixel_sample_is_a_uniform_subset_independent_of_chunking():
     def draw(chunks):
-        ps = S.PixelSample(50, np.random.default_rng(7))
+        ps = M.PixelSample(50, np.random.default_rng(7))
         start = 0
         for n in chunks:
             sel = ps.offer(n)
@@ -179,9 +180,9 @@ def test_consistency_rows_match_numpy_on_the_collected_features(tiny_run, tiny_d
         ms = []
         for p in pairs:
             o = p.sources[name]
-            gp, gpr = S.class_prototypes(o.ground.full(), p.ground_semantic)
-            sp, spr = S.class_prototypes(o.sat.full(), p.sat_semantic)
-            _, m = S.pair_consistency(gp, gpr, sp, spr)
+            gp, gpr = M.class_prototypes(o.ground.full(), p.ground_semantic)
+            sp, spr = M.class_prototypes(o.sat.full(), p.sat_semantic)
+            _, m = M.pair_consistency(gp, gpr, sp, spr)
             if m is not None:
                 ms.append(m)
         assert ms, "the tiny test split should have pairs with >= 2 shared classes"

@@ -9,7 +9,8 @@ import yaml
 
 from simworld.config import load_config
 
-from cross.experiments.experiment import ExperimentConfig, run_experiment
+from cross.experiments.config import ExperimentConfig
+from cross.experiments.experiment import run_experiment
 
 from conftest import ROOT
 
@@ -78,9 +79,8 @@ import pytest
 
 from simworld.config import ConfigError
 
-from cross.experiments.experiment import (
-    dataset_key, describe_plan, plan_experiment, settings_of, value_token,
-)
+from cross.experiments.config import settings_of, value_token
+from cross.experiments.plan import dataset_key, describe_plan, plan_experiment
 
 EXPERIMENTS = ROOT / "scenarios" / "experiments"
 SHIPPED = sorted(p.stem for p in EXPERIMENTS.glob("*.yaml"))
@@ -173,7 +173,7 @@ def test_transient_and_appearance_sweeps_change_only_their_scenario_key(tmp_path
 
 
 def test_settings_names_labels_and_knob():
-    from cross.experiments.experiment import ExperimentConfig
+    from cross.experiments.config import ExperimentConfig
     exp = ExperimentConfig.model_validate({
         "name": "t", "datasets": [{"name": "d", "scenario": "scenarios/tiny.yaml"}],
         "train_config": "scenarios/train/tiny.yaml",
@@ -241,7 +241,7 @@ def test_scenario_override_of_existing_dataset_is_refused(tiny_dataset, tmp_path
 def test_dataset_key_unchanged_without_overrides():
     import hashlib
 
-    from cross.experiments.experiment import DatasetEntry
+    from cross.experiments.config import DatasetEntry
     e = DatasetEntry(name="t", scenario="scenarios/tiny.yaml", limit=8)
     text = (ROOT / "scenarios" / "tiny.yaml").read_text()
     old = hashlib.sha256(json.dumps({"scenario": text, "limit": 8, "seed": None})
@@ -264,7 +264,7 @@ def test_dry_run_cli_lists_runs_and_writes_nothing(tmp_path, capsys):
 
 
 def test_registry_imports_analyses_lazily():
-    code = ("import sys; from cross.experiments.experiment import plan_experiment; "
+    code = ("import sys; from cross.experiments.plan import plan_experiment; "
             f"plan_experiment({str(EXPERIMENTS / 'structure.yaml')!r}, '/nonexistent/out'); "
             "from cross.analysis import registry; registry.check_names(['depth'], 'x'); "
             "print(sorted(m for m in sys.modules if m.startswith('cross.analysis.')))")
@@ -317,7 +317,7 @@ def test_rich_experiment_datasets_runs_and_rows(rich):
     assert len(folders) == 1                                # one override -> one dataset
     ds = json.loads((folders[0] / "dataset.json").read_text())
     assert ds["scenario"]["transients"]["probability"] == 0.0   # the override took effect
-    from cross.experiments.experiment import DatasetEntry
+    from cross.experiments.config import DatasetEntry
     entry = DatasetEntry(**RICH["datasets"][0])
     assert folders[0].name == f"tiny-{dataset_key(entry, {'transients.probability': 0.0})}"
     res = json.loads((out / "results.json").read_text())
@@ -579,3 +579,12 @@ def test_override_through_a_non_mapping_is_one_sentence(tmp_path):
     with pytest.raises(ConfigError, match="override 'seed.x' goes through 'seed', which is not "
                                           "a mapping"):
         load_config(TrainConfig, ROOT / "scenarios" / "train" / "tiny.yaml", {"seed.x": 1})
+
+
+def test_relative_paths_resolve_from_the_repository_wherever_it_runs(tmp_path, monkeypatch):
+    """Experiment files name scenarios and train configs relative to the repository: they
+    resolve there from any working directory."""
+    from cross.experiments.plan import resolve_path
+    monkeypatch.chdir(tmp_path)
+    assert resolve_path("scenarios/tiny.yaml") == ROOT / "scenarios" / "tiny.yaml"
+    assert resolve_path("scenarios/tiny.yaml").is_file()

@@ -13,9 +13,8 @@ from simworld.dataset.writer import DatasetWriter
 from simworld.geometry import EquirectCamera, world_to_ground_cam
 
 from cross.data.derive import MonoPriorConfig, NoiseSetting
-from cross.data.loader import (
-    BATCH_KEYS, CrossViewDataset, collate, nearest_index, resize_nearest, resize_rgb,
-)
+from cross.data.loader import BATCH_KEYS, CrossViewDataset, collate
+from cross.data.resize import nearest_index, resize_nearest, resize_rgb
 
 SCEN = {"name": "loader-test"}
 

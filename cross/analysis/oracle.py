@@ -38,7 +38,8 @@ from tqdm import tqdm
 from simworld.classes import CLASSES, TRANSIENT_CLASSES, VOID
 
 from cross.data.datasets import to_device
-from cross.data.loader import collate, nearest_index
+from cross.data.loader import collate
+from cross.data.resize import nearest_index
 from cross.evaluation.config import EvalSetting, search_config
 from cross.evaluation.metrics import flat_metrics, pose_errors
 from cross.evaluation.predict import EVAL_KEYS, eval_dataset

@@ -18,11 +18,11 @@ import importlib
 import importlib.util
 import json
 import math
-import os
 import time
 from pathlib import Path
 
 from simworld.config import ConfigError
+from simworld.dataset.io import atomic_write_text
 from simworld.dataset.reader import read_dataset_json
 
 from cross.train import checkpoint as ckpt
@@ -127,7 +127,5 @@ def analyze(name: str, run_dir: str | Path, data_root: str | Path, split: str,
                           max_samples=max_samples, progress=progress), name)
     doc = {"analysis": name, "split": split, "max_samples": max_samples, **inputs, **res,
            "time_s": time.perf_counter() - t0}
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    tmp.write_text(json.dumps(doc, indent=2))
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(doc, indent=2))
     return doc

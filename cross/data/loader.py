@@ -28,15 +28,10 @@ mono_prior          (1, Hg, Wg) float32    only with mono_prior=MonoPriorConfig(
                                            monocular depth of unknown scale, 0 = none
 ==================  =====================  ================================================
 
-Resizing: ground RGB with OpenCV (INTER_AREA shrinking, INTER_LINEAR enlarging; both use the
-half-pixel-centre convention, so K scales exactly with `PinholeCamera.resized`); labels and
-depth by picking source pixel floor((i + 0.5) * W / Wg), the pixel containing the target
-pixel's centre. The equirect image is simply resized (it must stay 2:1).
-
-Cache: `cache=PATH` stores every split sample at the training resolution in one uncompressed
-HDF5 file (built once, written to a temporary name and renamed; rebuilt if the dataset
-fingerprint, split or sizes differ). The file is opened lazily in each process (DataLoader
-workers included) and never shared across a fork. Noisy poses and the mono prior are derived
+Resizing: cross/data/resize.py (exact for the cameras: K scales with the image). Cache:
+`cache=PATH` stores every split sample at the training resolution in one HDF5 file
+(cross/data/cache.py), opened lazily in each process (DataLoader workers included) and never
+shared across a fork. Noisy poses and the mono prior are derived
 per item from the cached ground truth, so one cache serves every experiment seed and noise.
 
 `keys=(...)` returns only those keys (plus sample_id and ground_camera), e.g. `BATCH_KEYS`, the
@@ -50,7 +45,6 @@ from __future__ import annotations
 
 import json
 import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import h5py
@@ -59,171 +53,17 @@ import torch
 from torch.utils.data import Dataset
 
 from simworld.dataset.errors import DatasetError
-from simworld.dataset.georef import resize_to
 from simworld.dataset.layout import pose_of
-from simworld.dataset.reader import read_array, read_dataset_json, read_meta, split_ids
-from simworld.geometry import ground_camera_from_meta, ortho_camera_from_meta, stack_cameras
+from simworld.dataset.reader import read_dataset_json, read_meta, split_ids
+from simworld.geometry import stack_cameras
 
+from cross.data.cache import ARRAYS, build_cache
 from cross.data.derive import MonoPriorConfig, NoiseSetting, initial_pose
 from cross.data.derive import mono_prior as derive_mono_prior
+from cross.data.resize import cameras_at, check_sizes, load_resized
 
-CACHE_VERSION = 1
 BATCH_KEYS = ("ground", "ground_camera", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
               "pose_init", "mono_prior")
-_ARRAYS = ("ground", "ground_depth", "ground_semantic", "ground_instance", "sat", "sat_height",
-           "sat_semantic")
-
-
-# ---------------------------------------------------------------------------------------------
-# resizing
-
-
-def nearest_index(n_src: int, n_dst: int) -> np.ndarray:
-    """Source index of each target pixel: the source pixel containing its centre."""
-    return np.minimum(((np.arange(n_dst) + 0.5) * (n_src / n_dst)).astype(np.int64), n_src - 1)
-
-
-def resize_nearest(a: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Nearest resize of a label / depth image (H, W[, C]) without mixing values."""
-    if a.shape[0] == height and a.shape[1] == width:
-        return a
-    return a[nearest_index(a.shape[0], height)[:, None], nearest_index(a.shape[1], width)[None, :]]
-
-
-resize_rgb = resize_to  # one RGB resize for the loader and the exports (georef.resize_to)
-
-
-def _check_size(ground_size, sat_size, ground: dict | None) -> None:
-    """ground: a meta.json ground block whose camera must resize to ground_size."""
-    if ground_size is not None:
-        w, h = ground_size
-        if w <= 0 or h <= 0 or w % 8 or h % 8:
-            raise DatasetError(f"ground_size {w}x{h} must be positive multiples of 8.")
-        if ground is not None:
-            try:
-                ground_camera_from_meta(ground).resized(w, h)
-            except ValueError as e:
-                raise DatasetError(f"ground_size {w}x{h}: {e}.") from None
-    if sat_size is not None and (sat_size <= 0 or sat_size % 8):
-        raise DatasetError(f"sat_size {sat_size} must be a positive multiple of 8.")
-
-
-# ---------------------------------------------------------------------------------------------
-# one sample at training resolution (numpy), shared by the folder path and the cache builder
-
-
-def _chw(a: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(a.transpose(2, 0, 1))
-
-
-def resize_sample(read, meta: dict, ground_size, sat_size) -> dict[str, np.ndarray]:
-    """One sample's arrays at training size from `read(field)` (SAMPLE_FILES names, e.g.
-    'ground_rgb'): 'ground' (3, Hg, Wg) and 'sat' (3, S, S) uint8, the labels and depths
-    (H, W) as stored."""
-    g, s = meta["ground"], meta["satellite"]
-    W, H = ground_size or (g["width"], g["height"])
-    S = sat_size or s["size"]
-    return {  # RGB channels-first, as torch wants them (and as the cache stores them)
-        "ground": _chw(resize_rgb(read("ground_rgb"), W, H)),
-        "ground_depth": resize_nearest(read("ground_depth"), W, H),
-        "ground_semantic": resize_nearest(read("ground_semantic"), W, H),
-        "ground_instance": resize_nearest(read("ground_instance"), W, H),
-        "sat": _chw(resize_rgb(read("satellite_rgb"), S, S)),
-        "sat_height": resize_nearest(read("satellite_height"), S, S),
-        "sat_semantic": resize_nearest(read("satellite_semantic"), S, S),
-    }
-
-
-def load_resized(root: Path, meta: dict, ground_size, sat_size,
-                 check_hash: bool = False) -> dict[str, np.ndarray]:
-    """`resize_sample` of a sample on disk; `check_hash`: each file against meta.json."""
-    return resize_sample(lambda field: read_array(root, meta, field, check_hash), meta,
-                         ground_size, sat_size)
-
-
-def cameras_at(meta: dict, ground_size, sat_size):
-    """(ground camera, OrthoCamera) of a sample at the training resolution."""
-    cam = ground_camera_from_meta(meta["ground"])
-    if ground_size is not None:
-        cam = cam.resized(*ground_size)
-    sat = ortho_camera_from_meta(meta["satellite"])
-    if sat_size is not None:
-        sat = sat.resized(sat_size)
-    return cam, sat
-
-
-# ---------------------------------------------------------------------------------------------
-# cache
-
-
-def _cache_attrs(doc: dict, split: str, ids: list[str], ground_size, sat_size) -> dict:
-    return {"cache_version": CACHE_VERSION, "fingerprint": doc.get("fingerprint", ""),
-            "split": split, "ground_size": json.dumps(list(ground_size) if ground_size else None),
-            "sat_size": json.dumps(sat_size), "sample_ids": json.dumps(ids)}
-
-
-def _cache_matches(path: Path, attrs: dict) -> bool:
-    try:
-        with h5py.File(path, "r") as f:
-            return all(f.attrs.get(k) == v for k, v in attrs.items())
-    except (OSError, KeyError):
-        return False
-
-
-def _load_for_cache(args) -> dict[str, np.ndarray]:
-    return load_resized(*args)
-
-
-def build_cache(root: str | Path, split: str, path: str | Path, ground_size=None,
-                sat_size=None, metas: list[dict] | None = None, workers: int = 0) -> Path:
-    """Write the HDF5 cache of `split` at the given resolution (atomically) unless a matching
-    one exists; `workers` > 0 decodes and resizes samples in that many processes (the file is
-    written by this one, in sample order). Returns its path."""
-
-    root, path = Path(root), Path(path)
-    doc = read_dataset_json(root)
-    ids = split_ids(doc, split, root)
-    attrs = _cache_attrs(doc, split, ids, ground_size, sat_size)
-    if path.is_file() and _cache_matches(path, attrs):
-        return path
-    if metas is None:
-        metas = [read_meta(root, sid, split) for sid in ids]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    # the cache is read instead of the files from now on: check each file's hash once, here
-    jobs = [(root, m, ground_size, sat_size, True) for m in metas]
-    pool = None
-    if workers > 0 and len(jobs) > 1:  # started before any HDF5 file is open in this process
-        pool = ProcessPoolExecutor(workers)
-    try:
-        results = pool.map(_load_for_cache, jobs, chunksize=4) if pool else map(_load_for_cache, jobs)
-        with h5py.File(tmp, "w") as f:
-            for k, v in attrs.items():
-                f.attrs[k] = v
-            f.create_dataset("meta", data=[json.dumps(m) for m in metas],
-                             dtype=h5py.string_dtype())
-            dsets = None
-            for i, (meta, arrays) in enumerate(zip(metas, results)):
-                dsets = _cache_put(f, dsets, i, len(metas), meta, arrays, root)
-        os.replace(tmp, path)
-    finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
-        tmp.unlink(missing_ok=True)
-    return path
-
-
-def _cache_put(f, dsets, i: int, n: int, meta: dict, arrays: dict, root: Path):
-    if dsets is None:  # shapes of the first sample; all must agree (same sizes)
-        dsets = {k: f.create_dataset(k, shape=(n,) + a.shape, dtype=a.dtype, chunks=(1,) + a.shape)
-                 for k, a in arrays.items()}
-    for k, a in arrays.items():
-        if a.shape != dsets[k].shape[1:]:
-            raise DatasetError(f"{root}/samples/{meta['sample_id']}: {k} is {a.shape}, other "
-                               f"samples {dsets[k].shape[1:]}; give ground_size and sat_size to "
-                               f"cache mixed sizes.")
-        dsets[k][i] = a
-    return dsets
 
 
 # ---------------------------------------------------------------------------------------------
@@ -251,7 +91,7 @@ class CrossViewDataset(Dataset):
         self.ids = split_ids(doc, split, self.root)
         self.cache_path = None
         if cache is not None:
-            _check_size(self.ground_size, sat_size, None)
+            check_sizes(self.ground_size, sat_size, None)
             self.cache_path = build_cache(self.root, split, cache, self.ground_size, sat_size,
                                           workers=cache_workers)
             with h5py.File(self.cache_path, "r") as f:
@@ -259,7 +99,7 @@ class CrossViewDataset(Dataset):
         else:
             self.metas = [read_meta(self.root, sid, split) for sid in self.ids]
         for m in self.metas:
-            _check_size(self.ground_size, sat_size, m["ground"])
+            check_sizes(self.ground_size, sat_size, m["ground"])
         self._h5 = None
         self._h5_pid = None
 
@@ -276,7 +116,7 @@ class CrossViewDataset(Dataset):
         if self._h5 is None or self._h5_pid != os.getpid():
             try:
                 f = h5py.File(self.cache_path, "r")
-                self._h5 = {k: f[k] for k in _ARRAYS}
+                self._h5 = {k: f[k] for k in ARRAYS}
             except (OSError, KeyError) as e:
                 raise DatasetError(f"{self.cache_path}: the cache cannot be opened ({e}).") from None
             self._h5_pid = os.getpid()

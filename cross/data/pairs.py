@@ -10,7 +10,8 @@ import numpy as np
 
 from simworld.api import Pair
 
-from cross.data.loader import collate, make_item, resize_sample
+from cross.data.loader import collate, make_item
+from cross.data.resize import resize_sample
 
 
 def to_batch(pairs: list[Pair], ground_size: tuple[int, int] | None = None,

@@ -19,6 +19,7 @@ import shutil
 from pathlib import Path
 
 from simworld.config import ConfigError
+from simworld.dataset.io import atomic_write_text
 
 from cross.experiments.claims import claims_markdown, load_claims
 from cross.experiments.results import results_markdown
@@ -83,15 +84,8 @@ def summarize_claims(exp_dirs: list[str | Path], claims_path: str | Path,
     docs = {d["experiment"]: d for d in (load_experiment(Path(p)) for p in exp_dirs)}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    _write_text(out, claims_markdown(claims, docs, str(claims_path)))
+    atomic_write_text(out, claims_markdown(claims, docs, str(claims_path)))
     return out
-
-
-def _write_text(out: Path, text: str) -> None:
-    """`out` replaced atomically (a reader never sees half a document)."""
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    tmp.write_text(text)
-    os.replace(tmp, out)
 
 
 def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | None = None,
@@ -136,5 +130,5 @@ def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | Non
                 copied[digest] = target / name
             figures.append((caption, os.path.relpath(copied[digest], out.parent)))
         parts += [results_markdown(doc, level=2, figures=figures), ""]
-    _write_text(out, "\n".join(parts))
+    atomic_write_text(out, "\n".join(parts))
     return out

@@ -12,10 +12,12 @@ the loss, so exact labels may be read).
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import torch
 
 from cross.models.nodes import Nodes, sample_at_nodes
+from cross.train import checkpoint as ckpt
 
 
 @torch.no_grad()
@@ -36,3 +38,11 @@ def depth_health(nodes: Nodes, ground_depth: torch.Tensor | None) -> dict[str, f
     else:
         out["depth_corr"] = out["depth_ratio"] = math.nan
     return out
+
+
+def nonfinite_message(step: int, value: float, what: str, run_dir: Path, latest: Path) -> str:
+    if latest.is_file():
+        kept = f"the last good checkpoint {latest} (step {ckpt.load(latest)['step']}) is kept"
+    else:
+        kept = f"no checkpoint was written to {run_dir} yet"
+    return f"non-finite {what} ({value}) at step {step}: training stopped and {kept}."

@@ -8,13 +8,15 @@ level, `by_setting` with one object per setting), both atomically.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import torch
 
-from simworld.config import ConfigError
+from simworld.config import ConfigError, check_out_dir
 from simworld.dataset.errors import DatasetError
+from simworld.dataset.io import atomic_write_text
+from simworld.dataset.layout import DATASET_JSON
+from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.reader import read_dataset_json, split_ids
 
 from cross.evaluation.config import EvalSetting
@@ -56,6 +58,50 @@ def build_model(cfg: TrainConfig, device: torch.device) -> CrossModel:
     return CrossModel(cfg.model).to(device)
 
 
+def check_run_dir(run_dir: Path, resume: bool) -> None:
+    """Refuse a run folder that would damage something: inside a dataset (or a dataset
+    itself), or an existing run's folder without `resume` (its logs would be overwritten)."""
+    check_out_dir(run_dir)
+    run = run_dir.resolve()
+    for d in (run, *run.parents):   # the training dataset among them, if --out is in it
+        if (d / DATASET_JSON).is_file() or (d / WRITING_MARKER).is_file():
+            raise ConfigError(f"--out {run_dir}: lies inside the dataset {d}; a run folder "
+                              f"must be outside every dataset (nothing is written into one).")
+    held = [n for n in (ckpt.LATEST, ckpt.BEST, LOG, VAL_LOG, CONFIG_JSON, RUN_JSON)
+            if (run_dir / n).exists()]
+    if held and not resume:
+        raise ConfigError(f"--out {run_dir}: already holds a run ({held[0]}); pass --resume to "
+                          f"continue it or choose another --out.")
+
+
+def truncate_log(path: Path, step: int) -> None:
+    """Keep the log lines with step <= `step` (resume: no duplicate steps)."""
+    if not path.is_file():
+        return
+    keep = []
+    lines = path.read_text().splitlines()
+    for line in lines:
+        if line.strip():
+            try:
+                if json.loads(line)["step"] <= step:
+                    keep.append(line)
+            except (json.JSONDecodeError, KeyError, TypeError):
+                break  # a torn last line from a crash
+    if len(keep) == len(lines):
+        return
+    atomic_write_text(path, "".join(l + "\n" for l in keep))
+
+
+def tensorboard_writer(run_dir: Path, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except Exception:  # tensorboard not installed: skip silently
+        return None
+    return SummaryWriter(str(run_dir / "tb"))
+
+
 def load_run(run_dir: Path, which: str = "best", device: str | None = None):
     """(config, model in eval mode, checkpoint dict) of a run folder."""
     run_dir = Path(run_dir)
@@ -76,12 +122,6 @@ def load_run(run_dir: Path, which: str = "best", device: str | None = None):
 def run_data(run_dir: Path) -> str | None:
     p = Path(run_dir) / RUN_JSON
     return json.loads(p.read_text())["data"] if p.is_file() else None
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
@@ -119,10 +159,10 @@ def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
             raise ConfigError(str(e)) from None
         records += predict(model, ds, cfg.eval, s, split, device, max_samples, progress,
                            cfg.data.num_workers)
-    _atomic_text(run_dir / f"predictions-{split}.jsonl",
+    atomic_write_text(run_dir / f"predictions-{split}.jsonl",
                  "".join(json.dumps(r) + "\n" for r in records))
     out = metrics_file(records, split, extra={
         "checkpoint_step": int(state["step"]), "dataset_fingerprint": doc.get("fingerprint"),
         "supervision": cfg.loss.supervision, "device": str(device)})
-    _atomic_text(run_dir / f"metrics-{split}.json", json.dumps(out, indent=2))
+    atomic_write_text(run_dir / f"metrics-{split}.json", json.dumps(out, indent=2))
     return out

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,10 +32,9 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from simworld.config import ConfigError, check_out_dir
+from simworld.config import ConfigError
 from simworld.dataset.errors import DatasetError
-from simworld.dataset.layout import DATASET_JSON
-from simworld.dataset.manifest import WRITING_MARKER
+from simworld.dataset.io import atomic_write_text
 from simworld.dataset.reader import read_dataset_json, split_ids
 
 from cross.data.datasets import to_device
@@ -48,11 +46,11 @@ from cross.train.data import train_dataset, train_loader
 from cross.train.distributed import (
     average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
 )
-from cross.train.health import depth_health
+from cross.train.health import depth_health, nonfinite_message
 from cross.train.label_noise import noisy_yaw_labels
 from cross.train.run_folder import (
-    CONFIG_JSON, LOG, RUN_JSON, VAL_LOG, build_model, load_trainable_state, select_device,
-    trainable_state,
+    CONFIG_JSON, LOG, RUN_JSON, VAL_LOG, build_model, check_run_dir, load_trainable_state,
+    select_device, tensorboard_writer, trainable_state, truncate_log,
 )
 
 
@@ -86,62 +84,10 @@ def build_optimizer(cfg: TrainConfig, model: torch.nn.Module) -> torch.optim.Opt
     return torch.optim.AdamW(params, lr=o.lr, weight_decay=o.weight_decay, betas=o.betas)
 
 
-def check_run_dir(run_dir: Path, resume: bool) -> None:
-    """Refuse a run folder that would damage something: inside a dataset (or a dataset
-    itself), or an existing run's folder without `resume` (its logs would be overwritten)."""
-    check_out_dir(run_dir)
-    run = run_dir.resolve()
-    for d in (run, *run.parents):   # the training dataset among them, if --out is in it
-        if (d / DATASET_JSON).is_file() or (d / WRITING_MARKER).is_file():
-            raise ConfigError(f"--out {run_dir}: lies inside the dataset {d}; a run folder "
-                              f"must be outside every dataset (nothing is written into one).")
-    held = [n for n in (ckpt.LATEST, ckpt.BEST, LOG, VAL_LOG, CONFIG_JSON, RUN_JSON)
-            if (run_dir / n).exists()]
-    if held and not resume:
-        raise ConfigError(f"--out {run_dir}: already holds a run ({held[0]}); pass --resume to "
-                          f"continue it or choose another --out.")
-
-
 def schedule_steps(cfg: TrainConfig, n_train: int) -> int:
     if cfg.optim.max_steps is not None:
         return cfg.optim.max_steps
     return cfg.optim.epochs * max(1, n_train // cfg.optim.batch_size)
-
-
-def _write_json_atomic(path: Path, doc: dict) -> None:
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    tmp.write_text(json.dumps(doc, indent=2))
-    os.replace(tmp, path)
-
-
-def truncate_log(path: Path, step: int) -> None:
-    """Keep the log lines with step <= `step` (resume: no duplicate steps)."""
-    if not path.is_file():
-        return
-    keep = []
-    lines = path.read_text().splitlines()
-    for line in lines:
-        if line.strip():
-            try:
-                if json.loads(line)["step"] <= step:
-                    keep.append(line)
-            except (json.JSONDecodeError, KeyError, TypeError):
-                break  # a torn last line from a crash
-    if len(keep) == len(lines):
-        return
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    tmp.write_text("".join(l + "\n" for l in keep))
-    os.replace(tmp, path)
-
-
-def _tensorboard(run_dir: Path, enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except Exception:  # tensorboard not installed: skip silently
-        return None
-    return SummaryWriter(str(run_dir / "tb"))
 
 
 def validate_model(model, cfg: TrainConfig, data_root: Path, run_dir: Path,
@@ -221,9 +167,9 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             truncate_log(run_dir / LOG, start)
             truncate_log(run_dir / VAL_LOG, start)
         (run_dir / CONFIG_JSON).write_text(cfg.to_json())
-        _write_json_atomic(run_dir / RUN_JSON, {
+        atomic_write_text(run_dir / RUN_JSON, json.dumps({
             "data": str(data_root.resolve()), "dataset_fingerprint": doc.get("fingerprint"),
-            "device": str(device), "world_size": info.world, "schedule_steps": total})
+            "device": str(device), "world_size": info.world, "schedule_steps": total}, indent=2))
 
     def save(step: int, best: bool) -> None:
         if not info.main:
@@ -256,7 +202,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
     loader = train_loader(ds, cfg, start, stop, info.rank, info.world)
     params = [p for p in model.parameters() if p.requires_grad]
     red = "sum" if cfg.loss.reduction == "sum" else "mean"
-    tb = _tensorboard(run_dir, cfg.tensorboard and info.main)
+    tb = tensorboard_writer(run_dir, cfg.tensorboard and info.main)
     bar = None
     if progress and info.main:
         bar = tqdm(total=stop, initial=start, desc="train", unit="step", dynamic_ncols=True)
@@ -282,7 +228,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             out = loss_fn(model, batch, cfg.loss, gen, info)
             loss_val = float(reduce_scalar(out["loss"].detach(), info.world, red))
             if not math.isfinite(loss_val):
-                raise TrainingError(_nonfinite(step + 1, loss_val, "loss", run_dir, latest))
+                raise TrainingError(nonfinite_message(step + 1, loss_val, "loss", run_dir, latest))
             opt.zero_grad(set_to_none=True)
             out["loss"].backward()
             average_gradients(params, info.world, red)
@@ -292,12 +238,12 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
                 gn = float(torch.linalg.vector_norm(torch.stack(
                     [p.grad.norm() for p in params if p.grad is not None])))
             if not math.isfinite(gn):
-                raise TrainingError(_nonfinite(step + 1, gn, "gradient norm", run_dir, latest))
+                raise TrainingError(nonfinite_message(step + 1, gn, "gradient norm", run_dir, latest))
             opt.step()
             bad = [n for n, p in model.named_parameters()
                    if p.requires_grad and not torch.isfinite(p).all()]
             if bad:   # e.g. an overflowing update: never go on (or save) with such weights
-                raise TrainingError(_nonfinite(step + 1, float("nan"), f"weights ({bad[0]})",
+                raise TrainingError(nonfinite_message(step + 1, float("nan"), f"weights ({bad[0]})",
                                                run_dir, latest))
             step += 1
             dt = time.perf_counter() - t0
@@ -334,11 +280,3 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
         if tb is not None:
             tb.close()
     return TrainResult(run_dir, step, best_val, "done" if step >= total else "max_steps")
-
-
-def _nonfinite(step: int, value: float, what: str, run_dir: Path, latest: Path) -> str:
-    if latest.is_file():
-        kept = f"the last good checkpoint {latest} (step {ckpt.load(latest)['step']}) is kept"
-    else:
-        kept = f"no checkpoint was written to {run_dir} yet"
-    return f"non-finite {what} ({value}) at step {step}: training stopped and {kept}."

@@ -193,6 +193,13 @@ def atomic_write_json(path: str | Path, obj, *, durable: bool = True) -> None:
     atomic_write_bytes(path, encode_json(obj), durable=durable)
 
 
+def atomic_write_text(path: str | Path, text: str, *, durable: bool = False) -> Path:
+    """UTF-8 `text` written atomically (run folders, reports, town files: regenerable, so not
+    fsynced by default). Returns the path."""
+    atomic_write_bytes(path, text.encode("utf-8"), durable=durable)
+    return Path(path)
+
+
 # ---------------------------------------------------------------------------------------------
 # readers
 

@@ -29,8 +29,8 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from simworld.config import ConfigError, StrictModel, load_yaml, validate
+from simworld.paths import ASSETS_DIR
 
-ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
 NAME_PATTERN = r"^[A-Za-z0-9_-]+$"
 KINDS = ("styles", "vehicles", "trees")        # the folders an extra asset folder may hold
 

@@ -3,29 +3,20 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
+from simworld.dataset.io import atomic_write_text
 from simworld.town.usd import scene_usd_bytes
-
-
-def _atomic_write_text(path: Path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
 
 
 def write_town_json(town, path) -> Path:
     """town.layout as compact, key-order-stable JSON."""
-    return _atomic_write_text(Path(path), town_json_bytes(town).decode("utf-8"))
+    return atomic_write_text(Path(path), town_json_bytes(town).decode("utf-8"))
 
 
 def write_mjcf(town, path) -> Path:
     """The settled MuJoCo model (spec.to_xml()), e.g. towns/TOWN_ID/vehicles.xml."""
-    return _atomic_write_text(Path(path), town.mjcf)
+    return atomic_write_text(Path(path), town.mjcf)
 
 
 MJCF_NAME = "vehicles.mjcf.xml"
