@@ -1,6 +1,7 @@
 """CROSS model: decoder strides, DINOv2 local weights, weak losses' blindness, training."""
 
 import math
+from types import SimpleNamespace
 
 import pytest
 import torch
@@ -220,3 +221,52 @@ def test_ranking_alone_trains_depth_through_the_2d_3d_2d_pathway():
     grad = net.structure.depth[-1].weight.grad
     assert grad is not None and grad.abs().sum() > 0
     assert net.structure.unc[-1].weight.grad is None      # only the mono loss trains sigma
+
+
+def test_the_config_picks_the_strategies_once():
+    from cross.models.objectives import (
+        PointwiseMatching, ProcrustesRegression, Ranking, SoftArgmaxRegression, StructureMatching,
+    )
+    cases = [({}, Ranking, StructureMatching),
+             ({"matching": "pointwise"}, Ranking, PointwiseMatching),
+             ({"regression": True}, SoftArgmaxRegression, StructureMatching),
+             ({"regression": True, "matching": "pointwise", "alignment": "2d"},
+              ProcrustesRegression, PointwiseMatching)]
+    for over, objective, matcher in cases:
+        net = CrossModel(ModelConfig(**TINY, **over))
+        assert type(net.objective) is objective and type(net.matcher) is matcher, over
+
+
+def test_a_new_localizer_needs_only_prepare_score_and_an_objective():
+    """The contract of cross/models/base.py: a model that scores hypotheses by their distance
+    to a known point gets the paper's losses and search (c2f included) for free."""
+    from cross.models.base import Localizer
+    from cross.models.objectives import Ranking
+
+    class Beacon(Localizer):
+        objective = Ranking()
+
+        class matcher:   # noqa: N801 - a strategy object, as objectives.MATCHERS hold
+            @staticmethod
+            def score(model, prep, poses, chunk_size, use_checkpoint):
+                m = -(poses[..., :2] - prep.beacon[:, None]).norm(dim=-1) - (poses[..., 2] - 0.3).abs()
+                return m * model.w, m[..., None].expand(*m.shape, 4)
+
+        def __init__(self):
+            super().__init__()
+            self.w = torch.nn.Parameter(torch.tensor(1.0))
+
+        def prepare(self, batch):
+            return SimpleNamespace(beacon=batch["beacon"], nodes=None)
+
+        def logit_scale(self):
+            return torch.tensor(10.0)
+
+    b = {"beacon": torch.tensor([[3.0, -2.0]]), "pose_init": torch.zeros(1, 3),
+         "pose_true": torch.tensor([[3.0, -2.0, 0.3]])}
+    model = Beacon()
+    res = localize(model, b, SearchConfig(search="c2f", max_xy_m=8.0, max_yaw_deg=180.0))
+    torch.testing.assert_close(res.pose, b["pose_true"], atol=0.3, rtol=0)
+    out = training_loss(model, b, LossConfig(hypotheses=HYP, mono_weight=0))
+    out["loss"].backward()
+    assert torch.isfinite(out["loss"]) and model.w.grad is not None

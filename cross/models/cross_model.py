@@ -25,9 +25,9 @@ from cross.models.config import ModelConfig
 from cross.models.dpt import OUT_STRIDES, DPTDecoder
 from cross.models.encoders import build_encoder
 from cross.models.heads import SemanticHead, StructureHead, map_pixel_uv, ray_elevation_maps
-from cross.models.matching import score_hypotheses, score_hypotheses_pointwise
 from cross.models.nodes import Nodes, select_nodes
-from cross.models.objectives import objective_of
+from cross.models.base import Localizer
+from cross.models.objectives import matcher_of, objective_of
 
 
 @dataclass
@@ -61,11 +61,14 @@ class Prepared:
 OUTSIDE_DROP_LOGIT = -1.0e4   # exp(-1e4) = 0: an unseen node gets no softmax weight
 
 
-class CrossModel(nn.Module):
+class CrossModel(Localizer):
+    """CROSS (paper Sec. 3) on the contract of cross/models/base.py."""
+
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.cfg = cfg
         self.objective = objective_of(cfg)   # how it is trained and searched
+        self.matcher = matcher_of(cfg)       # how a hypothesis is scored
         self.encoder = build_encoder(cfg)
         self.decoder = DPTDecoder(self.encoder.out_channels, cfg.feat_dim)
         self.structure = StructureHead(cfg.feat_dim, cfg.depth_bins, cfg.depth_min_m,
@@ -149,15 +152,4 @@ class CrossModel(nn.Module):
         """Reliability logit of nodes the target cannot see (ModelConfig.outside_nodes)."""
         return OUTSIDE_DROP_LOGIT if self.cfg.outside_nodes == "drop" else None
 
-    def score(self, prep: Prepared, poses: torch.Tensor, chunk_size: int = 2048,
-              use_checkpoint: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
-        """Matching scores m (B, K) and per-scale m^l (B, K, 4) of hypotheses (B, K, 3).
 
-        `cfg.matching` picks structure-aware (cosines) or point-wise (log-probabilities) scores.
-        """
-        if self.cfg.matching == "pointwise":
-            return score_hypotheses_pointwise(prep.nodes, prep.points_cam, prep.cam_z,
-                                              prep.target, poses, self.logit_scale(),
-                                              chunk_size, use_checkpoint)
-        return score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, prep.target, poses,
-                                chunk_size, use_checkpoint)

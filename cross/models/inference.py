@@ -135,6 +135,4 @@ def localize(model, batch: dict, cfg: SearchConfig = SearchConfig(),
     The search is the model's `model.objective` (cross/models/objectives.py): the hypothesis
     search for CROSS, the regressed pose for the regression ablations.
     """
-    prep = model.prepare(batch) if prep is None else prep
-    centre = batch["pose_init"] if centre is None else centre
-    return model.objective.localize(model, prep, centre, cfg)
+    return model.localize(batch, cfg, centre, prep)

@@ -189,7 +189,7 @@ def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generato
     'nodes' (the batch's `Nodes`, for the trainer's health figures).
     `generator` is required for `hypotheses.mode == 'random'`.
     """
-    return model.objective.loss(model, batch, cfg, generator, prep)
+    return model.loss(batch, cfg, generator, prep)
 
 
 def ranking_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,

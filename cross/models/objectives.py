@@ -1,10 +1,12 @@
-"""How a model is trained and searched: the objective strategy its config picks.
+"""The strategies a model's config picks: how it is trained and searched (`Objective`) and how
+it scores a pose hypothesis (`Matcher`); cross/models/base.py says where they plug in.
 
-`Ranking` is the paper's (Sec. 3.4-3.5): ranking losses over pose hypotheses, search of the
-hypothesis grid. `Regression` is the ablation of docs/ablations.md: an L1 pose loss on a
-soft-argmax (3D alignment) or a weighted-Procrustes (2D alignment) pose. Every model carries
-one as `model.objective`; `losses.training_loss` and `inference.localize` call it, so neither
-needs to know which variant it runs.
+Objectives: `Ranking` is the paper's (Sec. 3.4-3.5): ranking losses over pose hypotheses, search
+of the hypothesis grid. `SoftArgmaxRegression` and `ProcrustesRegression` are the ablations of
+docs/ablations.md: an L1 pose loss on a soft-argmax pose (3D alignment kept) or on a weighted
+Procrustes fit of 2D soft matches (the 2D-2D baseline). Matchers: `StructureMatching` (cosines
+at the aligned nodes, reliability softmax) and `PointwiseMatching` (exclusive point-wise
+log-probabilities). ModelConfig's `regression`, `alignment` and `matching` keys name them.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import torch
 from cross.models.config import LossConfig, ModelConfig, SearchConfig
 from cross.models.inference import SearchResult, model_score_fn, search
 from cross.models.losses import ranking_loss
+from cross.models.matching import score_hypotheses, score_hypotheses_pointwise
 from cross.models.regression import localize_regression, regression_loss
 
 
@@ -24,6 +27,11 @@ class Objective(Protocol):
              prep) -> dict[str, torch.Tensor]: ...
 
     def localize(self, model, prep, centre: torch.Tensor, cfg: SearchConfig) -> SearchResult: ...
+
+
+class Matcher(Protocol):
+    def score(self, model, prep, poses: torch.Tensor, chunk_size: int,
+              use_checkpoint: bool) -> tuple[torch.Tensor, torch.Tensor]: ...
 
 
 class Ranking:
@@ -36,15 +44,42 @@ class Ranking:
         return search(model_score_fn(model, prep, cfg.chunk_size), centre, cfg)
 
 
-class Regression:
-    """Pose regression (the ablation without ranking)."""
+class SoftArgmaxRegression:
+    """Pose regression with 3D-grounded alignment: the soft-argmax over a hypothesis grid."""
+    alignment = "3d"
 
     def loss(self, model, batch, cfg, generator, prep):
-        return regression_loss(model, batch, cfg, generator, prep)
+        return regression_loss(model, batch, cfg, generator, prep, self.alignment)
 
     def localize(self, model, prep, centre, cfg):
-        return localize_regression(model, prep, centre, cfg)
+        return localize_regression(model, prep, centre, cfg, self.alignment)
+
+
+class ProcrustesRegression(SoftArgmaxRegression):
+    """Pose regression of the 2D-2D baseline: weighted Procrustes of 2D soft matches."""
+    alignment = "2d"
+
+
+class StructureMatching:
+    def score(self, model, prep, poses, chunk_size, use_checkpoint):
+        return score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, prep.target, poses,
+                                chunk_size, use_checkpoint)
+
+
+class PointwiseMatching:
+    def score(self, model, prep, poses, chunk_size, use_checkpoint):
+        return score_hypotheses_pointwise(prep.nodes, prep.points_cam, prep.cam_z, prep.target,
+                                          poses, model.logit_scale(), chunk_size, use_checkpoint)
 
 
 def objective_of(cfg: ModelConfig) -> Objective:
-    return Regression() if cfg.regression else Ranking()
+    if not cfg.regression:
+        return Ranking()
+    return ProcrustesRegression() if cfg.alignment == "2d" else SoftArgmaxRegression()
+
+
+MATCHERS = {"structure": StructureMatching, "pointwise": PointwiseMatching}
+
+
+def matcher_of(cfg: ModelConfig) -> Matcher:
+    return MATCHERS[cfg.matching]()

@@ -1,6 +1,6 @@
 """Localization ablations without hypothesis ranking: the pose is regressed (docs/ablations.md).
 
-`ModelConfig.regression = True` trains an absolute pose with an L1 loss instead of ranking:
+`ModelConfig.regression = True` (objectives.SoftArgmaxRegression / ProcrustesRegression) trains an absolute pose with an L1 loss instead of ranking:
 
 - alignment '3d' (3D-grounded alignment kept): the matching scores m_k of a hypothesis grid
   centred at the NOISY initial pose give p = softmax_k(m_k / tau) and the soft-argmax pose
@@ -119,7 +119,7 @@ def procrustes_pose(model, prep) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def regression_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
-                    prep=None) -> dict[str, torch.Tensor]:
+                    prep=None, alignment: str = "3d") -> dict[str, torch.Tensor]:
     """L1 pose regression + lambda L_mono; keys as `losses.training_loss` ('rank' holds the L1 term).
 
     '3d': soft-argmax over `cfg.hypotheses` centred at batch['pose_init'] (grid, or the centre
@@ -134,7 +134,7 @@ def regression_loss(model, batch: dict, cfg: LossConfig, generator: torch.Genera
         raise ValueError("pose regression needs a finite pose_true for every sample")
     prep = model.prepare(batch) if prep is None else prep
     scale = model.logit_scale()
-    if model.cfg.alignment == "2d":
+    if alignment == "2d":
         pred, _ = procrustes_pose(model, prep)
     else:
         poses = hypotheses_around(batch["pose_init"], cfg.hypotheses, generator)
@@ -145,7 +145,8 @@ def regression_loss(model, batch: dict, cfg: LossConfig, generator: torch.Genera
 
 
 @torch.no_grad()
-def localize_regression(model, prep, centre: torch.Tensor, cfg: SearchConfig) -> SearchResult:
+def localize_regression(model, prep, centre: torch.Tensor, cfg: SearchConfig,
+                        alignment: str = "3d") -> SearchResult:
     """Inference of the regression variants (`objectives.Regression`).
 
     '3d': soft-argmax over the grid `cfg` names around `centre` - exhaustive: (n_xy, n_yaw);
@@ -153,7 +154,7 @@ def localize_regression(model, prep, centre: torch.Tensor, cfg: SearchConfig) ->
     result's score is m at the regressed pose; hypotheses / scores / score_map are the grid's.
     '2d': the Procrustes pose (centre unused), as a single hypothesis.
     """
-    if model.cfg.alignment == "2d":
+    if alignment == "2d":
         pose, s = procrustes_pose(model, prep)
         hyps, scores = pose[:, None], s[:, None]
         return SearchResult(pose, s, hyps, scores, scores.view(-1, 1, 1, 1), [(hyps, scores)])
