@@ -27,7 +27,8 @@ def test_verdicts(before, after, paper, want):
 
 
 def _row(label, seed, loc_mean, analyses=None):
-    return {"label": label, "settings": {}, "dataset": "vigor-like", "seed": seed,
+    return {"name": f"{label}-seed{seed}", "label": label, "settings": {}, "dataset": "vigor-like",
+            "seed": seed,
             "metrics": {"test_same": {"by_setting": [
                 {"setting": "ori180_t20_exhaustive", "loc_mean_m": loc_mean},
                 {"setting": "ori0_t20_c2f", "loc_mean_m": 99.0}]}},

@@ -513,10 +513,12 @@ def test_summarize_refuses_missing_and_unfinished(rich, tmp_path):
 
 
 def test_knob_series_mean_std_over_seeds():
+    from cross.experiments.record import RunRecord
     from cross.experiments.results import knob_series
     def row(x, seed, med, group="g"):
         m = {"by_setting": [{"setting": "s", "loc_median_m": med}]}
-        return {"dataset": "d", "x": x, "seed": seed, "group": group, "metrics": {"te": m}}
+        return RunRecord(name=f"r{x}{seed}{group}", dataset="d", settings={}, x=x, seed=seed,
+                         group=group, metrics={"te": m})
     rows = [row(1.0, 0, 2.0), row(1.0, 1, 4.0), row(0.0, 0, 1.0), row(0.0, 1, 1.0),
             row(0.0, 0, 7.0, "h")]
     s = knob_series(rows, "loc_median_m")
@@ -588,3 +590,13 @@ def test_relative_paths_resolve_from_the_repository_wherever_it_runs(tmp_path, m
     monkeypatch.chdir(tmp_path)
     assert resolve_path("scenarios/tiny.yaml") == ROOT / "scenarios" / "tiny.yaml"
     assert resolve_path("scenarios/tiny.yaml").is_file()
+
+
+def test_run_record_round_trips_and_names_bad_rows():
+    from cross.experiments.record import RunRecord, RunTime
+    r = RunRecord(name="a-seed0", dataset="d", settings={"loss.mono_weight": 0.1}, seed=0,
+                  x=0.5, metrics={"test_same": {"by_setting": []}}, time=RunTime(train_s=3.0))
+    assert RunRecord.from_json(json.loads(json.dumps(r.to_json()))) == r
+    assert list(r.to_json())[:3] == ["name", "dataset", "settings"]   # results.json row order
+    with pytest.raises(ConfigError, match="unknown key 'colour'"):
+        RunRecord.from_json(dict(r.to_json(), colour=1), "x/results.json")

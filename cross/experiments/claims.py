@@ -30,6 +30,7 @@ from pydantic import Field, model_validator
 
 from simworld.config import StrictModel, load_config
 
+from cross.experiments.record import records_of
 from cross.experiments.results import _cell, grouped, grouped_analyses, mean_std
 
 
@@ -94,11 +95,11 @@ def _figure(docs: dict[str, dict], m: Measure, label: str) -> tuple[float, float
     if doc is None:
         return None
     if m.analysis is not None:
-        per = grouped_analyses(doc["rows"]).get((m.dataset, m.analysis, m.split), {})
+        per = grouped_analyses(records_of(doc)).get((m.dataset, m.analysis, m.split), {})
         vals = ((per.get(label) or {}).get(m.row or "") or {}).get(m.metric)
         out = mean_std(vals or [])
         return out if out[2] else None
-    groups = grouped(doc["rows"])
+    groups = grouped(records_of(doc))
     keys = [k for k in groups if k[0] == m.dataset and k[1] == m.split
             and (m.setting is None or k[2] == m.setting)]
     if not keys or label not in groups[keys[0]]:

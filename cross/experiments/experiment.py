@@ -63,6 +63,7 @@ from cross.experiments.config import ExperimentConfig
 from cross.experiments.plan import (
     ExperimentPlan, RunPlan, donor_of, plan_experiment, prepare_dataset,
 )
+from cross.experiments.record import RunRecord, RunTime
 from cross.experiments.results import write_knob_plots, write_plots, write_results_md
 from cross.experiments.reuse import adopt_run, index_finished_runs
 from cross.train.config import config_from_json, same_training
@@ -122,7 +123,7 @@ def _check_finished(r: RunPlan, root: Path, fp: str | None, state: dict) -> None
 
 
 def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
-             progress: bool, finished: list) -> dict:
+             progress: bool, finished: list) -> RunRecord:
     """Train (or adopt an equal finished run from `finished`) + evaluate (unless done) +
     analyses (unless saved) of one run; its results row."""
     exp = plan.exp
@@ -179,15 +180,14 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
         _atomic_json(timing_path, timing)
         _atomic_json(done, dict(state, time=t))
     s = r.setting
-    return {"name": r.name, "dataset": r.dataset.entry.name, "settings": s.overrides,
-            "variant": s.variant, "label": s.label, "setting": s.name, "group": s.group,
-            "x": s.x, "seed": r.seed, "dataset_key": r.dataset.key,
-            "scenario_overrides": r.dataset.scenario_overrides,
-            "dataset_fingerprint": fp, "run_dir": str(r.run_dir),
-            "run_rel": _rel(r.run_dir, plan.out), "metrics": state["metrics"],
-            "reused_from": timing.get("reused_from"),
-            "time": {k: float(t.get(k) or 0.0) for k in ("train_s", "eval_s", "analysis_s")},
-            "analyses": analyses}
+    return RunRecord(
+        name=r.name, dataset=r.dataset.entry.name, settings=s.overrides, variant=s.variant,
+        label=s.label, setting=s.name, group=s.group, x=s.x, seed=r.seed,
+        dataset_key=r.dataset.key, scenario_overrides=r.dataset.scenario_overrides,
+        dataset_fingerprint=fp, run_dir=str(r.run_dir), run_rel=_rel(r.run_dir, plan.out),
+        metrics=state["metrics"], reused_from=timing.get("reused_from"),
+        time=RunTime(**{k: float(t.get(k) or 0.0) for k in ("train_s", "eval_s", "analysis_s")}),
+        analyses=analyses)
 
 
 def _command(plan: ExperimentPlan) -> str:
@@ -207,7 +207,7 @@ def _execute_task(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
 
 
 def _execute_on_ray(plan: ExperimentPlan, jobs: list, finished: list, address: str | None,
-                    progress: bool) -> list[dict]:
+                    progress: bool) -> list[RunRecord]:
     """Every (run, dataset root, fingerprint) of `jobs` as a Ray task asking for the run's
     threads as CPUs (and a GPU when its device is cuda, or auto on a cluster with GPUs); rows
     in plan order. A run's folder is its only output, so its bytes are a local run's; a failed
@@ -276,7 +276,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                 rows.append(_execute(plan, r, root, fp, progress, finished))
     if jobs:
         rows = _execute_on_ray(plan, jobs, finished, ray_address, progress)
-    runs_s = sum(sum(r["time"].values()) for r in rows)
+    runs_s = sum(r.time.train_s + r.time.eval_s + r.time.analysis_s for r in rows)
     doc = {"experiment": exp.name, "experiment_file": _rel(plan.source, ROOT),
            "command": _command(plan), "seeds": list(exp.seeds), "splits": list(exp.splits),
            "search": exp.search, "analyses": list(exp.analyses),
@@ -287,7 +287,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
            "datasets": datasets, "n_planned": len(plan.runs),
            "complete": len(rows) == len(plan.runs),
            "time": {"runs_s": runs_s, "invocation_s": time.perf_counter() - t_start},
-           "rows": rows}
+           "rows": [r.to_json() for r in rows]}
     _atomic_json(out / "results.json", doc)
     write_plots(rows, out / "plots")
     if exp.x_key is not None:

@@ -1,9 +1,7 @@
 """Experiment summaries: results.md (mean ± std over seeds), error-CDF and knob plots (PNG, Agg).
 
-Input: the results.json document of cross/experiments/experiment.py; its rows are {name, dataset, settings
-(the setting's overrides), label, group, x, seed, dataset_fingerprint, run_dir, run_rel, time
-{train_s, eval_s, analysis_s}, metrics: {split: metrics-SPLIT.json document}, analyses:
-{name: {split: {rows: {row: {metric: float | null}}, figures, notes, time_s}}}}.
+Input: the results.json document of cross/experiments/experiment.py; its rows are
+`RunRecord`s (cross/experiments/record.py).
 
 "Exceeds the spread": |difference of the two means| > the sum of the two standard deviations
 (sample std over seeds, ddof 1; 0 with one seed, so then any difference exceeds it).
@@ -20,6 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from cross.evaluation.metrics import read_predictions
+from cross.experiments.record import RunRecord, records_of
 
 COLUMNS = (("loc_mean_m", "loc mean m"), ("loc_median_m", "loc median m"),
            ("ori_mean_deg", "ori mean °"), ("ori_median_deg", "ori median °"),
@@ -44,8 +43,8 @@ def _label(settings: dict) -> str:
     return ", ".join(f"{k.split('.')[-1]}={v}" for k, v in settings.items()) or "default"
 
 
-def row_label(r: dict) -> str:
-    return r.get("label") or _label(r["settings"])
+def row_label(r: RunRecord) -> str:
+    return r.label or _label(r.settings)
 
 
 def mean_std(values) -> tuple[float, float, int]:
@@ -81,24 +80,24 @@ def _cell(mu: float, sd: float, n: int, decimals: int | None = None) -> str:
     return f"{_fmt(mu, dec)} ({n})" if n == 1 else f"{_fmt(mu, dec)} ± {_fmt(sd, dec)} ({n})"
 
 
-def grouped(rows: list[dict]):
+def grouped(rows: list[RunRecord]):
     """{(dataset, split, eval setting): {setting label: [per-seed setting metrics]}}"""
     out: "OrderedDict" = OrderedDict()
     for r in rows:
-        for split, doc in r["metrics"].items():
+        for split, doc in r.metrics.items():
             for s in doc["by_setting"]:
-                key = (r["dataset"], split, s["setting"])
+                key = (r.dataset, split, s["setting"])
                 out.setdefault(key, OrderedDict()).setdefault(row_label(r), []).append(s)
     return out
 
 
-def grouped_analyses(rows: list[dict]):
+def grouped_analyses(rows: list[RunRecord]):
     """{(dataset, analysis, split): {setting label: {analysis row: {metric: [per seed]}}}}"""
     out: "OrderedDict" = OrderedDict()
     for r in rows:
-        for name, per_split in (r.get("analyses") or {}).items():
+        for name, per_split in r.analyses.items():
             for split, doc in per_split.items():
-                by = out.setdefault((r["dataset"], name, split), OrderedDict())
+                by = out.setdefault((r.dataset, name, split), OrderedDict())
                 by_row = by.setdefault(row_label(r), OrderedDict())
                 for arow, metrics in (doc.get("rows") or {}).items():
                     cell = by_row.setdefault(arow, OrderedDict())
@@ -111,7 +110,7 @@ def _heading(level: int, text: str) -> str:
     return "#" * min(level, 6) + " " + text
 
 
-def _metric_tables(rows: list[dict], level: int) -> list[str]:
+def _metric_tables(rows: list[RunRecord], level: int) -> list[str]:
     lines = []
     for (ds, split, setting), by_label in grouped(rows).items():
         lines += [_heading(level, f"{ds} · {split} · {setting}"), ""]
@@ -141,11 +140,11 @@ def _metric_tables(rows: list[dict], level: int) -> list[str]:
     return lines
 
 
-def _analysis_tables(rows: list[dict], level: int) -> list[str]:
+def _analysis_tables(rows: list[RunRecord], level: int) -> list[str]:
     lines = []
     notes = OrderedDict()
     for r in rows:
-        for name, per_split in (r.get("analyses") or {}).items():
+        for name, per_split in r.analyses.items():
             for split, doc in per_split.items():
                 notes.setdefault((name, split), doc.get("notes") or "")
     for (ds, name, split), by_label in grouped_analyses(rows).items():
@@ -208,7 +207,7 @@ def results_markdown(doc: dict, *, level: int = 1,
                      figures: list[tuple[str, str]] | None = None) -> str:
     """The markdown of one results.json document; headings start at `level`; `figures`
     ((caption, link) pairs) are embedded at the end."""
-    rows = doc["rows"]
+    rows = records_of(doc)
     name = doc.get("experiment", "?")
     lines = [_heading(level, f"Experiment {name}"), "",
              f"{len(rows)} runs. Cells: mean ± std over seeds (n). Localization / orientation "
@@ -232,17 +231,15 @@ def results_markdown(doc: dict, *, level: int = 1,
     if "n_planned" in doc:
         meta.append(f"{len(rows)} of {doc['n_planned']} planned runs"
                     + ("" if doc.get("complete") else " (INCOMPLETE)"))
-    times = [r.get("time") or {} for r in rows]
-    tot = {k: sum(float(t.get(k) or 0.0) for t in times) for k in ("train_s", "eval_s",
-                                                                    "analysis_s")}
+    tot = {k: sum(getattr(r.time, k) for r in rows) for k in ("train_s", "eval_s", "analysis_s")}
     if any(tot.values()):
         meta.append(f"run time {_hours(sum(tot.values()))} in all (train "
                     f"{_hours(tot['train_s'])}, eval {_hours(tot['eval_s'])}, analyses "
                     f"{_hours(tot['analysis_s'])})")
-    donors = sorted({str(Path(r["reused_from"]).parent.parent.parent)
-                     for r in rows if r.get("reused_from")})
+    donors = sorted({str(Path(r.reused_from).parent.parent.parent)
+                     for r in rows if r.reused_from})
     if donors:   # adopted runs trained elsewhere (cross/experiments/reuse.py): no train time here
-        n = sum(bool(r.get("reused_from")) for r in rows)
+        n = sum(bool(r.reused_from) for r in rows)
         meta.append(f"{n} run{'s' if n != 1 else ''} adopted, not retrained, from identical "
                     f"runs of {', '.join(f'`{d}`' for d in donors)} (their train time is "
                     "counted there)")
@@ -254,11 +251,11 @@ def results_markdown(doc: dict, *, level: int = 1,
                   "| setting | overrides | x | runs | mean train | mean eval | mean analyses |",
                   "|---|---|---|---|---|---|---|"]
         for s in doc["settings"]:
-            rs = [r for r in rows if r.get("setting") == s["name"]]
+            rs = [r for r in rows if r.setting == s["name"]]
             ov = ", ".join(f"`{k}: {v}`" for k, v in s["overrides"].items()) or "—"
             x = "" if s.get("x") is None else _fmt(s["x"])
-            trained = [r for r in rs if not r.get("reused_from")]
-            mt = {k: mean_std((r.get("time") or {}).get(k)
+            trained = [r for r in rs if not r.reused_from]
+            mt = {k: mean_std(getattr(r.time, k)
                               for r in (trained if k == "train_s" else rs))[0]
                   for k in ("train_s", "eval_s", "analysis_s")}
             cells = [_hours(mt[k]) if np.isfinite(mt[k]) else "n/a"
@@ -333,16 +330,16 @@ def prediction_errors(run_dir: Path, split: str, setting: str) -> tuple[list, li
     return [r["loc_err_m"] for r in recs], init
 
 
-def write_plots(rows: list[dict], folder: Path) -> list[Path]:
+def write_plots(rows: list[RunRecord], folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for (ds, split, setting), by_label in grouped(rows).items():
         curves: OrderedDict = OrderedDict()
         init_all = []
         for r in rows:
-            if r["dataset"] != ds or split not in r["metrics"]:
+            if r.dataset != ds or split not in r.metrics:
                 continue
-            err, init = prediction_errors(Path(r["run_dir"]), split, setting)
+            err, init = prediction_errors(Path(r.run_dir), split, setting)
             curves.setdefault(row_label(r), []).extend(err)
             if not init_all:
                 init_all = init
@@ -354,16 +351,16 @@ def write_plots(rows: list[dict], folder: Path) -> list[Path]:
     return paths
 
 
-def knob_series(rows: list[dict], metric: str):
+def knob_series(rows: list[RunRecord], metric: str):
     """{(dataset, split, eval setting, group): [(x, mean, std, n)] sorted by x} of one metric."""
     acc: "OrderedDict" = OrderedDict()
     for r in rows:
-        if r.get("x") is None:
+        if r.x is None:
             continue
-        for split, doc in r["metrics"].items():
+        for split, doc in r.metrics.items():
             for s in doc["by_setting"]:
-                key = (r["dataset"], split, s["setting"], r.get("group") or "all")
-                acc.setdefault(key, OrderedDict()).setdefault(float(r["x"]), []).append(
+                key = (r.dataset, split, s["setting"], r.group or "all")
+                acc.setdefault(key, OrderedDict()).setdefault(float(r.x), []).append(
                     _get(s, metric))
     return OrderedDict((k, [(x, *mean_std(v)) for x, v in sorted(by_x.items())])
                        for k, by_x in acc.items())
@@ -373,7 +370,7 @@ def knob_name(x_key: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]", "-", x_key.split(".")[-1])
 
 
-def write_knob_plots(rows: list[dict], folder: Path, x_key: str) -> list[Path]:
+def write_knob_plots(rows: list[RunRecord], folder: Path, x_key: str) -> list[Path]:
     """plots/<metric>-vs-<knob>.png: mean ± std over seeds vs the knob, one line per
     (dataset, split, eval setting, other settings)."""
     matplotlib.use("Agg")

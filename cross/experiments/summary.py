@@ -22,6 +22,7 @@ from simworld.config import ConfigError
 from simworld.dataset.io import atomic_write_text
 
 from cross.experiments.claims import claims_markdown, load_claims
+from cross.experiments.record import records_of
 from cross.experiments.results import results_markdown
 
 
@@ -43,10 +44,10 @@ def load_experiment(exp_dir: Path) -> dict:
         raise ConfigError(f"{exp_dir}: unfinished experiment ({n} of "
                           f"{doc.get('n_planned', '?')} runs); rerun "
                           f"`{doc.get('command', 'cross experiment')}` to finish it.")
-    for r in doc["rows"]:
-        run = exp_dir / r["run_rel"] if r.get("run_rel") else Path(r["run_dir"])
+    for r in records_of(doc, str(p)):
+        run = exp_dir / r.run_rel if r.run_rel else Path(r.run_dir)
         if not (run / "done.json").is_file():
-            raise ConfigError(f"{exp_dir}: run {r['name']} is not finished ({run} has no "
+            raise ConfigError(f"{exp_dir}: run {r.name} is not finished ({run} has no "
                               f"done.json).")
     return doc
 
@@ -59,20 +60,20 @@ def experiment_figures(exp_dir: Path, doc: dict) -> list[tuple[str, Path, str]]:
     """(caption, source file, target file name) of every figure of one experiment."""
     out = [(p.stem, p, p.name) for p in sorted((Path(exp_dir) / "plots").glob("*.png"))]
     first: dict = {}
-    for r in doc["rows"]:
-        key = (r["dataset"], r.get("setting") or r["name"])
-        if key not in first or r["seed"] < first[key]["seed"]:
+    for r in records_of(doc):
+        key = (r.dataset, r.setting or r.name)
+        if key not in first or r.seed < first[key].seed:
             first[key] = r
     for (ds, setting), r in first.items():
-        run = Path(exp_dir) / r["run_rel"] if r.get("run_rel") else Path(r["run_dir"])
-        for name, per_split in (r.get("analyses") or {}).items():
+        run = Path(exp_dir) / r.run_rel if r.run_rel else Path(r.run_dir)
+        for name, per_split in r.analyses.items():
             for split, a in per_split.items():
                 for fig in a.get("figures") or []:
                     src = run / "analysis" / f"{name}-{split}" / fig
                     if src.is_file() and src.suffix.lower() == ".png":
-                        cap = f"{name} · {ds} · {split} · {r.get('label', setting)} · seed " \
-                              f"{r['seed']} · {Path(fig).stem}"
-                        out.append((cap, src, _safe(f"{ds}-{setting}-seed{r['seed']}-{name}-"
+                        cap = f"{name} · {ds} · {split} · {r.label or setting} · seed " \
+                              f"{r.seed} · {Path(fig).stem}"
+                        out.append((cap, src, _safe(f"{ds}-{setting}-seed{r.seed}-{name}-"
                                                     f"{split}-{fig}")))
     return out
 

@@ -21,12 +21,12 @@ from simworld.geometry import GroundCamera
 
 from cross.data.batch import check_batch
 from cross.models.alignment import GroundTarget, SatelliteTarget, backproject
+from cross.models.base import Localizer
 from cross.models.config import ModelConfig
 from cross.models.dpt import OUT_STRIDES, DPTDecoder
 from cross.models.encoders import build_encoder
 from cross.models.heads import SemanticHead, StructureHead, map_pixel_uv, ray_elevation_maps
 from cross.models.nodes import Nodes, select_nodes
-from cross.models.base import Localizer
 from cross.models.objectives import matcher_of, objective_of
 
 
