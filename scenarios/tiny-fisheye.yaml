@@ -1,6 +1,6 @@
 # tiny-fisheye: a 190-degree equidistant fisheye (robot and car rigs) 1.5 m above the ground
 # in two small towns; seconds to generate. The tests use it to carry the fourth ground camera
-# model through render, write, load, training and evaluation (docs/spec-fisheye.md).
+# model through render, write, load, training and evaluation (SPEC section 1, "fisheye").
 name: tiny-fisheye
 seed: 0
 towns:

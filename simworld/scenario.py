@@ -39,7 +39,7 @@ class GroundCameraConfig(StrictModel):
     height: int = Field(256, ge=8, le=4096)
     # field of view across the width: pinhole (< 170) and fisheye (its image circle); the
     # equirect panorama always sees 360 x 180 degrees
-    hfov_deg: float = Field(81.0, gt=10.0, le=300.0)
+    hfov_deg: float = Field(81.0, gt=10.0, le=360.0)   # each camera checks its own range
     height_m: float = Field(2.5, gt=0.3, le=20.0)      # camera centre above the ground surface
     height_jitter_m: float = Field(0.0, ge=0.0, le=1.0)
     # where ground poses are drawn: on sidewalks, on carriageways, or both

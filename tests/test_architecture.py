@@ -41,3 +41,12 @@ def test_the_graph_sees_relative_function_level_and_from_imports(tmp_path, monke
     assert ig.cycles(g) == [["simworld.a", "simworld.sub.b"]]
     monkeypatch.setattr(ig, "LAYERS", [("low", ("simworld.sub",)), ("high", ("simworld",))])
     assert ig.upward(g) == [("simworld.sub.b", "simworld.a", 2)]
+
+
+def test_architecture_doc_lists_every_module():
+    """docs/architecture.md has one line per module (and none for a module that is gone)."""
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    files = {str(p.relative_to(ROOT)) for p in ig.modules().values() if p.name != "__init__.py"}
+    listed = set(__import__("re").findall(r"^- `((?:simworld|cross)/[^`]+\.py)`", doc, flags=8))
+    assert files - listed == set(), "undocumented modules"
+    assert listed - files == set(), "documented modules that do not exist"

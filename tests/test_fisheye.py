@@ -27,7 +27,9 @@ def test_fisheye_dataset_verifies_and_records_the_camera(tiny_fisheye_dataset):
     sid = doc["splits"]["train"][0]
     meta = json.loads((tiny_fisheye_dataset / "samples" / sid / "meta.json").read_text())
     g = meta["ground"]
+    # SPEC section 1: f (px per radian), cx, cy, fov_deg; the image circle spans the width
     assert g["model"] == "fisheye" and g["fov_deg"] == 190.0 and (g["width"], g["height"]) == (192, 192)
+    assert (g["cx"], g["cy"]) == (96.0, 96.0) and g["f"] == 96.0 / np.deg2rad(95.0) and "K" not in g
     cam = FisheyeCamera.from_meta(g)
     depth = np.load(tiny_fisheye_dataset / "samples" / sid / "ground_depth.npy")
     assert (depth[~cam.valid_pixels()] == 0).all() and (depth[cam.valid_pixels()] > 0).mean() > 0.3
@@ -62,3 +64,19 @@ def test_cross_trains_and_evaluates_on_the_fisheye(tiny_fisheye_dataset, tmp_pat
     with torch.no_grad():
         nodes = model.prepare(batch).nodes
     assert batch["ground_camera"].valid_at(nodes.uv.double()).all()
+
+
+def test_fisheye_meta_is_checked_by_name(tiny_fisheye_dataset):
+    import pytest
+
+    from simworld.dataset.errors import DatasetError
+    from simworld.dataset.layout import validate_meta
+    doc = json.loads((tiny_fisheye_dataset / "dataset.json").read_text())
+    sid = doc["splits"]["train"][0]
+    meta = json.loads((tiny_fisheye_dataset / "samples" / sid / "meta.json").read_text())
+    validate_meta(meta, "m.json")
+    for key, value, words in (("fov_deg", 250.0, "'ground.fov_deg' is 250.0"),
+                              ("f", -3.0, "'ground.f' is -3.0"), ("cx", None, "'ground.cx'")):
+        bad = dict(meta, ground=dict(meta["ground"], **{key: value}))
+        with pytest.raises(DatasetError, match=words):
+            validate_meta(bad, "m.json")

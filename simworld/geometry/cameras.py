@@ -1,4 +1,4 @@
-"""The camera models of SPEC section 1 (and the fisheye of docs/spec-fisheye.md), written once
+"""The camera models of SPEC section 1 (pinhole, equirect, fisheye, ortho), written once
 for numpy and torch.
 
 Pixel convention everywhere: continuous (u, v), u right, v down, pixel (i, j) covers
@@ -249,11 +249,16 @@ class GroundCamera:
     def to(self, device) -> "GroundCamera":
         return self
 
+    def _identity(self) -> tuple:
+        K = getattr(self, "K", None)
+        return (self.model, self.width, self.height, getattr(self, "fov_deg", None),
+                None if K is None else np.asarray(K, float).tolist())
+
     def __eq__(self, other) -> bool:   # parameters compared by value (K is an array)
-        return type(self) is type(other) and self.to_meta() == other.to_meta()
+        return type(self) is type(other) and self._identity() == other._identity()
 
     def __hash__(self) -> int:
-        return hash(repr(self.to_meta()))
+        return hash(repr(self._identity()))
 
 
 def _index_K(cam, idx):
@@ -368,11 +373,16 @@ class EquirectCamera(GroundCamera):
         return cls(int(meta["width"]), int(meta["height"]))
 
 
+MAX_FISHEYE_FOV_DEG = 200.0   # SPEC section 1
+
+
 @dataclass(frozen=True, eq=False)
 class FisheyeCamera(GroundCamera):
-    """Equidistant fisheye (OpenCV's fisheye model with k1..k4 = 0): a ray at angle theta from
-    the optical axis lands at K [theta cos(phi), theta sin(phi), 1]; depth is the range. Pixels
-    beyond fov_deg / 2 from the axis see nothing (void, depth 0)."""
+    """Equidistant fisheye (SPEC section 1; OpenCV's fisheye model with k1..k4 = 0): a ray at
+    angle theta from the optical axis and azimuth psi lands at (cx + f theta cos psi,
+    cy + f theta sin psi); depth is the range. Pixels beyond fov_deg / 2 from the axis see
+    nothing (void, depth 0). Held as K = [[f, 0, cx], [0, f, cy], [0, 0, 1]] (a resized copy may
+    have fx != fy; meta.json stores f, cx, cy, fov_deg of square pixels)."""
 
     width: int
     height: int
@@ -419,30 +429,41 @@ class FisheyeCamera(GroundCamera):
     def from_fov(cls, width: int, height: int, fov_deg: float) -> "FisheyeCamera":
         """Square pixels, principal point at the image centre, the image circle of `fov_deg`
         spanning the width (inscribed in a square image)."""
-        if not 0 < fov_deg <= 300:
-            raise ValueError(f"a fisheye camera's field of view must be in (0, 300] degrees, "
-                             f"got {fov_deg}")
+        if not 0 < fov_deg <= MAX_FISHEYE_FOV_DEG:
+            raise ValueError(f"a fisheye camera's field of view must be in (0, "
+                             f"{MAX_FISHEYE_FOV_DEG:g}] degrees, got {fov_deg}")
         f = (width / 2.0) / (np.deg2rad(fov_deg) / 2.0)
         K = np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
         return cls(width, height, K, float(fov_deg))
 
     def to_meta(self) -> dict:
+        K = np.asarray(self.K, float)
+        if K[0, 0] != K[1, 1] or K[0, 1] != 0:
+            raise ValueError("a fisheye with non-square pixels (a resized copy) has no SPEC "
+                             "meta.json form: write the camera at its own aspect")
         return {"model": self.model, "width": self.width, "height": self.height,
-                "K": np.asarray(self.K, float).tolist(), "fov_deg": float(self.fov_deg)}
+                "f": float(K[0, 0]), "cx": float(K[0, 2]), "cy": float(K[1, 2]),
+                "fov_deg": float(self.fov_deg)}
 
     @classmethod
     def meta_problem(cls, meta: dict, name: str = "ground") -> str | None:
-        problem = _meta_K(meta, name)[1]
+        def number(v) -> bool:
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+        if not (number(meta.get("f")) and meta["f"] > 0):
+            return f"'{name}.f' is {meta.get('f')!r}, expected a focal length > 0 (px per radian)"
+        for k in ("cx", "cy"):
+            if not number(meta.get(k)):
+                return f"'{name}.{k}' is {meta.get(k)!r}, expected a finite number"
         fov = meta.get("fov_deg")
-        if problem is None and not (isinstance(fov, (int, float)) and not isinstance(fov, bool)
-                                    and 0 < fov <= 300):
-            problem = f"'{name}.fov_deg' is {fov!r}, expected a number in (0, 300]"
-        return problem
+        if not (number(fov) and 0 < fov <= MAX_FISHEYE_FOV_DEG):
+            return f"'{name}.fov_deg' is {fov!r}, expected a number in (0, {MAX_FISHEYE_FOV_DEG:g}]"
+        return None
 
     @classmethod
     def from_meta(cls, meta: dict) -> "FisheyeCamera":
-        return cls(int(meta["width"]), int(meta["height"]), np.asarray(meta["K"], float),
-                   float(meta["fov_deg"]))
+        f, cx, cy = float(meta["f"]), float(meta["cx"]), float(meta["cy"])
+        K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+        return cls(int(meta["width"]), int(meta["height"]), K, float(meta["fov_deg"]))
 
     @property
     def batch_size(self):
