@@ -59,6 +59,7 @@ def _job_speed(args) -> dict:
     config, name, ori, pairs, threads = args
     import torch
     torch.set_num_threads(threads)
+    from cross.data.batch import Batch
     from simworld.geometry import EquirectCamera
 
     from cross.models.cross_model import CrossModel
@@ -72,7 +73,7 @@ def _job_speed(args) -> dict:
     def batch(seed):
         g = torch.Generator().manual_seed(seed)
         centre = torch.randn(1, 2, generator=g) * 50
-        return dict(ground=torch.rand(1, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
+        return Batch(ground=torch.rand(1, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
                     cam_height=torch.tensor([2.5]), sat=torch.rand(1, 3, S, S, generator=g),
                     sat_center=centre, sat_mpp=torch.tensor([72.0 / S]),
                     pose_init=torch.cat([centre, torch.zeros(1, 1)], 1))
@@ -86,7 +87,7 @@ def _job_speed(args) -> dict:
             t0 = time.perf_counter()
             prep = model.prepare(b)
             t1 = time.perf_counter()
-            r = search(model_score_fn(model, prep, scfg.chunk_size), b["pose_init"], scfg)
+            r = search(model_score_fn(model, prep, scfg.chunk_size), b.pose_init, scfg)
             t2 = time.perf_counter()
             t_search += t2 - t1
             t_total += t2 - t0
@@ -116,9 +117,9 @@ def _job_error(args) -> dict:
         it = collate([ds[i]])
         fn = oracle_score_fn(it, torch.Generator().manual_seed(i))
         with torch.no_grad():
-            r = search(fn, it["pose_init"], scfg)
+            r = search(fn, it.pose_init, scfg)
         preds.append(r.pose.double().numpy())
-        trues.append(it["pose_true"].double().numpy())
+        trues.append(it.pose_true.double().numpy())
         n_hyp = r.scores.shape[1]
     e = pose_errors(np.concatenate(preds), np.concatenate(trues))
     return dict(name=name, ori=ori, n=len(preds), hyps=n_hyp,

@@ -40,7 +40,7 @@ def throughput(ds, workers: int, batch: int, passes: int = 2) -> float:
     n = 0
     for _ in range(passes):
         for b in dl:
-            n += len(b["sample_id"])
+            n += len(b.sample_id)
     return n / (time.perf_counter() - t0)
 
 

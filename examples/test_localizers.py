@@ -86,5 +86,5 @@ def test_cross_oracle_localizes(simworld_pairs):
     with torch.no_grad():
         prep = apply_swaps(model.prepare(batch), batch, {"depth", "semantics", "reliability"})
         pose = localize(model, batch, search, prep=prep).pose
-    err = torch.linalg.vector_norm(pose[:, :2] - batch["pose_true"][:, :2], dim=1)
+    err = torch.linalg.vector_norm(pose[:, :2] - batch.pose_true[:, :2], dim=1)
     assert float(err.median()) < 0.75, err      # measured: 0.22 m

@@ -117,7 +117,7 @@ def test_self_reference_reprojects_every_node_onto_its_own_pixel(pinhole_batch,
     with torch.no_grad():
         prep = net.prepare(b)
         target = geometry.reference_target(net, b)
-        world = to_world(prep.points_cam, b["pose_true"][:, None], prep.cam_z)
+        world = to_world(prep.points_cam, b.pose_true[:, None], prep.cam_z)
         uv, visible = target.project(world)
         s_t, _ = align(target, world)                              # (B, 1, L, N, E)
     assert visible.all()
@@ -135,16 +135,16 @@ def test_self_reference_true_pose_scores_the_maximum(pinhole_batch, tiny_train_c
     with torch.no_grad():
         prep = net.prepare(b)
         m, ml = score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z,
-                                 geometry.reference_target(net, b), b["pose_true"][:, None])
+                                 geometry.reference_target(net, b), b.pose_true[:, None])
     assert (m - 1).abs().max() < 1e-4 and (ml - 1).abs().max() < 1e-4
     scfg = SearchConfig(search="exhaustive", n_xy=5, n_yaw=8, max_xy_m=4.0, max_yaw_deg=180)
-    res = geometry.localize_ground_to_ground(net, b, b, scfg, b["pose_true"])
+    res = geometry.localize_ground_to_ground(net, b, b, scfg, b.pose_true)
     centre = res.hypotheses.shape[1] // 2                         # the zero offset (odd n_xy)
-    assert torch.allclose(res.hypotheses[:, centre], b["pose_true"])
+    assert torch.allclose(res.hypotheses[:, centre], b.pose_true)
     assert (res.scores[:, centre] - 1).abs().max() < 1e-4
     # nothing beats the true pose (cosines <= 1, weights sum to 1) and the argmax is it or a tie
     assert (res.score - res.scores[:, centre]).max() < 1e-5
-    tie = (res.pose - b["pose_true"]).abs().amax(-1) < 1e-5
+    tie = (res.pose - b.pose_true).abs().amax(-1) < 1e-5
     assert (tie | (res.score - res.scores[:, centre]).abs().lt(1e-4)).all()
     assert (res.scores.amin(1) < 0.999).all()    # the peak is a peak, not a flat map
 

@@ -89,7 +89,7 @@ def test_full_oracle_ranks_the_true_pose_on_top_and_localizes(tiny_dataset, load
     cfg, model = loaded
     _, batch = _data(cfg, tiny_dataset)
     prep = apply_swaps(model.prepare(batch), batch, set(SWAPS))
-    true = batch["pose_true"]
+    true = batch.pose_true
     n_xy, n_yaw = 17, 32
     scores = model.score(prep, grid_hypotheses(true, n_xy, n_yaw, 8.0, math.pi))[0]
     at_true = scores[:, centre_index(n_xy, n_yaw)]
@@ -99,7 +99,7 @@ def test_full_oracle_ranks_the_true_pose_on_top_and_localizes(tiny_dataset, load
     scfg = SearchConfig(search="exhaustive", n_xy=11, n_yaw=16, max_xy_m=10.0, max_yaw_deg=180)
     res = localize(model, batch, scfg, prep=prep)
     err = pose_errors(res.pose.double().numpy(), true.double().numpy())["loc_err_m"]
-    init = pose_errors(batch["pose_init"].double().numpy(), true.double().numpy())["loc_err_m"]
+    init = pose_errors(batch.pose_init.double().numpy(), true.double().numpy())["loc_err_m"]
     step = 2 * scfg.max_xy_m / (scfg.n_xy - 1)
     assert np.median(err) < 2 * step, err
     assert np.median(err) < 0.5 * np.median(init), (err, init)
@@ -119,7 +119,7 @@ def test_apply_swaps_copies_and_swaps_match_the_labels(tiny_dataset, loaded):
         apply_swaps(prep, batch, {"dpeth"})
 
     a = out["all"]
-    S = batch["sat"].shape[-1]
+    S = batch.sat.shape[-1]
     for i in range(len(ds)):
         arr = ds.arrays(i)
         uv = prep.nodes.uv[i].numpy()

@@ -88,13 +88,15 @@ def test_to_batch_matches_the_loader(town, tiny_dataset):
     got = to_batch([pair], ground_size=(64, 32), sat_size=64)
     ds = CrossViewDataset(tiny_dataset, "train", ground_size=(64, 32), sat_size=64)
     want = collate([ds[ds.ids.index(meta["sample_id"])]])
-    assert got["ground_camera"] == want["ground_camera"]
+    assert got.ground_camera == want.ground_camera
     for k in ("cam_height", "sat_height", "sat_semantic", "sat_center", "sat_mpp",
               "pose_true", "pose_init"):
-        assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, k
-        assert np.array_equal(got[k].numpy(), want[k].numpy()), k
+        g, w = getattr(got, k), getattr(want, k)
+        assert g.dtype == w.dtype and g.shape == w.shape, k
+        assert np.array_equal(g.numpy(), w.numpy()), k
     for k in ("ground", "sat", "ground_depth", "ground_semantic"):
-        assert got[k].shape == want[k].shape and got[k].dtype == want[k].dtype, k
+        assert getattr(got, k).shape == getattr(want, k).shape, k
+        assert getattr(got, k).dtype == getattr(want, k).dtype, k
 
 
 CHILD = r"""

@@ -10,6 +10,7 @@ import torch
 
 from simworld.geometry import EquirectCamera, ortho_project
 
+from cross.data.batch import Batch
 from cross.data.config import AugmentConfig
 from cross.data.loader import collate
 from cross.models.alignment import backproject, to_world
@@ -21,21 +22,21 @@ def _batch(B=4, H=16, W=32, S=24, seed=0):
     centre = torch.randn(B, 2, generator=g, dtype=torch.float64) * 30
     pose = torch.cat([centre + torch.rand(B, 2, generator=g, dtype=torch.float64) * 8 - 4,
                       (torch.rand(B, 1, generator=g, dtype=torch.float64) - 0.5) * 6], 1)
-    return {"ground": torch.rand(B, 3, H, W, generator=g), "ground_camera": EquirectCamera(W, H),
-            "mono_prior": torch.rand(B, 1, H, W, generator=g) + 0.5,
-            "sat": torch.rand(B, 3, S, S, generator=g), "sat_center": centre,
-            "sat_mpp": torch.full((B,), 0.5, dtype=torch.float64),
-            "cam_height": torch.full((B,), 2.5, dtype=torch.float64),
-            "pose_true": pose, "pose_init": pose + torch.tensor([1.0, -2.0, 0.3], dtype=torch.float64)}
+    return Batch(ground=torch.rand(B, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
+                 mono_prior=torch.rand(B, 1, H, W, generator=g) + 0.5,
+                 sat=torch.rand(B, 3, S, S, generator=g), sat_center=centre,
+                 sat_mpp=torch.full((B,), 0.5, dtype=torch.float64),
+                 cam_height=torch.full((B,), 2.5, dtype=torch.float64),
+                 pose_true=pose, pose_init=pose + torch.tensor([1.0, -2.0, 0.3], dtype=torch.float64))
 
 
 def _tile_pixels(batch, uv, depth):
     """Satellite pixels (B, N, 2) of ground pixels uv (B, N, 2) with range depth (B, N)."""
-    H, W = batch["ground"].shape[-2:]
-    cam = backproject(uv, depth, batch["ground_camera"])
-    world = to_world(cam, batch["pose_true"][:, None], batch["cam_height"])[:, 0]
-    S = batch["sat"].shape[-1]
-    return ortho_project(world[..., :2], batch["sat_center"][:, None], S, batch["sat_mpp"][:, None])
+    H, W = batch.ground.shape[-2:]
+    cam = backproject(uv, depth, batch.ground_camera)
+    world = to_world(cam, batch.pose_true[:, None], batch.cam_height)[:, 0]
+    S = batch.sat.shape[-1]
+    return ortho_project(world[..., :2], batch.sat_center[:, None], S, batch.sat_mpp[:, None])
 
 
 def _bilinear(img, uv):
@@ -48,7 +49,7 @@ def _bilinear(img, uv):
 @pytest.mark.parametrize("k", [0, 1, 2, 3])
 def test_sat_rot90_moves_every_ground_point_with_the_tile(k):
     b = _batch()
-    B = b["ground"].shape[0]
+    B = b.ground.shape[0]
     g = torch.Generator().manual_seed(1)
     uv = torch.rand(B, 50, 2, generator=g, dtype=torch.float64) * torch.tensor([32.0, 16.0])
     depth = torch.rand(B, 50, generator=g, dtype=torch.float64) * 4 + 1
@@ -56,24 +57,24 @@ def test_sat_rot90_moves_every_ground_point_with_the_tile(k):
     a = sat_rot90(b, torch.full((B,), k))
     after = _tile_pixels(a, uv, depth)
     # the same ground point reads the same tile content, exactly where rot90 moved it
-    S = b["sat"].shape[-1]
+    S = b.sat.shape[-1]
     want = before.clone()
     for _ in range(k):   # one CCW quarter turn: (u, v) -> (v, S - u)
         want = torch.stack([want[..., 1], S - want[..., 0]], -1)
     assert torch.allclose(after, want, atol=1e-9)
     inside = ((before > 1) & (before < S - 1)).all(-1)
     assert inside.sum() > 20
-    va, vb = _bilinear(a["sat"], after), _bilinear(b["sat"], before)
+    va, vb = _bilinear(a.sat, after), _bilinear(b.sat, before)
     assert torch.allclose(va[..., inside[0]][0], vb[..., inside[0]][0], atol=1e-5)
-    assert torch.equal(a["sat_center"], b["sat_center"])
-    d = (a["pose_init"] - a["pose_true"])[:, :2].norm(dim=-1)
-    assert torch.allclose(d, (b["pose_init"] - b["pose_true"])[:, :2].norm(dim=-1))
+    assert torch.equal(a.sat_center, b.sat_center)
+    d = (a.pose_init - a.pose_true)[:, :2].norm(dim=-1)
+    assert torch.allclose(d, (b.pose_init - b.pose_true)[:, :2].norm(dim=-1))
 
 
 @pytest.mark.parametrize("shift", [0, 1, 7, 31])
 def test_pano_roll_is_the_same_camera_turned(shift):
     b = _batch()
-    B, W = b["ground"].shape[0], b["ground"].shape[-1]
+    B, W = b.ground.shape[0], b.ground.shape[-1]
     g = torch.Generator().manual_seed(2)
     uv = torch.rand(B, 40, 2, generator=g, dtype=torch.float64) * torch.tensor([32.0, 16.0])
     depth = torch.rand(B, 40, generator=g, dtype=torch.float64) * 5 + 1
@@ -81,10 +82,10 @@ def test_pano_roll_is_the_same_camera_turned(shift):
     uv_rolled = torch.stack([torch.remainder(uv[..., 0] + shift, W), uv[..., 1]], -1)
     assert torch.allclose(_tile_pixels(a, uv_rolled, depth), _tile_pixels(b, uv, depth),
                           atol=1e-9)
-    assert torch.equal(a["ground"][..., shift % W], b["ground"][..., 0])
-    assert torch.equal(a["mono_prior"][..., shift % W], b["mono_prior"][..., 0])
-    dyaw = (a["pose_init"] - a["pose_true"])[:, 2]
-    dyaw0 = (b["pose_init"] - b["pose_true"])[:, 2]
+    assert torch.equal(a.ground[..., shift % W], b.ground[..., 0])
+    assert torch.equal(a.mono_prior[..., shift % W], b.mono_prior[..., 0])
+    dyaw = (a.pose_init - a.pose_true)[:, 2]
+    dyaw0 = (b.pose_init - b.pose_true)[:, 2]
     assert torch.allclose(torch.remainder(dyaw - dyaw0 + math.pi, 2 * math.pi) - math.pi,
                           torch.zeros(B, dtype=torch.float64), atol=1e-9)
 
@@ -92,19 +93,19 @@ def test_pano_roll_is_the_same_camera_turned(shift):
 def test_augment_batch_is_a_function_of_seed_and_step_and_leaves_inputs_alone():
     b = _batch(B=8)
     cfg = AugmentConfig(pano_roll=True, sat_rot90=True)
-    copy = {k: v.clone() if torch.is_tensor(v) else v for k, v in b.items()}
+    copy = {k: v.clone() for k, v in b.tensors().items()}
     one = augment_batch(b, cfg, augment_generator(0, 5, 0, 8, 1))
     two = augment_batch(b, cfg, augment_generator(0, 5, 0, 8, 1))
-    assert all(torch.equal(one[k], two[k]) for k in one if torch.is_tensor(one[k]))
-    assert all(torch.equal(b[k], copy[k]) for k in b if torch.is_tensor(b[k]))
+    assert all(torch.equal(v, two.tensors()[k]) for k, v in one.tensors().items())
+    assert all(torch.equal(v, copy[k]) for k, v in b.tensors().items())
     # two DDP processes with 4 rows each get the rows one process gets
-    halves = [augment_batch({k: v[r * 4:(r + 1) * 4] if torch.is_tensor(v) else v
-                             for k, v in b.items()}, cfg, augment_generator(0, 5, r, 4, 2))
+    halves = [augment_batch(b.index(slice(r * 4, (r + 1) * 4)), cfg,
+                            augment_generator(0, 5, r, 4, 2))
               for r in (0, 1)]
-    assert torch.equal(torch.cat([h["ground"] for h in halves]), one["ground"])
-    assert torch.equal(torch.cat([h["pose_true"] for h in halves]), one["pose_true"])
+    assert torch.equal(torch.cat([h.ground for h in halves]), one.ground)
+    assert torch.equal(torch.cat([h.pose_true for h in halves]), one.pose_true)
     other = augment_batch(b, cfg, augment_generator(0, 6, 0, 8, 1))
-    assert not torch.equal(other["pose_true"], one["pose_true"])
+    assert not torch.equal(other.pose_true, one.pose_true)
 
 
 def test_rendered_ground_classes_still_land_on_their_satellite_class(tiny_dataset):
@@ -113,25 +114,24 @@ def test_rendered_ground_classes_still_land_on_their_satellite_class(tiny_datase
     from cross.data.loader import CrossViewDataset
     ds = CrossViewDataset(tiny_dataset, "train")
     b = collate([ds[i] for i in range(4)])
-    b = {k: v.double() if torch.is_tensor(v) and v.is_floating_point() else v
-         for k, v in b.items()}
-    B, _, H, W = b["ground"].shape
-    S = b["sat"].shape[-1]
+    b = b.replace(**{k: v.double() for k, v in b.tensors().items() if v.is_floating_point()})
+    B, _, H, W = b.ground.shape
+    S = b.sat.shape[-1]
     # carry the labels through the augmentation as image channels
-    b["ground"] = torch.cat([b["ground"], b["ground_semantic"][:, None].double(),
-                             b["ground_depth"]], 1)
-    b["sat"] = torch.cat([b["sat"], b["sat_semantic"][:, None].double()], 1)
+    b.ground = torch.cat([b.ground, b.ground_semantic[:, None].double(),
+                             b.ground_depth], 1)
+    b.sat = torch.cat([b.sat, b.sat_semantic[:, None].double()], 1)
 
     def share(batch):
         v, u = torch.meshgrid(torch.arange(H // 2, H) + 0.5, torch.arange(W) + 0.5, indexing="ij")
         uv = torch.stack([u, v], -1).reshape(1, -1, 2).expand(B, -1, -1).double()
         rows, cols = v.long().flatten(), u.long().flatten()
-        cls = batch["ground"][:, 3, rows, cols]
-        rng = batch["ground"][:, 4, rows, cols]
+        cls = batch.ground[:, 3, rows, cols]
+        rng = batch.ground[:, 4, rows, cols]
         ok = (rng > 0) & (cls > 0) & (cls < 6)
         px = _tile_pixels(batch, uv, rng.clamp_min(1e-3)).floor().long()
         inside = ((px >= 0) & (px < S)).all(-1) & ok
-        sat_cls = batch["sat"][torch.arange(B)[:, None], 3, px[..., 1].clamp(0, S - 1),
+        sat_cls = batch.sat[torch.arange(B)[:, None], 3, px[..., 1].clamp(0, S - 1),
                                px[..., 0].clamp(0, S - 1)]
         return float((sat_cls == cls)[inside].double().mean()), int(inside.sum())
 

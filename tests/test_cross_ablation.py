@@ -193,12 +193,12 @@ def test_regression_loss_is_the_l1_of_the_soft_argmax(tiny_batches):
     h = cfg.loss.hypotheses
     with torch.no_grad():
         prep = net.prepare(b)
-        poses = grid_hypotheses(b["pose_init"], h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
+        poses = grid_hypotheses(b.pose_init, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
         m, _ = net.score(prep, poses)
         p = (m * net.logit_scale()).softmax(-1)
         x, y = (p * poses[..., 0]).sum(-1), (p * poses[..., 1]).sum(-1)
         yaw = torch.atan2((p * poses[..., 2].sin()).sum(-1), (p * poses[..., 2].cos()).sum(-1))
-        t = b["pose_true"]
+        t = b.pose_true
         dyaw = torch.remainder(yaw - t[:, 2] + math.pi, 2 * math.pi) - math.pi
         hand = ((x - t[:, 0]).abs() + (y - t[:, 1]).abs() + 10.0 * dyaw.abs()).mean()
     torch.testing.assert_close(out["rank"], hand, atol=1e-4, rtol=1e-5)
@@ -232,7 +232,7 @@ def test_each_variant_trains_and_localizes(name, tiny_batches):
     if name == "baseline":     # no hypotheses: the Procrustes pose, whatever the centre
         assert ex.hypotheses.shape == (2, 1, 3)
         torch.testing.assert_close(ex.pose, c2f.pose)
-        other = localize(net, b, ex_cfg, centre=b["pose_init"] + 5.0)
+        other = localize(net, b, ex_cfg, centre=b.pose_init + 5.0)
         torch.testing.assert_close(other.pose, ex.pose)
         with torch.no_grad():
             torch.testing.assert_close(procrustes_pose(net, net.prepare(b))[0], ex.pose)

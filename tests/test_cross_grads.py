@@ -12,6 +12,7 @@ import torch
 
 from simworld.geometry import EquirectCamera, PinholeCamera
 
+from cross.data.batch import Batch
 from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.models.cross_model import CrossModel
 from cross.models.dinov2 import build_dinov2
@@ -35,7 +36,7 @@ def _batch(B=2, model="equirect", seed=0):
                       (torch.rand(B, 1, generator=g) - 0.5) * 6], 1)
     b["pose_true"] = true
     b["pose_init"] = true + torch.tensor([1.0, -1.0, 0.2])
-    return b
+    return Batch(**b)
 
 
 def _grads(model, batch, cfg):
@@ -65,7 +66,7 @@ def test_every_trainable_parameter_gets_a_gradient(supervision, ground_model):
     assert not missing, f"{supervision}: no gradient for {missing}"
 
     # ranking only (no prior): everything except the log-variance branch, which gets none
-    no_prior = {k: v for k, v in batch.items() if k != "mono_prior"}
+    no_prior = batch.replace(mono_prior=None)
     grads = _grads(model, no_prior, LossConfig(supervision=supervision, hypotheses=HYP))
     for n in params:
         if n.startswith(MONO_ONLY):
@@ -79,7 +80,7 @@ def test_mono_loss_alone_trains_depth_and_variance_not_matching():
     model = CrossModel(ModelConfig(**TINY))
     batch = _batch()
     prep = model.prepare(batch)
-    loss = mono_loss_multiscale(prep.ground.depth, prep.ground.logvar, batch["mono_prior"])
+    loss = mono_loss_multiscale(prep.ground.depth, prep.ground.logvar, batch.mono_prior)
     loss.backward()
     for n, p in model.named_parameters():
         if n.startswith("semantic.") or n == "log_inv_tau":

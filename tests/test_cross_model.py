@@ -9,7 +9,7 @@ from pydantic import ValidationError
 
 from simworld.geometry import EquirectCamera, PinholeCamera
 
-from cross.data.batch import BatchError, check_batch
+from cross.data.batch import Batch, BatchError, check_batch
 from cross.models.config import HypothesisConfig, LossConfig, ModelConfig, SearchConfig
 from cross.models.cross_model import CrossModel
 from cross.models.dinov2 import build_dinov2, load_dinov2
@@ -34,7 +34,7 @@ def _batch(B=2, model="pinhole", seed=0):
                       (torch.rand(B, 1, generator=g) - 0.5) * 6], 1)
     b["pose_true"] = true
     b["pose_init"] = true + torch.tensor([1.5, -1.0, 0.2])
-    return b
+    return Batch(**b)
 
 
 def test_decoder_outputs_true_strides_cnn():
@@ -97,13 +97,13 @@ def test_config_validation():
 def test_check_batch_names_the_problem():
     b = _batch()
     check_batch(b)
-    one = PinholeCamera(64, 32, b["ground_camera"].K[:1])
-    with pytest.raises(BatchError, match="'ground_camera'.*1 cameras"):
-        check_batch(dict(b, ground_camera=one))
+    one = PinholeCamera(64, 32, b.ground_camera.K[:1])
+    with pytest.raises(BatchError, match="ground_camera holds 1 cameras"):
+        check_batch(b.replace(ground_camera=one))
     with pytest.raises(BatchError, match="ground_camera"):
-        check_batch(dict(b, ground_camera="pinhole"))
+        check_batch(b.replace(ground_camera="pinhole"))
     with pytest.raises(BatchError, match="multiple of 8"):
-        check_batch(dict(b, ground=torch.rand(2, 3, 30, 64)))
+        check_batch(b.replace(ground=torch.rand(2, 3, 30, 64)))
 
 
 @pytest.mark.parametrize("model", ["pinhole", "equirect"])
@@ -113,13 +113,13 @@ def test_weak_2dof_loss_never_reads_true_translation(model):
     cfg = LossConfig(supervision="weak_2dof", hypotheses=HYP, per_scale_terms=True)
     b = _batch(model=model)
     ref = training_loss(net, b, cfg)["loss"]
-    for xy in (torch.full((2, 2), float("nan")), b["pose_true"][:, :2] + 7.0):
-        other = dict(b, pose_true=torch.cat([xy, b["pose_true"][:, 2:]], 1))
+    for xy in (torch.full((2, 2), float("nan")), b.pose_true[:, :2] + 7.0):
+        other = b.replace(pose_true=torch.cat([xy, b.pose_true[:, 2:]], 1))
         out = training_loss(net, other, cfg)["loss"]
         assert torch.isfinite(out)
         torch.testing.assert_close(out, ref)
     # ... but it does depend on the true yaw
-    moved = dict(b, pose_true=b["pose_true"] + torch.tensor([0.0, 0.0, 0.5]))
+    moved = b.replace(pose_true=b.pose_true + torch.tensor([0.0, 0.0, 0.5]))
     assert not torch.allclose(training_loss(net, moved, cfg)["loss"], ref)
 
 
@@ -129,7 +129,7 @@ def test_weak_3dof_loss_finite_without_any_true_pose():
     cfg = LossConfig(supervision="weak_3dof", hypotheses=HYP)
     b = _batch(B=3)
     ref = training_loss(net, b, cfg)["loss"]
-    blind = dict(b, pose_true=torch.full((3, 3), float("nan")))
+    blind = b.replace(pose_true=torch.full((3, 3), float("nan")))
     out = training_loss(net, blind, cfg)
     assert torch.isfinite(out["loss"])
     torch.testing.assert_close(out["loss"], ref)
@@ -205,18 +205,17 @@ def test_ground_reference_target_scores():
     from cross.models.matching import score_hypotheses
     with torch.no_grad():
         prep = net.prepare(b)
-        ref = net.reference_target(torch.rand(2, 3, 32, 64), b["pose_true"], b["cam_height"],
-                                   b["ground_camera"])
+        ref = net.reference_target(torch.rand(2, 3, 32, 64), b.pose_true, b.cam_height,
+                                   b.ground_camera)
         m, ml = score_hypotheses(prep.nodes, prep.points_cam, prep.cam_z, ref,
-                                 b["pose_init"][:, None].repeat(1, 4, 1))
+                                 b.pose_init[:, None].repeat(1, 4, 1))
     assert m.shape == (2, 4) and ml.shape == (2, 4, 4) and torch.isfinite(m).all()
 
 
 def test_ranking_alone_trains_depth_through_the_2d_3d_2d_pathway():
     torch.manual_seed(0)
     net = CrossModel(ModelConfig(**TINY))
-    b = _batch()
-    b.pop("mono_prior")
+    b = _batch().replace(mono_prior=None)
     training_loss(net, b, LossConfig(hypotheses=HYP))["loss"].backward()
     grad = net.structure.depth[-1].weight.grad
     assert grad is not None and grad.abs().sum() > 0
@@ -257,16 +256,16 @@ def test_a_new_localizer_needs_only_prepare_score_and_an_objective():
             self.w = torch.nn.Parameter(torch.tensor(1.0))
 
         def prepare(self, batch):
-            return SimpleNamespace(beacon=batch["beacon"], nodes=None)
+            return SimpleNamespace(beacon=batch.beacon, nodes=None)
 
         def logit_scale(self):
             return torch.tensor(10.0)
 
-    b = {"beacon": torch.tensor([[3.0, -2.0]]), "pose_init": torch.zeros(1, 3),
-         "pose_true": torch.tensor([[3.0, -2.0, 0.3]])}
+    b = SimpleNamespace(beacon=torch.tensor([[3.0, -2.0]]), pose_init=torch.zeros(1, 3),
+                        pose_true=torch.tensor([[3.0, -2.0, 0.3]]), mono_prior=None)
     model = Beacon()
     res = localize(model, b, SearchConfig(search="c2f", max_xy_m=8.0, max_yaw_deg=180.0))
-    torch.testing.assert_close(res.pose, b["pose_true"], atol=0.3, rtol=0)
+    torch.testing.assert_close(res.pose, b.pose_true, atol=0.3, rtol=0)
     out = training_loss(model, b, LossConfig(hypotheses=HYP, mono_weight=0))
     out["loss"].backward()
     assert torch.isfinite(out["loss"]) and model.w.grad is not None

@@ -9,6 +9,7 @@ import torch
 
 from simworld.geometry import EquirectCamera
 
+from cross.data.batch import Batch
 from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.models.cross_model import CrossModel
 from cross.models.encoders import LITE0_TAPS, EfficientNetLite0Encoder, efficientnet_lite0_weights
@@ -22,7 +23,7 @@ TINY = dict(num_nodes=32, feat_dim=16)
 def _batch(B=2):
     g = torch.Generator().manual_seed(0)
     pose = torch.cat([torch.randn(B, 2, generator=g), torch.rand(B, 1, generator=g)], 1)
-    return dict(ground=torch.rand(B, 3, 32, 64, generator=g), ground_camera=EquirectCamera(64, 32),
+    return Batch(ground=torch.rand(B, 3, 32, 64, generator=g), ground_camera=EquirectCamera(64, 32),
                 cam_height=torch.full((B,), 1.6), sat=torch.rand(B, 3, 32, 32, generator=g),
                 sat_center=torch.zeros(B, 2), sat_mpp=torch.full((B,), 2.0), pose_true=pose,
                 pose_init=pose + 0.5)

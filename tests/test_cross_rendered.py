@@ -49,9 +49,9 @@ def _static(cls):
 
 
 def oracle_score_fn(it, gen):
-    H, W = it["ground"].shape[-2:]
-    S = it["sat"].shape[-1]
-    sem, dep = it["ground_semantic"].long(), it["ground_depth"]
+    H, W = it.ground.shape[-2:]
+    S = it.sat.shape[-1]
+    sem, dep = it.ground_semantic.long(), it.ground_depth
     ok = _static(sem)[:, None] & (dep > 0) & (dep < 40)
     freq = torch.bincount(sem[ok[:, 0]], minlength=8).float() / ok.sum().clamp_min(1)
     rel = torch.where(ok, 3.0, -4.0) - torch.log(freq.clamp_min(1e-3))[sem][:, None] \
@@ -60,14 +60,14 @@ def oracle_score_fn(it, gen):
     valid = (dep > 0).float()
     nodes = select_nodes([_pool(onehot, l) for l in STRIDES], [_pool(rel, l) for l in STRIDES],
                          [_pool(dep * valid, l) / _pool(valid, l).clamp_min(1e-6) for l in STRIDES],
-                         (H, W), 256, wrap=it["ground_camera"].wraps)
-    pts = backproject(nodes.uv, nodes.depth, it["ground_camera"])
-    sat = it["sat_semantic"].long()
+                         (H, W), 256, wrap=it.ground_camera.wraps)
+    pts = backproject(nodes.uv, nodes.depth, it.ground_camera)
+    sat = it.sat_semantic.long()
     s_emb = F.one_hot(sat, 8).permute(0, 3, 1, 2).float()
     s_rel = torch.where(_static(sat), 3.0, -4.0)[:, None]
     target = SatelliteTarget([_pool(s_emb, l) for l in STRIDES], [_pool(s_rel, l) for l in STRIDES],
-                             it["sat_center"], it["sat_mpp"], S)
-    return lambda p: score_hypotheses(nodes, pts, it["cam_height"], target, p, 4096)[0]
+                             it.sat_center, it.sat_mpp, S)
+    return lambda p: score_hypotheses(nodes, pts, it.cam_height, target, p, 4096)[0]
 
 
 def _err(pose, ref):
@@ -86,7 +86,7 @@ def test_oracle_nodes_from_rendered_samples_localize(tiny_dataset):
         it = collate([ds[i]])
         check_batch(it)
         fn = oracle_score_fn(it, torch.Generator().manual_seed(i))
-        true = it["pose_true"]
+        true = it.pose_true
         init = true + OFFSET
         ex = search_exhaustive(fn, init, N_XY, N_YAW, MAX_XY, MAX_YAW)
         c2f = search_c2f(fn, init, MAX_XY, MAX_YAW, coarse_xy=5, coarse_yaw=5, fine_xy=5,

@@ -38,15 +38,15 @@ MAX_DEPTH_M = 40.0
 def _project(it):
     """(ground pixel centres (M, 2), class (M,), world points (M, 3), sat uv (M, 2)) of the
     visible-from-above ground pixels inside the tile, via the model's alignment code."""
-    H, W = it["ground"].shape[-2:]
-    S = it["sat"].shape[-1]
-    sem, dep = it["ground_semantic"][0].long(), it["ground_depth"][0, 0]
+    H, W = it.ground.shape[-2:]
+    S = it.sat.shape[-1]
+    sem, dep = it.ground_semantic[0].long(), it.ground_depth[0, 0]
     ok = (dep > 0) & (dep < MAX_DEPTH_M) & torch.isin(sem, torch.tensor(VISIBLE_FROM_ABOVE))
     vv, uu = ok.nonzero(as_tuple=True)
     uv = torch.stack([uu + 0.5, vv + 0.5], -1).float()
-    pts = backproject(uv[None], dep[vv, uu][None], it["ground_camera"])
-    world = to_world(pts, it["pose_true"][:, None], it["cam_height"])[0, 0]
-    target = SatelliteTarget([], [], it["sat_center"], it["sat_mpp"], S)
+    pts = backproject(uv[None], dep[vv, uu][None], it.ground_camera)
+    world = to_world(pts, it.pose_true[:, None], it.cam_height)[0, 0]
+    target = SatelliteTarget([], [], it.sat_center, it.sat_mpp, S)
     suv, inside = target.project(world[None, None])
     suv, inside = suv[0, 0], inside[0, 0]
     return uv[inside], sem[vv, uu][inside], world[inside], suv[inside]
@@ -80,14 +80,14 @@ def samples(tiny_dataset):
 
 def test_gt_hypothesis_projects_true_depth_onto_true_satellite_pixels(samples):
     for meta, it in samples:
-        sid = it["sample_id"][0]
-        H, W = it["ground"].shape[-2:]
-        S = it["sat"].shape[-1]
+        sid = it.sample_id[0]
+        H, W = it.ground.shape[-2:]
+        S = it.sat.shape[-1]
         uv, cls, world, suv = _project(it)
         assert len(uv) > 1000, sid
 
         # 1. exact location of the same 3D point through the ortho camera
-        dep = it["ground_depth"][0, 0][(uv[:, 1] - 0.5).long(), (uv[:, 0] - 0.5).long()]
+        dep = it.ground_depth[0, 0][(uv[:, 1] - 0.5).long(), (uv[:, 0] - 0.5).long()]
         exact_uv, exact_world = _exact_sat_uv(meta, uv, W, H, dep)
         err = np.linalg.norm(suv.double().numpy() - exact_uv, axis=-1)
         assert err.mean() < 0.05 and err.max() < 0.2, (sid, err.mean(), err.max())
@@ -95,8 +95,8 @@ def test_gt_hypothesis_projects_true_depth_onto_true_satellite_pixels(samples):
 
         # 2. the rendered satellite sees the same surface there
         ij = suv.floor().long().clamp(0, S - 1)
-        s_cls = it["sat_semantic"][0].long()[ij[:, 1], ij[:, 0]]
-        s_h = it["sat_height"][0, 0][ij[:, 1], ij[:, 0]]
+        s_cls = it.sat_semantic[0].long()[ij[:, 1], ij[:, 0]]
+        s_h = it.sat_height[0, 0][ij[:, 1], ij[:, 0]]
         static = s_cls != VEHICLE          # parked cars differ between the two captures
         assert static.float().mean() > 0.5, sid
         agree = (s_cls[static] == cls[static]).float().mean().item()
@@ -110,13 +110,13 @@ def test_projection_has_no_subpixel_offset(samples):
     shifts = [(dx, dy) for dx in np.arange(-1.5, 1.51, 0.5) for dy in np.arange(-1.5, 1.51, 0.5)]
     costs = []                                                    # (samples, shifts)
     for meta, it in samples:
-        S = it["sat"].shape[-1]
+        S = it.sat.shape[-1]
         uv, cls, world, suv = _project(it)
         pick = torch.randperm(len(suv), generator=torch.Generator().manual_seed(0))[:4000]
         cls, world, suv = cls[pick], world[pick], suv[pick]
-        onehot = F.one_hot(it["sat_semantic"].long(), 8).permute(0, 3, 1, 2).float()
+        onehot = F.one_hot(it.sat_semantic.long(), 8).permute(0, 3, 1, 2).float()
         static = 1.0 - onehot[:, VEHICLE: VEHICLE + 1]
-        maps = torch.cat([it["sat_height"], onehot, static], 1)    # (1, 10, S, S)
+        maps = torch.cat([it.sat_height, onehot, static], 1)    # (1, 10, S, S)
 
         def cost(shift):
             s = _sample(maps, suv, S, shift)

@@ -29,7 +29,7 @@ def _grads(cfg, data, cache_dir, rank, world):
     ds = train_dataset(cfg, data, cache_dir)
     batch = next(iter(train_loader(ds, cfg, 0, 1, rank, world)))
     model = build_model(cfg, torch.device("cpu"))
-    gen = step_generator(cfg.seed, 0, info, batch["ground"].shape[0])
+    gen = step_generator(cfg.seed, 0, info, batch.ground.shape[0])
     out = step_loss(model, batch, cfg.loss, gen, info)
     out["loss"].backward()
     params = [p for p in model.parameters() if p.requires_grad]

@@ -45,7 +45,7 @@ def test_fisheye_loads_at_training_resolution(tiny_fisheye_dataset):
     assert (it["ground_depth"][0][torch.from_numpy(outside)] == 0).all()
     batch = collate([ds[i] for i in range(3)])
     check_batch(batch, need_pose_true=True)
-    assert batch["ground_camera"].K.shape == (3, 3, 3)
+    assert batch.ground_camera.K.shape == (3, 3, 3)
 
 
 def test_cross_trains_and_evaluates_on_the_fisheye(tiny_fisheye_dataset, tmp_path):
@@ -63,7 +63,7 @@ def test_cross_trains_and_evaluates_on_the_fisheye(tiny_fisheye_dataset, tmp_pat
     batch = collate([ds[0], ds[1]])
     with torch.no_grad():
         nodes = model.prepare(batch).nodes
-    assert batch["ground_camera"].valid_at(nodes.uv.double()).all()
+    assert batch.ground_camera.valid_at(nodes.uv.double()).all()
 
 
 def test_fisheye_meta_is_checked_by_name(tiny_fisheye_dataset):

@@ -11,7 +11,9 @@ import torch
 
 from simworld.config import ConfigError
 from simworld.dataset.streams import sample_key
+from simworld.geometry import EquirectCamera
 
+from cross.data.batch import Batch
 from cross.train.config import load_train_config
 from cross.train.label_noise import YAW_LABEL_STREAM, noisy_yaw_labels, yaw_label_offset_rad
 
@@ -20,7 +22,8 @@ from conftest import TRAIN_TINY
 
 def _batch(ids, yaws):
     pose = torch.tensor([[float(i), -float(i), y] for i, y in enumerate(yaws)], dtype=torch.float32)
-    return {"sample_id": list(ids), "pose_true": pose, "pose_init": pose + 1.0}
+    return Batch(ground=torch.zeros(len(ids), 3, 8, 16), ground_camera=EquirectCamera(16, 8),
+                 sample_id=list(ids), pose_true=pose, pose_init=pose + 1.0)
 
 
 def test_offset_is_the_keyed_gaussian_draw():
@@ -41,17 +44,17 @@ def test_noisy_labels_per_sample_not_per_position():
     yaws = [0.1, -2.0, 3.1, -3.1]
     b = _batch(ids, yaws)
     n1, n2 = noisy_yaw_labels(b, 5, 20.0), noisy_yaw_labels(b, 5, 20.0)
-    assert torch.equal(n1["pose_true"], n2["pose_true"])               # deterministic
-    assert torch.equal(n1["pose_true"][:, :2], b["pose_true"][:, :2])  # x, y untouched
-    assert torch.equal(n1["pose_init"], b["pose_init"]) and n1["sample_id"] == ids
-    assert torch.equal(b["pose_true"][:, 2], torch.tensor(yaws))        # input not modified
+    assert torch.equal(n1.pose_true, n2.pose_true)               # deterministic
+    assert torch.equal(n1.pose_true[:, :2], b.pose_true[:, :2])  # x, y untouched
+    assert torch.equal(n1.pose_init, b.pose_init) and n1.sample_id == ids
+    assert torch.equal(b.pose_true[:, 2], torch.tensor(yaws))        # input not modified
     for i, sid in enumerate(ids):
         want = math.remainder(yaws[i] + yaw_label_offset_rad(5, sid, 20.0), 2 * math.pi)
-        assert float(n1["pose_true"][i, 2]) == pytest.approx(want, abs=1e-6)
-        assert -math.pi < float(n1["pose_true"][i, 2]) <= math.pi
+        assert float(n1.pose_true[i, 2]) == pytest.approx(want, abs=1e-6)
+        assert -math.pi < float(n1.pose_true[i, 2]) <= math.pi
     perm = [2, 0, 3, 1]                                   # batch order does not matter
     p = noisy_yaw_labels(_batch([ids[i] for i in perm], [yaws[i] for i in perm]), 5, 20.0)
-    assert torch.allclose(p["pose_true"][:, 2], n1["pose_true"][perm, 2])
+    assert torch.allclose(p.pose_true[:, 2], n1.pose_true[perm, 2])
     assert noisy_yaw_labels(b, 5, 0.0) is b
 
 
@@ -72,8 +75,8 @@ def test_trainer_feeds_the_noisy_yaw_to_the_loss(tiny_dataset, tmp_path):
 
     def capture(tag):
         def fn(model, batch, cfg, gen, info):
-            seen.setdefault(tag, []).append((list(batch["sample_id"]),
-                                             batch["pose_true"][:, 2].clone()))
+            seen.setdefault(tag, []).append((list(batch.sample_id),
+                                             batch.pose_true[:, 2].clone()))
             return step_loss(model, batch, cfg, gen, info)
         return fn
 

@@ -61,9 +61,9 @@ def test_items_shapes_dtypes_and_batch_format(pinhole_root):
     assert float(it["pose_true"][2]) == pytest.approx(np.deg2rad(meta["ground"]["pose"]["yaw_deg"]), abs=1e-6)
     assert (it["pose_init"] - it["pose_true"])[:2].abs().max() <= 10.0 + 1e-4
     batch = collate([ds[i] for i in range(3)])
-    assert batch["ground"].shape == (3, 3, 48, 80) and batch["ground_camera"].model == "pinhole"
-    assert batch["ground_camera"].K.shape == (3, 3, 3) and batch["ground_camera"].K.dtype == torch.float32
-    assert batch["sample_id"] == ds.ids[:3]
+    assert batch.ground.shape == (3, 3, 48, 80) and batch.ground_camera.model == "pinhole"
+    assert batch.ground_camera.K.shape == (3, 3, 3) and batch.ground_camera.K.dtype == torch.float32
+    assert batch.sample_id == ds.ids[:3]
     try:
         from cross.data.batch import check_batch
     except ImportError:
@@ -151,8 +151,8 @@ def test_cache_matches_folder_and_works_with_workers(pinhole_root, tmp_path):
     b[0]  # the parent opens its handle before the workers fork: they must open their own
     dl = DataLoader(b, batch_size=2, num_workers=2, collate_fn=collate)
     batches = list(dl)
-    assert sum(len(x["sample_id"]) for x in batches) == len(b)
-    assert torch.equal(batches[0]["ground"][0], a[0]["ground"])
+    assert sum(len(x.sample_id) for x in batches) == len(b)
+    assert torch.equal(batches[0].ground[0], a[0]["ground"])
 
 
 def test_damaged_file_gives_one_error_naming_it(tmp_path):

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 
 from simworld.geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
 
+from cross.data.batch import Batch
 from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.models.cross_model import CrossModel
 from cross.models.heads import StructureHead, ray_elevation_maps
@@ -85,7 +86,7 @@ def test_far_nodes_are_picked_last():
 def test_model_node_range_uses_horizontal_range_of_predicted_depth():
     torch.manual_seed(0)
     model = CrossModel(ModelConfig(**TINY, depth_init_m=20.0, node_max_range_m=10.0))
-    batch = dict(ground=torch.rand(1, 3, 32, 64), ground_camera=EquirectCamera(64, 32),
+    batch = Batch(ground=torch.rand(1, 3, 32, 64), ground_camera=EquirectCamera(64, 32),
                  cam_height=torch.tensor([2.0]), sat=torch.rand(1, 3, 64, 64),
                  sat_center=torch.zeros(1, 2), sat_mpp=torch.tensor([0.5]),
                  pose_init=torch.zeros(1, 3))
@@ -133,7 +134,7 @@ def test_local_negatives_enter_the_full_ranking_loss():
     model = CrossModel(ModelConfig(**TINY))
     g = torch.Generator().manual_seed(0)
     B, H, W = 2, 32, 64
-    b = dict(ground=torch.rand(B, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
+    b = Batch(ground=torch.rand(B, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
              cam_height=torch.full((B,), 1.6), sat=torch.rand(B, 3, 64, 64, generator=g),
              sat_center=torch.zeros(B, 2), sat_mpp=torch.full((B,), 0.5),
              pose_true=torch.zeros(B, 3), pose_init=torch.zeros(B, 3))

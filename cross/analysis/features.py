@@ -35,6 +35,7 @@ from tqdm import tqdm
 
 from simworld.geometry import GroundCamera
 
+from cross.data.batch import Batch
 from cross.data.datasets import cache_path, make_dataset, to_device
 from cross.data.loader import collate
 from cross.models.cross_model import CrossModel
@@ -138,18 +139,18 @@ def model_source(model: CrossModel) -> Source:
     """CROSS's stride-1 embeddings, reliability logits and depth for each pair of a batch."""
 
     @torch.no_grad()
-    def fn(batch: dict) -> list[SourceOutput]:
-        g = model.ground_maps(batch["ground"], batch["ground_camera"])
-        s_emb, s_rel = model.satellite_maps(batch["sat"])
-        Hg, Wg = batch["ground"].shape[-2:]
-        S = batch["sat"].shape[-1]
+    def fn(batch: Batch) -> list[SourceOutput]:
+        g = model.ground_maps(batch.ground, batch.ground_camera)
+        s_emb, s_rel = model.satellite_maps(batch.sat)
+        Hg, Wg = batch.ground.shape[-2:]
+        S = batch.sat.shape[-1]
         depth = g.depth[0][:, 0].float().cpu().numpy()
         return [SourceOutput(ViewFeatures(g.emb[0][i].float().clone(), (Hg, Wg),
                                           rel=g.rel[0][i, 0].float().clone()),
                              ViewFeatures(s_emb[0][i].float().clone(), (S, S),
                                           rel=s_rel[0][i, 0].float().clone()),
                              depth[i])
-                for i in range(batch["ground"].shape[0])]
+                for i in range(batch.ground.shape[0])]
 
     return fn
 
@@ -177,11 +178,11 @@ def backbone_map(encoder: torch.nn.Module,
 def backbone_source(encoder: torch.nn.Module) -> Source:
     """The frozen encoder's last map of both views, upsampled lazily (no reliability, depth)."""
 
-    def fn(batch: dict) -> list[SourceOutput]:
-        g, g_stride = backbone_map(encoder, batch["ground"])
-        s, s_stride = backbone_map(encoder, batch["sat"])
-        Hg, Wg = batch["ground"].shape[-2:]
-        S = batch["sat"].shape[-1]
+    def fn(batch: Batch) -> list[SourceOutput]:
+        g, g_stride = backbone_map(encoder, batch.ground)
+        s, s_stride = backbone_map(encoder, batch.sat)
+        Hg, Wg = batch.ground.shape[-2:]
+        S = batch.sat.shape[-1]
         return [SourceOutput(ViewFeatures(g[i].clone(), (Hg, Wg), g_stride),
                              ViewFeatures(s[i].clone(), (S, S), s_stride))
                 for i in range(g.shape[0])]
@@ -245,14 +246,14 @@ def iter_pairs(cfg: TrainConfig, data_root: Path, split: str, sources: dict[str,
         cpu = batch
         batch = to_device(batch, device)
         outs = {name: fn(batch) for name, fn in sources.items()}
-        for i, sid in enumerate(cpu["sample_id"]):
+        for i, sid in enumerate(cpu.sample_id):
             yield PairFeatures(
                 index=index, sample_id=sid,
-                ground_camera=cpu["ground_camera"].index(slice(i, i + 1)),
-                ground_rgb=_hwc(cpu["ground"][i]), sat_rgb=_hwc(cpu["sat"][i]),
-                ground_semantic=cpu["ground_semantic"][i].numpy(),
-                sat_semantic=cpu["sat_semantic"][i].numpy(),
-                ground_depth=cpu["ground_depth"][i, 0].numpy(),
-                ground_instance=cpu["ground_instance"][i].numpy(),
+                ground_camera=cpu.ground_camera.index(slice(i, i + 1)),
+                ground_rgb=_hwc(cpu.ground[i]), sat_rgb=_hwc(cpu.sat[i]),
+                ground_semantic=cpu.ground_semantic[i].numpy(),
+                sat_semantic=cpu.sat_semantic[i].numpy(),
+                ground_depth=cpu.ground_depth[i, 0].numpy(),
+                ground_instance=cpu.ground_instance[i].numpy(),
                 sources={name: o[i] for name, o in outs.items()})
             index += 1

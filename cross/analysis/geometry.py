@@ -30,6 +30,7 @@ from tqdm import tqdm
 from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_dataset_json, read_meta, split_ids
 
+from cross.data.batch import Batch
 from cross.data.datasets import to_device
 from cross.data.loader import collate
 from cross.evaluation.config import EvalSetting, search_config
@@ -90,15 +91,15 @@ def ground_pairs(data_root: str | Path, split: str, gap: int = 1) -> list[tuple[
 # localization
 
 
-def reference_target(model, reference_batch: dict) -> GroundTarget:
+def reference_target(model, reference_batch: Batch) -> GroundTarget:
     """The reference frames (ground image, TRUE pose, camera height, camera) as scoring targets."""
     rb = reference_batch
-    return model.reference_target(rb["ground"], rb["pose_true"], rb["cam_height"],
-                                  rb["ground_camera"])
+    return model.reference_target(rb.ground, rb.pose_true, rb.cam_height,
+                                  rb.ground_camera)
 
 
 @torch.no_grad()
-def localize_ground_to_ground(model, query_batch: dict, reference_batch: dict,
+def localize_ground_to_ground(model, query_batch: Batch, reference_batch: Batch,
                               scfg: SearchConfig, centre: torch.Tensor,
                               prep=None) -> SearchResult:
     """Localize each query frame against its reference frame (batch-aligned, B each).
@@ -108,9 +109,9 @@ def localize_ground_to_ground(model, query_batch: dict, reference_batch: dict,
     'ground_camera'; centre (B, 3): the search centre (the query's noisy initial pose).
     `prep`: an already computed `model.prepare(query_batch)`.
     """
-    q_model = query_batch["ground_camera"].model
-    r_model = reference_batch["ground_camera"].model
-    if type(query_batch["ground_camera"]) is not type(reference_batch["ground_camera"]):
+    q_model = query_batch.ground_camera.model
+    r_model = reference_batch.ground_camera.model
+    if type(query_batch.ground_camera) is not type(reference_batch.ground_camera):
         raise ValueError(f"query frames are {q_model} but reference frames are {r_model}; pair "
                          f"frames of one camera.")
     prep = model.prepare(query_batch) if prep is None else prep
@@ -121,7 +122,7 @@ def localize_ground_to_ground(model, query_batch: dict, reference_batch: dict,
 
 
 @torch.no_grad()
-def project_nodes(model, query_batch: dict, reference_batch: dict,
+def project_nodes(model, query_batch: Batch, reference_batch: Batch,
                   poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Query nodes (B, N, 2), their reference pixels (B, N, 2) with the query at `poses`
     (B, 3), and the visible mask (B, N) (the figure's correspondences)."""
@@ -226,21 +227,18 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
                 if row == "ground_to_satellite":
                     res[row] = localize(model, qb, scfg, prep=prep)
                 else:
-                    res[row] = localize_ground_to_ground(model, qb, rb, scfg, qb["pose_init"],
+                    res[row] = localize_ground_to_ground(model, qb, rb, scfg, qb.pose_init,
                                                          prep=prep)
                 sync_device(device)
                 secs[row] += t_prep + time.perf_counter() - t0
                 preds[row].append(res[row].pose.double().cpu().numpy())
-        true.append(qb["pose_true"].double().cpu().numpy())
-        ref_true.append(rb["pose_true"].double().cpu().numpy())
+        true.append(qb.pose_true.double().cpu().numpy())
+        ref_true.append(rb.pose_true.double().cpu().numpy())
         if fig_pair is None:
-            q1 = {k: v[:1] for k, v in qb.items() if torch.is_tensor(v)}
-            r1 = {k: v[:1] for k, v in rb.items() if torch.is_tensor(v)}
-            q1["ground_camera"] = qb["ground_camera"].index(slice(0, 1))
-            r1["ground_camera"] = rb["ground_camera"].index(slice(0, 1))
+            q1, r1 = qb.index(slice(0, 1)), rb.index(slice(0, 1))
             nodes, proj, vis = project_nodes(model, q1, r1,
                                              res["ground_to_ground"].pose[:1])
-            fig_pair = (chunk[0], (_image(qb["ground"][0]), _image(rb["ground"][0])),
+            fig_pair = (chunk[0], (_image(qb.ground[0]), _image(rb.ground[0])),
                         nodes[0].cpu().numpy(), proj[0].cpu().numpy(), vis[0].cpu().numpy())
 
     true, ref_true = np.concatenate(true), np.concatenate(ref_true)

@@ -37,6 +37,7 @@ from tqdm import tqdm
 
 from simworld.classes import CLASSES, TRANSIENT_CLASSES, VOID
 
+from cross.data.batch import Batch
 from cross.data.datasets import to_device
 from cross.data.loader import collate
 from cross.data.resize import nearest_index
@@ -115,14 +116,15 @@ def class_maps(labels: torch.Tensor, sizes: list[tuple[int, int]],
 # swaps on a Prepared
 
 
-def _need(batch: dict, key: str) -> torch.Tensor:
-    if key not in batch:
+def _need(batch: Batch, key: str) -> torch.Tensor:
+    value = getattr(batch, key)
+    if value is None:
         raise KeyError(f"batch is missing key '{key}' that the oracle swaps need; load the "
                        f"dataset with keys including {ORACLE_KEYS[-3:]}")
-    return batch[key]
+    return value
 
 
-def _labels(batch: dict, key: str) -> torch.Tensor:
+def _labels(batch: Batch, key: str) -> torch.Tensor:
     lab = _need(batch, key).long()
     if lab.numel() and (lab.min() < 0 or lab.max() >= NUM_CLASSES):
         raise ValueError(f"batch['{key}'] holds class id {int(lab.max())} outside the SPEC "
@@ -130,7 +132,7 @@ def _labels(batch: dict, key: str) -> torch.Tensor:
     return lab
 
 
-def apply_swaps(prep: Prepared, batch: dict, swaps: set[str]) -> Prepared:
+def apply_swaps(prep: Prepared, batch: Batch, swaps: set[str]) -> Prepared:
     """A new `Prepared` with the named parts (subset of SWAPS) replaced by ground truth.
 
     batch: the one `prep` was prepared from, plus 'ground_depth' (B, 1, H, W),
@@ -144,12 +146,12 @@ def apply_swaps(prep: Prepared, batch: dict, swaps: set[str]) -> Prepared:
     n_emb, n_rel, n_depth = nodes.emb, nodes.rel, nodes.depth
     t_emb, t_rel = list(target.emb), list(target.rel)
     points = prep.points_cam
-    H, W = batch["ground"].shape[-2:]
+    H, W = batch.ground.shape[-2:]
     if "depth" in swaps:
         gd = _need(batch, "ground_depth")
         n_depth = oracle_node_depth(nodes.uv, nodes.depth, gd)
         depth = [oracle_depth_map(d, gd) for d in depth]
-        points = backproject(nodes.uv, n_depth, batch["ground_camera"])
+        points = backproject(nodes.uv, n_depth, batch.ground_camera)
     if swaps & {"semantics", "reliability"}:
         gs, ss = _labels(batch, "ground_semantic"), _labels(batch, "sat_semantic")
         node_cls = sample_at_nodes(gs, nodes.uv)
@@ -222,11 +224,11 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
         for name, swaps in ROWS.items():
             swapped = apply_swaps(prep, batch, swaps)
             res = localize(model, batch, scfg, prep=swapped)
-            s_true = model.score(swapped, batch["pose_true"][:, None], scfg.chunk_size)[0][:, 0]
+            s_true = model.score(swapped, batch.pose_true[:, None], scfg.chunk_size)[0][:, 0]
             preds[name].append(res.pose.double().cpu().numpy())
             misses[name].append((s_true > res.score + 1e-6).double().cpu().numpy())
-        trues.append(batch["pose_true"].double().cpu().numpy())
-        inits.append(batch["pose_init"].double().cpu().numpy())
+        trues.append(batch.pose_true.double().cpu().numpy())
+        inits.append(batch.pose_init.double().cpu().numpy())
     if not trues:
         raise ValueError(f"{data_root}: split '{split}' has no samples to evaluate")
     true = np.concatenate(trues)

@@ -6,8 +6,7 @@ from pathlib import Path
 
 import torch
 
-from simworld.geometry import GroundCamera
-
+from cross.data.batch import Batch
 from cross.data.config import DataConfig
 from cross.data.derive import NoiseSetting
 from cross.data.loader import BATCH_KEYS, CrossViewDataset
@@ -34,8 +33,6 @@ def make_dataset(cfg: DataConfig, data_root: Path, split: str, *, noise: NoiseSe
         keys=tuple(keys) + EXTRA_KEYS)
 
 
-def to_device(batch: dict, device: torch.device) -> dict:
-    """Tensors and the batched camera on `device`."""
-    return {k: v.to(device, non_blocking=True) if torch.is_tensor(v)
-            else v.to(device) if isinstance(v, GroundCamera) else v
-            for k, v in batch.items()}
+def to_device(batch: Batch, device: torch.device) -> Batch:
+    """The batch's tensors and camera on `device`."""
+    return batch.to(device)

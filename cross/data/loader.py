@@ -1,7 +1,8 @@
 """A torch `Dataset` over a SPEC dataset split, at a training resolution, with an HDF5 cache.
 
-`CrossViewDataset(root, split, ground_size=(Wg, Hg), sat_size=S, ...)[i]` is a dict (the
-`cross/data/batch.py` format plus extras; `collate` batches it):
+`CrossViewDataset(root, split, ground_size=(Wg, Hg), sat_size=S, ...)[i]` is an item: a dict
+with the fields of `cross.data.batch.Batch` for one sample (`collate` stacks items into a
+`Batch`):
 
 ==================  =====================  ================================================
 key                 shape / dtype          meaning
@@ -57,6 +58,7 @@ from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_dataset_json, read_meta, split_ids
 from simworld.geometry import stack_cameras
 
+from cross.data.batch import Batch
 from cross.data.cache import ARRAYS, build_cache
 from cross.data.derive import MonoPriorConfig, NoiseSetting, initial_pose
 from cross.data.derive import mono_prior as derive_mono_prior
@@ -184,14 +186,12 @@ def _rgb_tensor(a: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.divide(a, np.float32(255.0), dtype=np.float32))
 
 
-def collate(items: list[dict]) -> dict:
-    """Batch items: tensors stacked, 'sample_id' a list, 'ground_camera' one batched camera."""
+def collate(items: list[dict]) -> Batch:
+    """The `Batch` of items: tensors stacked, sample ids listed, the cameras batched."""
     try:
         camera = stack_cameras([it["ground_camera"] for it in items])
     except ValueError as e:
         raise DatasetError(str(e)) from None
-    out = {"sample_id": [it["sample_id"] for it in items], "ground_camera": camera}
-    for k, v in items[0].items():
-        if torch.is_tensor(v):
-            out[k] = torch.stack([it[k] for it in items])
-    return out
+    tensors = {k: torch.stack([it[k] for it in items]) for k, v in items[0].items()
+               if torch.is_tensor(v)}
+    return Batch(ground_camera=camera, sample_id=[it["sample_id"] for it in items], **tensors)

@@ -75,14 +75,14 @@ def predict(model, ds, evaluation: EvalConfig, setting: EvalSetting, split: str,
         sync_device(device)
         dt = time.perf_counter() - t0
         pred = res.pose.double().cpu().numpy()
-        true = batch["pose_true"].double().cpu().numpy()
-        init = batch["pose_init"].double().cpu().numpy()
-        centre = batch["sat_center"].double().cpu().numpy()
+        true = batch.pose_true.double().cpu().numpy()
+        init = batch.pose_init.double().cpu().numpy()
+        centre = batch.sat_center.double().cpu().numpy()
         err = pose_errors(pred, true)
         B = len(pred)
         for i in range(B):
             records.append({
-                "sample_id": batch["sample_id"][i], "split": split, "setting": setting.name,
+                "sample_id": batch.sample_id[i], "split": split, "setting": setting.name,
                 **setting.key(),
                 "pred": _pose_dict(pred[i]), "true": _pose_dict(true[i]),
                 "init": _pose_dict(init[i]),

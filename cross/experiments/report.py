@@ -136,21 +136,21 @@ def sample_panels(run_dir: Path, split: str, n: int, match_m: float = 2.0) -> st
     plt = _plt()
     out = []
     for i in range(min(n, len(ds))):
-        b = {k: (v.to(dev) if torch.is_tensor(v) else v) for k, v in collate([ds[i]]).items()}
+        b = collate([ds[i]]).to(dev)
         prep = model.prepare(b)
         res = localize(model, b, scfg)
-        S, mpp, c = b["sat"].shape[-1], b["sat_mpp"], b["sat_center"]
+        S, mpp, c = b.sat.shape[-1], b.sat_mpp, b.sat_center
         pts = prep.points_cam
         proj = {}
-        for key, pose in (("pred", res.pose), ("true", b["pose_true"])):
-            w = to_world(pts, pose[:, None], b["cam_height"])
+        for key, pose in (("pred", res.pose), ("true", b.pose_true)):
+            w = to_world(pts, pose[:, None], b.cam_height)
             proj[key] = ortho_project(w[..., :2], c[:, None, None], S, mpp[:, None, None])[0, 0]
         pose_uv = {k: ortho_project(p[:, :2], c, S, mpp)[0].cpu().numpy()
-                   for k, p in (("true", b["pose_true"]), ("init", b["pose_init"]),
+                   for k, p in (("true", b.pose_true), ("init", b.pose_init),
                                 ("pred", res.pose))}
         ok = (torch.linalg.norm(proj["pred"] - proj["true"], dim=-1) * mpp[0] < match_m).cpu()
         uv_sat = proj["pred"].cpu().numpy()
-        g = b["ground"][0].permute(1, 2, 0).cpu().numpy()
+        g = b.ground[0].permute(1, 2, 0).cpu().numpy()
         Hg, Wg = g.shape[:2]
         nodes = prep.nodes.uv[0].cpu().numpy()
         scale = prep.nodes.scale.cpu().numpy()
@@ -167,16 +167,16 @@ def sample_panels(run_dir: Path, split: str, n: int, match_m: float = 2.0) -> st
         ax.axis("off")
 
         ax = fig.add_subplot(2, 3, 3)
-        ax.imshow(b["sat"][0].permute(1, 2, 0).cpu().numpy(), extent=(0, S, S, 0))
+        ax.imshow(b.sat[0].permute(1, 2, 0).cpu().numpy(), extent=(0, S, S, 0))
         inside = (uv_sat >= 0).all(-1) & (uv_sat < S).all(-1)
         for good, col, lab in ((True, "#00c000", f"node within {match_m:g} m"),
                                (False, "#ff2020", "node off")):
             m = (ok.numpy() == good) & inside
             ax.scatter(uv_sat[m, 0], uv_sat[m, 1], s=9, c=col, label=lab)
-        _arrow(ax, pose_uv["init"], float(b["pose_init"][0, 2]), "#aaaaaa", "initial")
-        _arrow(ax, pose_uv["true"], float(b["pose_true"][0, 2]), "#1f77ff", "true")
+        _arrow(ax, pose_uv["init"], float(b.pose_init[0, 2]), "#aaaaaa", "initial")
+        _arrow(ax, pose_uv["true"], float(b.pose_true[0, 2]), "#1f77ff", "true")
         _arrow(ax, pose_uv["pred"], float(res.pose[0, 2]), "#ff9900", "predicted")
-        err = float(torch.linalg.norm(res.pose[0, :2] - b["pose_true"][0, :2]))
+        err = float(torch.linalg.norm(res.pose[0, :2] - b.pose_true[0, :2]))
         ax.set_xlim(0, S)
         ax.set_ylim(S, 0)
         ax.set_title(f"satellite: error {err:.1f} m, {int(ok.sum())}/{len(ok)} nodes right",
@@ -191,8 +191,8 @@ def sample_panels(run_dir: Path, split: str, n: int, match_m: float = 2.0) -> st
         h = r / max(1, smap.shape[0] - 1)        # half a grid step: cells centred on the grid
         ax.imshow(smap[:, :, k].T, origin="lower", extent=(-r - h, r + h, -r - h, r + h),
                   cmap="viridis")
-        t = (b["pose_true"][0, :2] - b["pose_init"][0, :2]).cpu().numpy()
-        pd = (res.pose[0, :2] - b["pose_init"][0, :2]).cpu().numpy()
+        t = (b.pose_true[0, :2] - b.pose_init[0, :2]).cpu().numpy()
+        pd = (res.pose[0, :2] - b.pose_init[0, :2]).cpu().numpy()
         ax.plot(t[0], t[1], "o", color="#1f77ff", mec="white", label="true")
         ax.plot(pd[0], pd[1], "x", color="#ff9900", ms=9, mew=2, label="predicted")
         lim = max(r + h, float(np.abs(np.concatenate([t, pd])).max()) + 1)
@@ -204,7 +204,7 @@ def sample_panels(run_dir: Path, split: str, n: int, match_m: float = 2.0) -> st
                      f"{'coarse level' if setting.search == 'c2f' else 'grid'})", fontsize=9)
         ax.legend(fontsize=7)
 
-        true_d = b["ground_depth"][0, 0].cpu().numpy()
+        true_d = b.ground_depth[0, 0].cpu().numpy()
         pred_d = prep.ground.depth[0][0, 0].cpu().numpy()
         vmax = float(np.percentile(true_d[true_d > 0], 95)) if (true_d > 0).any() else 100
         ax = fig.add_subplot(2, 3, 5)

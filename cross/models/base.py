@@ -22,6 +22,7 @@ from abc import ABC, abstractmethod
 import torch
 from torch import nn
 
+from cross.data.batch import Batch
 from cross.models.config import LossConfig, SearchConfig
 from cross.models.inference import SearchResult
 from cross.models.objectives import Matcher, Objective
@@ -32,7 +33,7 @@ class Localizer(nn.Module, ABC):
     matcher: Matcher
 
     @abstractmethod
-    def prepare(self, batch: dict):
+    def prepare(self, batch: Batch):
         """Everything the scores of one batch share (`cross_model.Prepared`); the losses read
         its `nodes` (health figures), `ground` (the monocular loss, with a prior in the batch)
         and `pair` (3-DoF weak supervision)."""
@@ -46,16 +47,16 @@ class Localizer(nn.Module, ABC):
         """Matching scores m (B, K) and per-scale m^l (B, K, L) of hypotheses (B, K, 3)."""
         return self.matcher.score(self, prep, poses, chunk_size, use_checkpoint)
 
-    def loss(self, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
+    def loss(self, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,
              prep=None) -> dict[str, torch.Tensor]:
         """The training objective for one batch: {'loss' (with gradient), 'rank', 'mono',
         'logit_scale'} scalars and 'nodes'."""
         return self.objective.loss(self, batch, cfg, generator, prep)
 
     @torch.no_grad()
-    def localize(self, batch: dict, cfg: SearchConfig = SearchConfig(),
+    def localize(self, batch: Batch, cfg: SearchConfig = SearchConfig(),
                  centre: torch.Tensor | None = None, prep=None) -> SearchResult:
         """The pose of every sample, searched around `centre` (default batch['pose_init'])."""
         prep = self.prepare(batch) if prep is None else prep
-        centre = batch["pose_init"] if centre is None else centre
+        centre = batch.pose_init if centre is None else centre
         return self.objective.localize(self, prep, centre, cfg)

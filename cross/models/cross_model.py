@@ -19,7 +19,7 @@ from torch import nn
 
 from simworld.geometry import GroundCamera
 
-from cross.data.batch import check_batch
+from cross.data.batch import Batch, check_batch
 from cross.models.alignment import GroundTarget, SatelliteTarget, backproject
 from cross.models.base import Localizer
 from cross.models.config import ModelConfig
@@ -124,18 +124,18 @@ class CrossModel(Localizer):
         return select_nodes(ground.emb, ground.rel, ground.depth, image_size, c.num_nodes,
                             c.nms_radius, c.node_border, camera.wraps, far, blind)
 
-    def prepare(self, batch: dict) -> Prepared:
+    def prepare(self, batch: Batch) -> Prepared:
         check_batch(batch)
-        image = batch["ground"]
+        image = batch.ground
         H, W = image.shape[-2:]
-        camera = batch["ground_camera"]
+        camera = batch.ground_camera
         ground = self.ground_maps(image, camera)
         nodes = self.nodes(ground, (H, W), camera)
         points = backproject(nodes.uv, nodes.depth, camera)
-        sat_emb, sat_rel = self.satellite_maps(batch["sat"])
-        target = SatelliteTarget(sat_emb, sat_rel, batch["sat_center"], batch["sat_mpp"],
-                                 batch["sat"].shape[-1], self.outside_logit())
-        return Prepared(ground, nodes, points, batch["cam_height"], target)
+        sat_emb, sat_rel = self.satellite_maps(batch.sat)
+        target = SatelliteTarget(sat_emb, sat_rel, batch.sat_center, batch.sat_mpp,
+                                 batch.sat.shape[-1], self.outside_logit())
+        return Prepared(ground, nodes, points, batch.cam_height, target)
 
     def reference_target(self, image: torch.Tensor, pose: torch.Tensor, cam_height: torch.Tensor,
                          camera: GroundCamera) -> GroundTarget:

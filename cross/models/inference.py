@@ -19,6 +19,7 @@ from typing import Callable
 import torch
 import torch.nn.functional as F
 
+from cross.data.batch import Batch
 from cross.models.config import SearchConfig
 from cross.models.hypotheses import (
     FULL_CIRCLE, apply_offsets, grid_hypotheses, grid_offsets, grid_step,
@@ -127,7 +128,7 @@ def search(score_fn: ScoreFn, centre: torch.Tensor, cfg: SearchConfig) -> Search
 
 
 @torch.no_grad()
-def localize(model, batch: dict, cfg: SearchConfig = SearchConfig(),
+def localize(model, batch: Batch, cfg: SearchConfig = SearchConfig(),
              centre: torch.Tensor | None = None, prep=None) -> SearchResult:
     """Localize every sample of `batch` around `centre` (default: batch['pose_init']).
 

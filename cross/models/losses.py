@@ -31,7 +31,7 @@ import math
 import torch
 import torch.nn.functional as F
 
-from cross.data.batch import hide_unsupervised
+from cross.data.batch import Batch, hide_unsupervised
 from cross.models.config import HypothesisConfig, LossConfig
 from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 from cross.models.hypotheses import (
@@ -180,7 +180,7 @@ def local_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
                              generator)
 
 
-def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
+def training_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,
                   prep=None) -> dict[str, torch.Tensor]:
     """The training objective of `model` for one batch: its `model.objective`
     (cross/models/objectives.py), `ranking_loss` for CROSS itself.
@@ -192,7 +192,7 @@ def training_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generato
     return model.loss(batch, cfg, generator, prep)
 
 
-def ranking_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
+def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,
                  prep=None) -> dict[str, torch.Tensor]:
     """L = L_rank + lambda L_mono (paper Sec. 3.4) for one batch; keys as `training_loss`."""
     batch = hide_unsupervised(batch, cfg.supervision)   # weak runs never see true x, y (yaw)
@@ -202,7 +202,7 @@ def ranking_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator
     score = lambda p, poses: model.score(p, poses, cfg.chunk_size, cfg.checkpoint_chunks)
 
     if cfg.supervision == "full":
-        centre = batch["pose_true"]
+        centre = batch.pose_true
         if not torch.isfinite(centre).all():
             raise ValueError("full supervision needs a finite pose_true for every sample")
         if h.mode == "grid":
@@ -227,7 +227,7 @@ def ranking_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator
 
     elif cfg.supervision == "weak_2dof":
         _check_centred(h)
-        init, true = batch["pose_init"], batch["pose_true"]
+        init, true = batch.pose_init, batch.pose_true
         centre = torch.stack([init[:, 0], init[:, 1], true[:, 2]], -1)  # never the true x, y
         if not torch.isfinite(centre).all():
             raise ValueError("2-DoF weak supervision needs pose_init and the true yaw")
@@ -241,7 +241,7 @@ def ranking_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator
                       for l in range(ml.shape[-1])]
 
     elif cfg.supervision == "weak_3dof":
-        init = batch["pose_init"]
+        init = batch.pose_init
         poses = hypotheses_around(init, h, generator)
         B, K = poses.shape[:2]
         gi = torch.arange(B, device=init.device).repeat_interleave(B)   # ground i
@@ -257,11 +257,11 @@ def ranking_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator
     return combine_terms(terms, prep, batch, cfg, red, scale)
 
 
-def combine_terms(terms: list[torch.Tensor], prep, batch: dict, cfg: LossConfig, red: str,
+def combine_terms(terms: list[torch.Tensor], prep, batch: Batch, cfg: LossConfig, red: str,
                   scale: torch.Tensor) -> dict[str, torch.Tensor]:
     """L = sum of the ranking terms + lambda * L_mono (when the batch has a prior)."""
     rank = torch.stack(terms).sum()
-    prior = batch.get("mono_prior")
+    prior = batch.mono_prior
     if prior is not None and cfg.mono_weight > 0:
         mono = mono_loss_multiscale(prep.ground.depth, prep.ground.logvar, prior, red,
                                     cfg.mono_scale_weight)

@@ -15,6 +15,7 @@ from typing import Protocol
 
 import torch
 
+from cross.data.batch import Batch
 from cross.models.config import LossConfig, ModelConfig, SearchConfig
 from cross.models.inference import SearchResult, model_score_fn, search
 from cross.models.losses import ranking_loss
@@ -23,7 +24,7 @@ from cross.models.regression import localize_regression, regression_loss
 
 
 class Objective(Protocol):
-    def loss(self, model, batch: dict, cfg: LossConfig, generator: torch.Generator | None,
+    def loss(self, model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None,
              prep) -> dict[str, torch.Tensor]: ...
 
     def localize(self, model, prep, centre: torch.Tensor, cfg: SearchConfig) -> SearchResult: ...

@@ -23,6 +23,7 @@ import torch
 
 from simworld.geometry import ortho_unproject, pixel_centers, wrap_rad
 
+from cross.data.batch import Batch
 from cross.models.alignment import SatelliteTarget, to_world
 from cross.models.config import LossConfig, SearchConfig
 from cross.models.hypotheses import grid_hypotheses
@@ -118,7 +119,7 @@ def procrustes_pose(model, prep) -> tuple[torch.Tensor, torch.Tensor]:
     return pose, -(w * ((fit - q) ** 2).sum(-1)).sum(-1)
 
 
-def regression_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None = None,
+def regression_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,
                     prep=None, alignment: str = "3d") -> dict[str, torch.Tensor]:
     """L1 pose regression + lambda L_mono; keys as `losses.training_loss` ('rank' holds the L1 term).
 
@@ -129,7 +130,7 @@ def regression_loss(model, batch: dict, cfg: LossConfig, generator: torch.Genera
     if cfg.supervision != "full":
         raise ValueError(f"model.regression needs loss.supervision 'full', got "
                          f"{cfg.supervision!r}")
-    true = batch["pose_true"]
+    true = batch.pose_true
     if not torch.isfinite(true).all():
         raise ValueError("pose regression needs a finite pose_true for every sample")
     prep = model.prepare(batch) if prep is None else prep
@@ -137,7 +138,7 @@ def regression_loss(model, batch: dict, cfg: LossConfig, generator: torch.Genera
     if alignment == "2d":
         pred, _ = procrustes_pose(model, prep)
     else:
-        poses = hypotheses_around(batch["pose_init"], cfg.hypotheses, generator)
+        poses = hypotheses_around(batch.pose_init, cfg.hypotheses, generator)
         m, _ = model.score(prep, poses, cfg.chunk_size, cfg.checkpoint_chunks)
         pred = soft_argmax_pose(m, poses, scale)
     term = pose_l1(pred, true, cfg.regression_yaw_weight, cfg.reduction)

@@ -24,6 +24,7 @@ import torch
 
 from simworld.geometry import wrap_rad
 
+from cross.data.batch import Batch
 from cross.data.config import AugmentConfig
 from cross.models.hypotheses import RowSlice, uniform_rows
 
@@ -45,50 +46,49 @@ def _rotate_pose(pose: torch.Tensor, centre: torch.Tensor, k: torch.Tensor) -> t
     return torch.cat([xy, wrap_rad(pose[:, 2:] + a[:, None])], -1)
 
 
-def sat_rot90(batch: dict, k: torch.Tensor) -> dict:
+def sat_rot90(batch: Batch, k: torch.Tensor) -> Batch:
     """Rotate every tile b by k[b] quarter turns (CCW) with its poses (module docstring)."""
-    S = batch["sat"].shape[-1]
+    S = batch.sat.shape[-1]
     if S % 2:
         raise ValueError(f"sat_rot90 needs an even tile size, got {S}")
-    out = dict(batch)
-    out["sat"] = torch.stack([torch.rot90(t, int(kb), dims=(-2, -1))
-                              for t, kb in zip(batch["sat"], k)])
+    out = {"sat": torch.stack([torch.rot90(t, int(kb), dims=(-2, -1))
+                               for t, kb in zip(batch.sat, k)])}
     for key in ("pose_true", "pose_init"):
-        if key in batch:
-            out[key] = _rotate_pose(batch[key], batch["sat_center"], k)
-    return out
+        if getattr(batch, key) is not None:
+            out[key] = _rotate_pose(getattr(batch, key), batch.sat_center, k)
+    return batch.replace(**out)
 
 
-def pano_roll(batch: dict, shift: torch.Tensor) -> dict:
+def pano_roll(batch: Batch, shift: torch.Tensor) -> Batch:
     """Roll every panorama b right by shift[b] whole columns; yaws += 2 pi shift / W."""
-    if not batch["ground_camera"].wraps:
+    if not batch.ground_camera.wraps:
         raise ValueError("pano_roll needs equirect ground images")
-    W = batch["ground"].shape[-1]
-    out = dict(batch)
+    W = batch.ground.shape[-1]
+    out = {}
     for key in ("ground", "mono_prior", "ground_depth"):
-        if batch.get(key) is not None:
+        if getattr(batch, key) is not None:
             out[key] = torch.stack([torch.roll(t, int(s), dims=-1)
-                                    for t, s in zip(batch[key], shift)])
-    dyaw = shift.to(batch["pose_true"].dtype) * (2 * math.pi / W)
+                                    for t, s in zip(getattr(batch, key), shift)])
+    dyaw = shift.to(batch.pose_true.dtype) * (2 * math.pi / W)
     for key in ("pose_true", "pose_init"):
-        if key in batch:
-            p = batch[key]
+        p = getattr(batch, key)
+        if p is not None:
             out[key] = torch.cat([p[:, :2], wrap_rad(p[:, 2:] + dyaw[:, None])], -1)
-    return out
+    return batch.replace(**out)
 
 
-def augment_batch(batch: dict, cfg: AugmentConfig, generator: RowSlice) -> dict:
+def augment_batch(batch: Batch, cfg: AugmentConfig, generator: RowSlice) -> Batch:
     """The configured augmentations of a training batch (a new dict; inputs are not modified).
 
     Draws (B, 2) uniforms: column 0 picks the panorama shift (any column), column 1 the number
     of quarter turns. Disabled augmentations still consume their draw, so switching one off
     leaves the other's draws unchanged.
     """
-    B = batch["ground"].shape[0]
+    B = batch.ground.shape[0]
     u = uniform_rows(generator, B, 2)
     out = batch
-    if cfg.pano_roll and batch["ground_camera"].wraps:
-        W = batch["ground"].shape[-1]
+    if cfg.pano_roll and batch.ground_camera.wraps:
+        W = batch.ground.shape[-1]
         out = pano_roll(out, (u[:, 0] * W).long().clamp_max(W - 1))
     if cfg.sat_rot90:
         out = sat_rot90(out, (u[:, 1] * 4).long().clamp_max(3))

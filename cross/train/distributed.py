@@ -23,7 +23,7 @@ import torch.distributed as dist
 import torch.nn.functional as F
 from torch.distributed.nn.functional import all_gather
 
-from cross.data.batch import hide_unsupervised
+from cross.data.batch import Batch, hide_unsupervised
 from cross.models.alignment import SatelliteTarget
 from cross.models.config import LossConfig
 from cross.models.cross_model import Prepared
@@ -93,7 +93,7 @@ def step_generator(seed: int, step: int, info: "DistInfo", local_batch: int) -> 
     return RowSlice(g, info.rank * local_batch, info.world * local_batch)
 
 
-def weak_3dof_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None,
+def weak_3dof_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None,
                    info: DistInfo) -> dict[str, torch.Tensor]:
     """3-DoF weak ranking over the global batch (local ground rows x all satellite tiles)."""
     batch = hide_unsupervised(batch, "weak_3dof")
@@ -104,11 +104,11 @@ def weak_3dof_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generat
     target = SatelliteTarget([_gather(e, True) for e in t.emb], [_gather(r, True) for r in t.rel],
                              _gather(t.center, False), _gather(t.mpp, False), t.size,
                              t.outside_logit)
-    init = _gather(batch["pose_init"], False)                      # (Bg, 3)
+    init = _gather(batch.pose_init, False)                      # (Bg, 3)
     if isinstance(generator, RowSlice):   # every process scores the whole gathered batch
         generator = RowSlice(generator.generator, 0, init.shape[0])
     poses = hypotheses_around(init, h, generator)
-    Bl, Bg, K = batch["pose_init"].shape[0], init.shape[0], poses.shape[1]
+    Bl, Bg, K = batch.pose_init.shape[0], init.shape[0], poses.shape[1]
     dev = init.device
     gi = torch.arange(Bl, device=dev).repeat_interleave(Bg)
     tj = torch.arange(Bg, device=dev).repeat(Bl)
@@ -126,7 +126,7 @@ def weak_3dof_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generat
     return combine_terms(terms, prep, batch, cfg, red, scale)
 
 
-def step_loss(model, batch: dict, cfg: LossConfig, generator: torch.Generator | None,
+def step_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None,
               info: DistInfo) -> dict[str, torch.Tensor]:
     """The training loss of one (local) batch; 3-DoF weak gathers negatives across processes."""
     if info.enabled and cfg.supervision == "weak_3dof":

@@ -18,6 +18,8 @@ import torch
 from simworld.dataset.streams import sample_key
 from simworld.geometry import wrap_rad
 
+from cross.data.batch import Batch
+
 # derive.py's streams are 0 (pose), 1 (mono), 2 (export); this one stays clear of them
 YAW_LABEL_STREAM = 1000
 
@@ -31,14 +33,14 @@ def yaw_label_offset_rad(seed: int, sample_id: str, sigma_deg: float) -> float:
     return math.radians(float(rng.standard_normal()) * sigma_deg)
 
 
-def noisy_yaw_labels(batch: dict, seed: int, sigma_deg: float) -> dict:
+def noisy_yaw_labels(batch: Batch, seed: int, sigma_deg: float) -> Batch:
     """A shallow copy of `batch` whose pose_true yaw (B,) is offset per sample and wrapped to
     (-pi, pi]; x, y and every other key are unchanged. Needs batch['sample_id'] (list of str)."""
     if sigma_deg == 0:
         return batch
-    ids = batch["sample_id"]
-    pose = batch["pose_true"].clone()                                   # (B, 3)
+    ids = batch.sample_id
+    pose = batch.pose_true.clone()                                   # (B, 3)
     off = torch.tensor([yaw_label_offset_rad(seed, s, sigma_deg) for s in ids],
                        dtype=torch.float64)
     pose[:, 2] = wrap_rad(pose[:, 2].double() + off.to(pose.device)).to(pose.dtype)
-    return dict(batch, pose_true=pose)
+    return batch.replace(pose_true=pose)

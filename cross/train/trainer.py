@@ -221,10 +221,10 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             aug = cfg.data.augment
             if aug.pano_roll or aug.sat_rot90:
                 batch = augment_batch(batch, aug, augment_generator(
-                    cfg.seed, step, info.rank, batch["ground"].shape[0], info.world))
+                    cfg.seed, step, info.rank, batch.ground.shape[0], info.world))
             if cfg.data.yaw_label_noise_deg > 0:   # weak_2dof only (TrainConfig checks)
                 batch = noisy_yaw_labels(batch, cfg.seed, cfg.data.yaw_label_noise_deg)
-            gen = step_generator(cfg.seed, step, info, batch["ground"].shape[0])
+            gen = step_generator(cfg.seed, step, info, batch.ground.shape[0])
             out = loss_fn(model, batch, cfg.loss, gen, info)
             loss_val = float(reduce_scalar(out["loss"].detach(), info.world, red))
             if not math.isfinite(loss_val):
@@ -255,7 +255,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
                        "epoch": step / max(1, len(ds) // cfg.optim.batch_size),
                        "samples_per_s": cfg.optim.batch_size / dt,
                        "time_s": time.perf_counter() - t_start,
-                       **depth_health(out["nodes"], batch.get("ground_depth"))}
+                       **depth_health(out["nodes"], batch.ground_depth)}
                 log.write(json.dumps(rec) + "\n")
                 log.flush()
                 if tb is not None:
