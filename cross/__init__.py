@@ -1,17 +1,16 @@
 """CROSS (paper Sec. 3) in PyTorch: cross-view localization by hypothesis ranking.
 
-One file per concern (tensor shapes in each docstring):
+Packages, bottom to top (docs/architecture.md has one line per module):
 
-- `config`     ModelConfig, LossConfig (+ HypothesisConfig), SearchConfig (StrictModels)
-- `batch`      the batch dict the dataset loader provides, and `check_batch`
-- `models/`    encoders (cnn | frozen in-repo DINOv2), dpt (shared decoder, strides 1-8),
-               heads (structure, semantic), cross_model (CrossModel)
-- `nodes`      NMS + top-N/4 ground nodes per scale
-- `alignment`  back-projection, pose hypotheses, satellite / ground projection, sampling
-- `matching`   structure-aware score m and chunked hypothesis scoring
-- `hypotheses` grids and random perturbations of (x, y, yaw)
-- `losses`     ranking losses (full, 2-DoF weak, 3-DoF weak) and the monocular-guided loss
-- `inference`  exhaustive and coarse-to-fine search
+- `data/`         the typed `Batch`, the torch Dataset over a SPEC dataset, its cache, resizing,
+                  the experiment-time derivations (noisy initial poses, the mono prior)
+- `models/`       the model contract (`base.Localizer`), CROSS (`cross_model`), its networks
+                  and math (nodes, alignment, matching, hypotheses, losses, search) and the
+                  strategies its config picks (`objectives`: ranking or regression, matchers)
+- `evaluation/`   evaluation settings, per-sample predictions, SPEC section 5 metrics
+- `train/`        TrainConfig, the loop, DDP, checkpoints, run folders (`cross eval`)
+- `analysis/`     semantics, structure, geometry and oracle analyses of a trained run
+- `experiments/`  `cross experiment`, results, summaries, claims and reports
 
 Camera and pose math lives in `simworld.geometry` only.
 """
@@ -26,6 +25,7 @@ _EXPORTS = {
     "SearchResult": "cross.models.inference", "localize": "cross.models.inference",
     "search_c2f": "cross.models.inference", "search_exhaustive": "cross.models.inference",
     "training_loss": "cross.models.losses", "to_batch": "cross.data.pairs",
+    "Batch": "cross.data.batch", "Localizer": "cross.models.base",
 }
 __all__ = sorted(_EXPORTS)
 
