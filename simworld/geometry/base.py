@@ -1,0 +1,116 @@
+"""The ground camera protocol (`GroundCamera`) and the pixel convention every camera shares:
+continuous (u, v), u right, v down, pixel (i, j) covers [i, i+1) x [j, j+1), centre (i + 0.5,
+j + 0.5); camera frame OpenCV (x right, y down, z forward). Each camera model is its own module
+(pinhole, equirect, fisheye, ortho), written once for numpy and torch; cameras.py registers
+them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import ClassVar
+
+import numpy as np
+
+from simworld.geometry._array import as_array, xp
+
+
+def pixel_centers(width: int, height: int) -> np.ndarray:
+    """(H, W, 2) array of pixel centres (i + 0.5, j + 0.5) as float64."""
+    u = np.arange(width, dtype=np.float64) + 0.5
+    v = np.arange(height, dtype=np.float64) + 0.5
+    uu, vv = np.meshgrid(u, v)
+    return np.stack([uu, vv], axis=-1)
+
+
+def pixel_to_grid(uv, width: int, height: int):
+    """Pixels to `torch.grid_sample` coordinates for align_corners=False: g = 2 u / W - 1."""
+    ns = xp(uv)
+    return ns.stack([2.0 * uv[..., 0] / width - 1.0, 2.0 * uv[..., 1] / height - 1.0], axis=-1)
+
+
+def _lead(param, like, param_dims: int):
+    """`param` as an array like `like`; a batched param (B, *p) broadcasts against `like`
+    (B, ..., k) as (B, 1, ..., 1, *p)."""
+    a = as_array(param, like)
+    if a.ndim > param_dims:
+        a = a.reshape(a.shape[:1] + (1,) * (like.ndim - 2) + a.shape[1:])
+    return a
+
+
+def _meta_K(meta: dict, name: str):
+    """The 3x3 intrinsics of a meta.json ground block, or a problem sentence."""
+    try:
+        K = np.asarray(meta.get("K"), float)
+    except (TypeError, ValueError):
+        K = None
+    if K is None or K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 \
+            or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]):
+        return None, f"'{name}.K' must be a 3x3 intrinsics matrix with fx, fy > 0 and last row 0 0 1"
+    return K, None
+
+
+class GroundCamera:
+    """What every ground camera model provides (numpy or torch; a batched camera holds its
+    parameters with a leading batch dim B and takes inputs (B or 1, ..., k)).
+
+    project(points (..., 3)) -> (uv (..., 2), depth (...)): depth of `depth_kind`.
+    unproject(uv (..., 2), depth (...)) -> points (..., 3) = depth * rays_at(uv).
+    rays_at(uv) -> (..., 3): z = 1 rays for 'z' depth, unit rays for 'range'.
+    in_view(points (..., 3)) -> (uv, depth, visible): visible = in front / within the field
+    of view and inside the image.
+    valid_at(uv (..., 2)) -> (...) bool: the pixel positions see the world (inside a fisheye's
+    image circle; everywhere for the others, `full_view`); valid_pixels(): at every centre.
+    """
+
+    model: ClassVar[str]
+    depth_kind: ClassVar[str]           # 'z' (z-depth) or 'range' (distance from the centre)
+    wraps: ClassVar[bool] = False       # periodic in u (equirect panoramas)
+    full_view: ClassVar[bool] = True    # every pixel sees the world
+    width: int
+    height: int
+
+    def rays(self):
+        """(H, W, 3) rays through every pixel centre (numpy)."""
+        return self.rays_at(pixel_centers(self.width, self.height))
+
+    def valid_at(self, uv):
+        ns = xp(uv)
+        return ns.ones_like(uv[..., 0]) > 0
+
+    def valid_pixels(self) -> np.ndarray:
+        return self.valid_at(pixel_centers(self.width, self.height))
+
+    def _inside(self, uv):
+        return (uv >= 0).all(-1) & (uv[..., 0] < self.width) & (uv[..., 1] < self.height)
+
+    @property
+    def batch_size(self) -> int | None:
+        """B of a batched camera, None for a single one."""
+        return None
+
+    def index(self, idx) -> "GroundCamera":
+        """The cameras of batch rows `idx`."""
+        return self
+
+    def to(self, device) -> "GroundCamera":
+        return self
+
+    def _identity(self) -> tuple:
+        K = getattr(self, "K", None)
+        return (self.model, self.width, self.height, getattr(self, "fov_deg", None),
+                None if K is None else np.asarray(K, float).tolist())
+
+    def __eq__(self, other) -> bool:   # parameters compared by value (K is an array)
+        return type(self) is type(other) and self._identity() == other._identity()
+
+    def __hash__(self) -> int:
+        return hash(repr(self._identity()))
+
+
+def _index_K(cam, idx):
+    return replace(cam, K=cam.K[idx])
+
+
+def _K_to(cam, device):
+    return replace(cam, K=cam.K.to(device))
