@@ -6,6 +6,7 @@ variants of the paper's ablation table training on the tiny dataset, localize, c
 
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
@@ -37,12 +38,12 @@ from conftest import TRAIN_TINY
 
 # the rows of the paper's table: (1) baseline, (2) + 3D-grounded alignment,
 # (3) + structure-aware matching, (4) + hypothesis ranking = full CROSS
+REG2, REG3 = {"kind": "regression", "alignment": "2d"}, {"kind": "regression", "alignment": "3d"}
 VARIANTS = {
-    "baseline": {"model.alignment": "2d", "model.matching": "pointwise", "model.regression": True},
-    "3dga": {"model.alignment": "3d", "model.matching": "pointwise", "model.regression": True},
-    "3dga_sam": {"model.alignment": "3d", "model.matching": "structure",
-                 "model.regression": True},
-    "full": {"model.alignment": "3d", "model.matching": "structure", "model.regression": False},
+    "baseline": {"model.objective": REG2, "model.matching": {"kind": "pointwise"}},
+    "3dga": {"model.objective": REG3, "model.matching": {"kind": "pointwise"}},
+    "3dga_sam": {"model.objective": REG3, "model.matching": {"kind": "structure"}},
+    "full": {"model.objective": {"kind": "ranking"}, "model.matching": {"kind": "structure"}},
 }
 
 
@@ -97,7 +98,7 @@ def test_pointwise_score_by_hand():
 
 def test_pointwise_through_the_model_and_ground_target_refused():
     torch.manual_seed(0)
-    net = CrossModel_tiny(matching="pointwise")
+    net = CrossModel_tiny(matching={"kind": "pointwise"})
     nodes, points, target = _pointwise_case()
     from cross.models.cross_model import GroundMaps, Prepared
     prep = Prepared(GroundMaps([], [], [], []), nodes, points, torch.zeros(1), target)
@@ -267,7 +268,7 @@ def test_baseline_through_the_trainer_and_validation(tiny_dataset, tmp_path):
     val = json.loads((tmp_path / "run" / "val_log.jsonl").read_text().splitlines()[-1])
     assert res.step == 2 and len(log) == 2 and all(math.isfinite(r["loss"]) for r in log)
     assert math.isfinite(val["val_loc_median_m"]) and val["n"] == 2
-    assert json.loads((tmp_path / "run" / "config.json").read_text())["model"]["alignment"] == "2d"
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["model"]["objective"] == REG2
 
 
 # ------------------------------------------------------------------------------------------
@@ -275,20 +276,36 @@ def test_baseline_through_the_trainer_and_validation(tiny_dataset, tmp_path):
 
 
 def test_invalid_combinations_name_the_key():
-    with pytest.raises(ValidationError, match="alignment '2d'.*matching 'pointwise'"):
-        ModelConfig(alignment="2d")
-    with pytest.raises(ValidationError, match="regression"):
-        ModelConfig(alignment="2d", matching="pointwise")
-    ModelConfig(alignment="2d", matching="pointwise", regression=True)   # the baseline is fine
+    with pytest.raises(ValidationError, match="alignment '2d'.*'pointwise'"):
+        ModelConfig(objective=REG2)
+    with pytest.raises(ValidationError, match="alignment"):   # alignment belongs to regression
+        ModelConfig(objective={"kind": "ranking", "alignment": "2d"},
+                    matching={"kind": "pointwise"})
+    ModelConfig(objective=REG2, matching={"kind": "pointwise"})   # the baseline is fine
     with pytest.raises(ConfigError, match="'model'.*alignment '2d'"):
-        load_train_config(TRAIN_TINY, {"model.alignment": "2d"})
-    with pytest.raises(ConfigError, match="model.regression.*loss.supervision 'full'"):
-        load_train_config(TRAIN_TINY, {"model.regression": True,
+        load_train_config(TRAIN_TINY, {"model.objective": REG2})
+    with pytest.raises(ConfigError, match="regression.*loss.supervision 'full'"):
+        load_train_config(TRAIN_TINY, {"model.objective": REG3,
                                        "loss.supervision": "weak_2dof"})
-    with pytest.raises(ConfigError, match="'model.matching' is 'cosine'"):
-        load_train_config(TRAIN_TINY, {"model.matching": "cosine"})
+    with pytest.raises(ConfigError, match="model.matching"):
+        load_train_config(TRAIN_TINY, {"model.matching": {"kind": "cosine"}})
     with pytest.raises(ConfigError, match="'loss.regression_yaw_weight'"):
         load_train_config(TRAIN_TINY, {"loss.regression_yaw_weight": -1.0})
-    net = CrossModel_tiny(regression=True)
+    net = CrossModel_tiny(objective=REG3)
     with pytest.raises(ValueError, match="loss.supervision 'full'"):
         training_loss(net, {}, LossConfig(supervision="weak_3dof"))
+
+
+def test_runs_stored_with_the_old_ablation_keys_still_load():
+    """config.json of runs trained before the tagged configs: regression / alignment / matching
+    flags become objective / matching configs, so evaluation, analyses and reuse read them."""
+    from cross.train.config import config_from_json
+    cfg = load_train_config(TRAIN_TINY)
+    old = json.loads(cfg.to_json())
+    old["model"].pop("objective")
+    old["model"].update(regression=True, alignment="2d", matching="pointwise")
+    got = config_from_json(json.dumps(old), "old/config.json")
+    assert got.model.objective.kind == "regression" and got.model.objective.alignment == "2d"
+    assert got.model.matching.kind == "pointwise"
+    old["model"].update(regression=False, alignment="3d", matching="structure")
+    assert config_from_json(json.dumps(old), "old/config.json") == cfg

@@ -226,10 +226,11 @@ def test_the_config_picks_the_strategies_once():
     from cross.models.objectives import (
         PointwiseMatching, ProcrustesRegression, Ranking, SoftArgmaxRegression, StructureMatching,
     )
+    point = {"kind": "pointwise"}
     cases = [({}, Ranking, StructureMatching),
-             ({"matching": "pointwise"}, Ranking, PointwiseMatching),
-             ({"regression": True}, SoftArgmaxRegression, StructureMatching),
-             ({"regression": True, "matching": "pointwise", "alignment": "2d"},
+             ({"matching": point}, Ranking, PointwiseMatching),
+             ({"objective": {"kind": "regression"}}, SoftArgmaxRegression, StructureMatching),
+             ({"objective": {"kind": "regression", "alignment": "2d"}, "matching": point},
               ProcrustesRegression, PointwiseMatching)]
     for over, objective, matcher in cases:
         net = CrossModel(ModelConfig(**TINY, **over))

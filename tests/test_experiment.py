@@ -114,20 +114,24 @@ def test_paper_experiments_have_their_rows(tmp_path):
             assert plans[n].exp.x_key and all(s.x is not None for s in plans[n].settings)
     cfgs = lambda n: {r.setting.name: r.config for r in plans[n].runs if r.seed == 0}
     ab = cfgs("ablation")
-    assert [(c.model.alignment, c.model.matching, c.model.regression) for c in ab.values()] == [
+    rows = lambda c: (getattr(c.model.objective, "alignment", "3d"), c.model.matching.kind,
+                      c.model.objective.kind == "regression")
+    assert [rows(c) for c in ab.values()] == [
         ("2d", "pointwise", True), ("3d", "pointwise", True), ("3d", "structure", True),
         ("3d", "structure", False)]
     st = cfgs("structure")
     assert st["full"].loss.supervision == "full" and st["weak_2dof"].loss.supervision == "weak_2dof"
     assert st["wo-mono"].loss.mono_weight == 0 and st["full"].loss.mono_weight > 0
-    assert st["wo-3dga"].model.alignment == "2d" and st["wo-3dga"].model.regression
+    assert st["wo-3dga"].model.objective.alignment == "2d"
     assert plans["structure"].exp.analyses == ["depth"]
     sem = cfgs("semantics")
-    assert sem["wo-sam"].model.matching == "pointwise" and not sem["wo-sam"].model.regression
-    assert sem["full"].model.matching == "structure" and plans["semantics"].exp.analyses == [
+    assert sem["wo-sam"].model.matching.kind == "pointwise"
+    assert sem["wo-sam"].model.objective.kind == "ranking"
+    assert sem["full"].model.matching.kind == "structure" and plans["semantics"].exp.analyses == [
         "semantics"]
     geo = cfgs("geometry")
-    assert not geo["cross"].model.regression and geo["wo-hr"].model.regression
+    assert geo["cross"].model.objective.kind == "ranking"
+    assert geo["wo-hr"].model.objective.kind == "regression"
     rob = next(iter(cfgs("robustness").values()))
     assert sorted({s.translation_noise_m for s in rob.eval.settings}) == [10, 20, 30, 40]
     # exhaustive robustness settings keep one grid step (1.25 m) at every noise level

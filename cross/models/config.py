@@ -9,7 +9,7 @@ properties ending in `_rad`; everything inside the model is metres and radians.
 from __future__ import annotations
 
 import math
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional, Union
 
 from pydantic import Field, model_validator
 
@@ -20,6 +20,50 @@ from simworld.config import StrictModel
 MAX_GRID = 257
 
 Backbone = Literal["cnn", "dinov2_vits14", "dinov2_vitb14", "dinov2_vitl14", "efficientnet_lite0"]
+
+
+class RankingConfig(StrictModel):
+    """Hypothesis ranking: the paper's losses and search (cross/models/objectives.py Ranking)."""
+    kind: Literal["ranking"] = "ranking"
+
+
+class RegressionConfig(StrictModel):
+    """Pose regression, the ablation without ranking (docs/ablations.md): `alignment` 3d keeps
+    the 3D-grounded alignment (a soft-argmax over a hypothesis grid), 2d is the 2D-2D baseline
+    (weighted Procrustes of 2D soft matches; needs point-wise matching)."""
+    kind: Literal["regression"] = "regression"
+    alignment: Literal["3d", "2d"] = "3d"
+
+
+class StructureMatchingConfig(StrictModel):
+    """Structure-aware matching: cosines at the aligned nodes, reliability softmax (the paper)."""
+    kind: Literal["structure"] = "structure"
+
+
+class PointwiseMatchingConfig(StrictModel):
+    """Exclusive point-wise matching: log-probabilities over all satellite pixels (ablation)."""
+    kind: Literal["pointwise"] = "pointwise"
+
+
+ObjectiveConfig = Annotated[Union[RankingConfig, RegressionConfig], Field(discriminator="kind")]
+MatchingConfig = Annotated[Union[StructureMatchingConfig, PointwiseMatchingConfig],
+                           Field(discriminator="kind")]
+
+
+def migrate_model_keys(model: dict) -> dict:
+    """A stored run's `model` section (config.json, checkpoints) written before the tagged
+    objective / matching configs: `regression: bool`, `alignment`, `matching: str` become
+    `objective: {kind, alignment}` and `matching: {kind}`. Files users write use the new keys."""
+    if "regression" not in model and "alignment" not in model \
+            and not isinstance(model.get("matching"), str):
+        return model
+    m = dict(model)
+    regression, alignment = m.pop("regression", False), m.pop("alignment", "3d")
+    m["objective"] = {"kind": "regression", "alignment": alignment} if regression \
+        else {"kind": "ranking"}
+    if isinstance(m.get("matching"), str):
+        m["matching"] = {"kind": m["matching"]}
+    return m
 
 
 class ModelConfig(StrictModel):
@@ -63,20 +107,16 @@ class ModelConfig(StrictModel):
     outside_nodes: Literal["zero", "drop"] = "zero"
     temperature_init: float = Field(0.07, gt=0)
     learn_temperature: bool = True
-    # Localization ablations (docs/ablations.md). structure: structure-aware matching;
-    # pointwise: exclusive point-wise matching (softmax over all satellite pixels).
-    matching: Literal["structure", "pointwise"] = "structure"
-    # True: no hypothesis ranking - the pose is regressed (soft-argmax / Procrustes), L1 loss.
-    regression: bool = False
-    # 3d: 3D-grounded alignment; 2d: the baseline - 2D soft matches + weighted Procrustes.
-    alignment: Literal["3d", "2d"] = "3d"
+    # How hypotheses are scored and how the model is trained and searched: tagged configs
+    # (`kind`) naming the strategies of cross/models/objectives.py (docs/ablations.md).
+    matching: MatchingConfig = StructureMatchingConfig()
+    objective: ObjectiveConfig = RankingConfig()
 
     @model_validator(mode="after")
     def _check(self) -> "ModelConfig":
-        if self.alignment == "2d" and (self.matching != "pointwise" or not self.regression):
-            raise ValueError("alignment '2d' (the 2D-2D baseline) needs matching 'pointwise' "
-                             f"and regression true, got matching {self.matching!r} and "
-                             f"regression {self.regression}")
+        if getattr(self.objective, "alignment", "3d") == "2d" and self.matching.kind != "pointwise":
+            raise ValueError("objective alignment '2d' (the 2D-2D baseline) needs matching kind "
+                             f"'pointwise', got {self.matching.kind!r}")
         if self.depth_max_m <= self.depth_min_m:
             raise ValueError("depth_max_m must be larger than depth_min_m")
         if self.depth_init_m is not None and not (
@@ -103,7 +143,7 @@ class HypothesisConfig(StrictModel):
     # Full supervision: n_local more negatives drawn uniformly within +-local_xy_m and
     # +-local_yaw_deg of the true pose, so the ranking also sees wrong poses close to the
     # truth (a 9-step grid over +-20 m has none closer than 5 m). 0: none (the paper). The
-    # pose-regression ablations (model.regression) do not rank, so they ignore it.
+    # pose-regression ablations (model.objective kind regression) do not rank, so they ignore it.
     n_local: int = Field(0, ge=0, le=1_000_000)
     local_xy_m: float = Field(3.0, ge=0)
     local_yaw_deg: float = Field(15.0, ge=0, le=180)
@@ -132,7 +172,7 @@ class LossConfig(StrictModel):
     # The paper's L_mono is scale-invariant, which leaves the metric scale to the ranking alone;
     # with a prior that is metric up to a per-image error this anchors it. 0: the paper.
     mono_scale_weight: float = Field(0.0, ge=0)
-    # model.regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
+    # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
     chunk_size: int = Field(2048, ge=1, le=10_000_000)     # hypotheses scored at once
     checkpoint_chunks: bool = False         # recompute chunks in backward (bounded memory)

@@ -7,7 +7,7 @@ For node i and scale l (eqs. 12-14):
 The per-scale variant (authors' code, `per_scale_terms`) softmaxes over the N nodes of one
 scale: m^l = sum_i softmax_i(r_i + r_i^l) c_i^l.
 
-Exclusive point-wise matching (`ModelConfig.matching = 'pointwise'`, the ablation of
+Exclusive point-wise matching (`model.matching: {kind: pointwise}`, the ablation of
 docs/ablations.md) replaces c_i^l by a log-probability over the whole satellite map:
     P_i^l(u) = softmax_u(cos(s_i, f^l(u)) / tau)        (all pixels u of scale l's map)
     m        = sum_{i, l} w_i^l log P_i^l(p_i^l(H))     (P sampled bilinearly, then the log)

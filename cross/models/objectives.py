@@ -6,7 +6,7 @@ of the hypothesis grid. `SoftArgmaxRegression` and `ProcrustesRegression` are th
 docs/ablations.md: an L1 pose loss on a soft-argmax pose (3D alignment kept) or on a weighted
 Procrustes fit of 2D soft matches (the 2D-2D baseline). Matchers: `StructureMatching` (cosines
 at the aligned nodes, reliability softmax) and `PointwiseMatching` (exclusive point-wise
-log-probabilities). ModelConfig's `regression`, `alignment` and `matching` keys name them.
+log-probabilities). ModelConfig's tagged `objective` and `matching` configs name them (`kind`).
 """
 
 from __future__ import annotations
@@ -73,14 +73,16 @@ class PointwiseMatching:
                                           poses, model.logit_scale(), chunk_size, use_checkpoint)
 
 
-def objective_of(cfg: ModelConfig) -> Objective:
-    if not cfg.regression:
-        return Ranking()
-    return ProcrustesRegression() if cfg.alignment == "2d" else SoftArgmaxRegression()
-
-
+# The strategies of the tagged configs: `model.objective.kind` / `model.matching.kind`.
+OBJECTIVES = {"ranking": lambda c: Ranking(),
+              "regression": lambda c: ProcrustesRegression() if c.alignment == "2d"
+              else SoftArgmaxRegression()}
 MATCHERS = {"structure": StructureMatching, "pointwise": PointwiseMatching}
 
 
+def objective_of(cfg: ModelConfig) -> Objective:
+    return OBJECTIVES[cfg.objective.kind](cfg.objective)
+
+
 def matcher_of(cfg: ModelConfig) -> Matcher:
-    return MATCHERS[cfg.matching]()
+    return MATCHERS[cfg.matching.kind]()

@@ -1,6 +1,6 @@
 """Localization ablations without hypothesis ranking: the pose is regressed (docs/ablations.md).
 
-`ModelConfig.regression = True` (objectives.SoftArgmaxRegression / ProcrustesRegression) trains an absolute pose with an L1 loss instead of ranking:
+`model.objective: {kind: regression, alignment: 3d | 2d}` (objectives.SoftArgmaxRegression / ProcrustesRegression) trains an absolute pose with an L1 loss instead of ranking:
 
 - alignment '3d' (3D-grounded alignment kept): the matching scores m_k of a hypothesis grid
   centred at the NOISY initial pose give p = softmax_k(m_k / tau) and the soft-argmax pose
@@ -128,7 +128,7 @@ def regression_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Gener
     `per_scale_terms` does not apply (there is one pose).
     """
     if cfg.supervision != "full":
-        raise ValueError(f"model.regression needs loss.supervision 'full', got "
+        raise ValueError(f"pose regression needs loss.supervision 'full', got "
                          f"{cfg.supervision!r}")
     true = batch.pose_true
     if not torch.isfinite(true).all():

@@ -25,7 +25,7 @@ from simworld.config import ConfigError, StrictModel, load_config, validate
 
 from cross.data.config import DataConfig
 from cross.evaluation.config import MAX_STEPS, EvalConfig
-from cross.models.config import LossConfig, ModelConfig
+from cross.models.config import LossConfig, ModelConfig, migrate_model_keys
 
 Supervision = Literal["full", "weak_2dof", "weak_3dof"]
 
@@ -60,8 +60,8 @@ class TrainConfig(StrictModel):
 
     @model_validator(mode="after")
     def _regression_needs_full(self) -> "TrainConfig":
-        if self.model.regression and self.loss.supervision != "full":
-            raise ValueError("model.regression (pose regression) needs loss.supervision "
+        if self.model.objective.kind == "regression" and self.loss.supervision != "full":
+            raise ValueError("model.objective kind 'regression' (pose regression) needs loss.supervision "
                              f"'full', got {self.loss.supervision!r}")
         return self
 
@@ -98,6 +98,8 @@ def config_from_json(text: str, source: str) -> TrainConfig:
         data = json.loads(text)
     except json.JSONDecodeError:
         raise ConfigError(f"{source}: not valid JSON.") from None
+    if isinstance(data, dict) and isinstance(data.get("model"), dict):   # runs stored earlier
+        data = dict(data, model=migrate_model_keys(data["model"]))
     return validate(TrainConfig, data, source)
 
 

@@ -12,13 +12,13 @@ datasets:
 train_config: scenarios/train/vigor-ablation.yaml
 variants:
   - name: baseline
-    overrides: {model.alignment: 2d, model.matching: pointwise, model.regression: true}
+    overrides: {model.objective: {kind: regression, alignment: 2d}, model.matching: {kind: pointwise}}
   - name: 3dga
-    overrides: {model.alignment: 3d, model.matching: pointwise, model.regression: true}
+    overrides: {model.objective: {kind: regression, alignment: 3d}, model.matching: {kind: pointwise}}
   - name: 3dga+sam
-    overrides: {model.alignment: 3d, model.matching: structure, model.regression: true}
+    overrides: {model.objective: {kind: regression, alignment: 3d}, model.matching: {kind: structure}}
   - name: cross
-    overrides: {model.alignment: 3d, model.matching: structure, model.regression: false}
+    overrides: {model.objective: {kind: ranking}, model.matching: {kind: structure}}
 seeds: [0, 1, 2]
 splits: [test_same]
 overrides:

@@ -12,9 +12,9 @@ datasets:
     train_config: scenarios/train/kitti-full.yaml
 variants:
   - name: cross
-    overrides: {model.regression: false}
+    overrides: {model.objective: {kind: ranking}}
   - name: wo-hr
-    overrides: {model.regression: true}
+    overrides: {model.objective: {kind: regression}}
 overrides:
   threads: 1
   optim.max_steps: 400

@@ -1,5 +1,5 @@
 # geometry: transferable geometry (paper tab:kitti-geometry and tab:ablation-geometry) on
-# kitti-like: CROSS (hypothesis ranking) vs "w/o HR" (model.regression true: the pose is
+# kitti-like: CROSS (hypothesis ranking) vs "w/o HR" (model.objective kind regression: the pose is
 # regressed with an L1 loss instead of ranked), both full supervision. The geometry analysis
 # localizes the same cross-area query frames against their satellite tiles and, zero-shot,
 # against the previous frame of their drive (rows ground_to_satellite / ground_to_ground:
@@ -15,9 +15,9 @@ datasets:
     train_config: scenarios/train/kitti-full.yaml
 variants:
   - name: cross
-    overrides: {model.regression: false}
+    overrides: {model.objective: {kind: ranking}}
   - name: wo-hr
-    overrides: {model.regression: true}
+    overrides: {model.objective: {kind: regression}}
 seeds: [0, 1, 2]
 splits: [test_same, test_cross]
 search: c2f

@@ -17,7 +17,7 @@ variants:
   - name: weak_2dof
     overrides: {loss.supervision: weak_2dof}
   - name: wo-sam
-    overrides: {loss.supervision: full, model.matching: pointwise}
+    overrides: {loss.supervision: full, model.matching: {kind: pointwise}}
 overrides:
   threads: 1
   optim.max_steps: 400

@@ -21,7 +21,7 @@ variants:
   - name: weak_2dof
     overrides: {loss.supervision: weak_2dof}
   - name: wo-sam
-    overrides: {loss.supervision: full, model.matching: pointwise}
+    overrides: {loss.supervision: full, model.matching: {kind: pointwise}}
 seeds: [0, 1, 2]
 splits: [test_same, test_cross]
 search: c2f

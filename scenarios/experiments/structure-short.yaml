@@ -19,8 +19,8 @@ variants:
   - name: wo-mono
     overrides: {loss.supervision: full, loss.mono_weight: 0.0}
   - name: wo-3dga
-    overrides: {loss.supervision: full, model.alignment: 2d, model.matching: pointwise,
-                model.regression: true}
+    overrides: {loss.supervision: full, model.objective: {kind: regression, alignment: 2d},
+                model.matching: {kind: pointwise}}
 overrides:
   threads: 1
   optim.max_steps: 400

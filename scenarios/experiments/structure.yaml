@@ -1,7 +1,7 @@
 # structure: reliable structure (paper tab:kitti-depth and the ablation tab:ablation-structure)
 # on kitti-like: CROSS full, CROSS 2-DoF weak, "w/o mono" (full, loss.mono_weight 0: no
-# monocular-guided loss) and "w/o 3DGA" (full, model.alignment 2d + model.matching pointwise +
-# model.regression true: the 2D-2D matching + pose-regression baseline). The depth analysis
+# monocular-guided loss) and "w/o 3DGA" (full, model.objective {kind: regression, alignment: 2d} + matching
+# {kind: pointwise}: the 2D-2D matching + pose-regression baseline). The depth analysis
 # compares the structure head's metric depth with the true depth (rows model /
 # model_median_scaled / mono_prior: AbsRel, delta1..3); the simulated mono prior row plays
 # the paper's DA3 row.
@@ -22,8 +22,8 @@ variants:
   - name: wo-mono
     overrides: {loss.supervision: full, loss.mono_weight: 0.0}
   - name: wo-3dga
-    overrides: {loss.supervision: full, model.alignment: 2d, model.matching: pointwise,
-                model.regression: true}
+    overrides: {loss.supervision: full, model.objective: {kind: regression, alignment: 2d},
+                model.matching: {kind: pointwise}}
 seeds: [0, 1, 2]
 splits: [test_same, test_cross]
 search: c2f

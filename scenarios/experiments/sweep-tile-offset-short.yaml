@@ -17,14 +17,14 @@ datasets:
 train_config: scenarios/train/kitti-full.yaml
 variants:
   - name: cross_jitter2
-    overrides: {model.regression: false, scenario.satellite.center_jitter_m: 2.0}
+    overrides: {model.objective: {kind: ranking}, scenario.satellite.center_jitter_m: 2.0}
   - name: cross_jitter20
-    overrides: {model.regression: false, scenario.satellite.center_jitter_m: 20.0}
+    overrides: {model.objective: {kind: ranking}, scenario.satellite.center_jitter_m: 20.0}
   - name: baseline_jitter2
-    overrides: {model.alignment: 2d, model.matching: pointwise, model.regression: true,
+    overrides: {model.objective: {kind: regression, alignment: 2d}, model.matching: {kind: pointwise},
                 scenario.satellite.center_jitter_m: 2.0}
   - name: baseline_jitter20
-    overrides: {model.alignment: 2d, model.matching: pointwise, model.regression: true,
+    overrides: {model.objective: {kind: regression, alignment: 2d}, model.matching: {kind: pointwise},
                 scenario.satellite.center_jitter_m: 20.0}
 overrides:
   threads: 1

@@ -1,10 +1,10 @@
 # vigor-ablation: the localization ablation of the paper (tab:ablation, docs/ablations.md) on
-# vigor-like data. Identical to vigor-full.yaml except for the name and the three ablation keys
-# of `model`, written out at their full-CROSS defaults; the experiment overrides them per row:
-#   (1) baseline      alignment 2d, matching pointwise, regression true
-#   (2) + 3D-grounded alignment   alignment 3d, matching pointwise, regression true
-#   (3) + structure-aware matching  alignment 3d, matching structure, regression true
-#   (4) full CROSS    alignment 3d, matching structure, regression false
+# vigor-like data. Identical to vigor-full.yaml except for the name and the two tagged ablation
+# configs of `model`, written out at their full-CROSS defaults; the experiment overrides them:
+#   (1) baseline      objective {kind: regression, alignment: 2d}, matching {kind: pointwise}
+#   (2) + 3D-grounded alignment   objective {kind: regression, alignment: 3d}, matching pointwise
+#   (3) + structure-aware matching  objective {kind: regression, alignment: 3d}, matching structure
+#   (4) full CROSS    objective {kind: ranking}, matching {kind: structure}
 # (below: vigor-full.yaml's own notes)
 # vigor-like, full supervision: the CPU recipe (docs/recipe.md), ~15 minutes on 2 CPU cores
 # (scenarios/vigor-like.yaml, e.g. `simworld generate scenarios/vigor-like.yaml --limit 900`).
@@ -32,9 +32,8 @@ model:
   depth_ray_input: true
   depth_init_m: 8.0
   node_max_range_m: 30.0
-  alignment: 3d
-  matching: structure
-  regression: false
+  matching: {kind: structure}
+  objective: {kind: ranking}
 loss:
   supervision: full
   hypotheses: {mode: grid, n_xy: 9, n_yaw: 12, max_xy_m: 20.0, max_yaw_deg: 180.0,
