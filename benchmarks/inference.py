@@ -59,9 +59,9 @@ def _job_speed(args) -> dict:
     config, name, ori, pairs, threads = args
     import torch
     torch.set_num_threads(threads)
-    from cross.data.batch import Batch
     from simworld.geometry import EquirectCamera
 
+    from cross.data.batch import Batch
     from cross.models.cross_model import CrossModel
     from cross.models.inference import model_score_fn, search
     cfg, scfg = _search_cfg(config, name, ori)

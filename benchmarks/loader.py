@@ -22,8 +22,9 @@ from simworld.dataset.synthetic import make_sample, write_towns
 from simworld.dataset.writer import DatasetWriter
 from simworld.geometry import GROUND_CAMERAS
 
+from cross.data.batch import BATCH_KEYS
 from cross.data.derive import MonoPriorConfig, NoiseSetting
-from cross.data.loader import BATCH_KEYS, CrossViewDataset, collate
+from cross.data.loader import CrossViewDataset, collate
 
 
 def _size(text: str) -> tuple[int, int]:

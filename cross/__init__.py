@@ -20,8 +20,8 @@ from importlib import import_module
 # Lazy exports: `import cross` stays cheap until a name is used.
 _EXPORTS = {
     "CrossModel": "cross.models.cross_model",
-    "HypothesisConfig": "cross.models.config", "LossConfig": "cross.models.config",
-    "ModelConfig": "cross.models.config", "SearchConfig": "cross.models.config",
+    "HypothesisConfig": "cross.config", "LossConfig": "cross.config",
+    "ModelConfig": "cross.config", "SearchConfig": "cross.config",
     "SearchResult": "cross.models.inference", "localize": "cross.models.inference",
     "search_c2f": "cross.models.inference", "search_exhaustive": "cross.models.inference",
     "training_loss": "cross.models.losses", "to_batch": "cross.data.pairs",

@@ -69,8 +69,8 @@ def test_cross_oracle_localizes(simworld_pairs):
     import simworld
 
     from cross.analysis.oracle import apply_swaps
+    from cross.config import SearchConfig
     from cross.data.pairs import to_batch
-    from cross.models.config import SearchConfig
     from cross.models.cross_model import CrossModel
     from cross.models.inference import localize
     from cross.train.config import load_train_config

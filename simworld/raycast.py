@@ -1,7 +1,7 @@
 """Independent ground truth by ray casting (trimesh + embree), for checking renders.
 
 Works on a triangle soup with per-face labels: `Scene.world_triangles()` or
-`simworld.town.usd.read_usd_triangles(path)`. Rays go through pixel centres exactly as the
+`simworld.usd.read_usd_triangles(path)`. Rays go through pixel centres exactly as the
 SPEC camera models define them (`simworld.geometry`), so a render that agrees with this is
 right at pixel centres. Misses give depth 0 and class/instance 0.
 """

@@ -23,12 +23,12 @@ from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_dataset_json, read_meta
 
 from cross.analysis import geometry
+from cross.config import SearchConfig
 from cross.data.datasets import make_dataset
 from cross.data.loader import collate
 from cross.evaluation.metrics import localization_metrics
 from cross.evaluation.predict import EVAL_KEYS, eval_dataset, predict
 from cross.models.alignment import align, to_world
-from cross.models.config import SearchConfig
 from cross.models.cross_model import CrossModel, GroundMaps
 from cross.models.matching import cosine, score_hypotheses
 from cross.train.run_folder import load_run

@@ -21,13 +21,13 @@ import torch
 
 from cross.analysis import oracle
 from cross.analysis.oracle import ORACLE_KEYS, ROWS, SWAPS, apply_swaps
+from cross.config import SearchConfig
 from cross.data.datasets import make_dataset
 from cross.data.derive import NoiseSetting
 from cross.data.loader import collate
 from cross.data.resize import cameras_at
 from cross.evaluation.metrics import localization_metrics, pose_errors
 from cross.evaluation.predict import eval_dataset, predict
-from cross.models.config import SearchConfig
 from cross.models.hypotheses import centre_index, grid_hypotheses
 from cross.models.inference import localize
 from cross.train.run_folder import load_run

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 import trimesh
 
+from simworld.assets import SCHEMAS, CarPalette, TextureRecipes, load_assets, shipped
 from simworld.classes import VEHICLE
 from simworld.config import ConfigError, load_yaml, validate
 from simworld.paths import ASSETS_DIR
 from simworld.scenario import load_scenario
 from simworld.town import STYLES, TownConfig, build_town, draw_transients
-from simworld.town.assets import SCHEMAS, CarPalette, TextureRecipes, load_assets, shipped
 from simworld.town.vehicles import CAR_COLOURS, CAR_MODELS, MODEL_P, CarModel, MeshCarModel
 
 SUBURB = ASSETS_DIR / "styles" / "suburb.yaml"

@@ -16,9 +16,9 @@ from pydantic import ValidationError
 from simworld.config import ConfigError
 from simworld.geometry import EquirectCamera, angle_error_deg
 
+from cross.config import LossConfig, ModelConfig, SearchConfig
 from cross.data.datasets import to_device
 from cross.models.alignment import GroundTarget, SatelliteTarget
-from cross.models.config import LossConfig, ModelConfig, SearchConfig
 from cross.models.hypotheses import grid_hypotheses
 from cross.models.inference import localize
 from cross.models.losses import training_loss

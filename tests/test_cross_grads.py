@@ -12,8 +12,8 @@ import torch
 
 from simworld.geometry import EquirectCamera, PinholeCamera
 
+from cross.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.data.batch import Batch
-from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.models.cross_model import CrossModel
 from cross.models.dinov2 import build_dinov2
 from cross.models.losses import mono_loss_multiscale, training_loss

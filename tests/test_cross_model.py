@@ -9,8 +9,8 @@ from pydantic import ValidationError
 
 from simworld.geometry import EquirectCamera, PinholeCamera
 
+from cross.config import HypothesisConfig, LossConfig, ModelConfig, SearchConfig
 from cross.data.batch import Batch, BatchError, check_batch
-from cross.models.config import HypothesisConfig, LossConfig, ModelConfig, SearchConfig
 from cross.models.cross_model import CrossModel
 from cross.models.dinov2 import build_dinov2, load_dinov2
 from cross.models.inference import localize

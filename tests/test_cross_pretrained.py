@@ -9,8 +9,8 @@ import torch
 
 from simworld.geometry import EquirectCamera
 
+from cross.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.data.batch import Batch
-from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.models.cross_model import CrossModel
 from cross.models.encoders import LITE0_TAPS, EfficientNetLite0Encoder, efficientnet_lite0_weights
 from cross.models.losses import training_loss

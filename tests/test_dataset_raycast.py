@@ -13,7 +13,7 @@ from PIL import Image
 from simworld.classes import VEHICLE
 from simworld.geometry import ground_camera_from_meta, ortho_camera_from_meta
 from simworld.raycast import RayCaster
-from simworld.town.usd import read_usd_triangles
+from simworld.usd import read_usd_triangles
 
 N_PIXELS = 4000
 

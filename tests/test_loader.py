@@ -12,8 +12,9 @@ from simworld.dataset.synthetic import make_sample, write_towns
 from simworld.dataset.writer import DatasetWriter
 from simworld.geometry import EquirectCamera, world_to_ground_cam
 
+from cross.data.batch import BATCH_KEYS
 from cross.data.derive import MonoPriorConfig, NoiseSetting
-from cross.data.loader import BATCH_KEYS, CrossViewDataset, collate
+from cross.data.loader import CrossViewDataset, collate
 from cross.data.resize import nearest_index, resize_nearest, resize_rgb
 
 SCEN = {"name": "loader-test"}

@@ -12,8 +12,8 @@ from pydantic import ValidationError
 
 from simworld.geometry import EquirectCamera, PinholeCamera, pinhole_intrinsics
 
+from cross.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.data.batch import Batch
-from cross.models.config import HypothesisConfig, LossConfig, ModelConfig
 from cross.models.cross_model import CrossModel
 from cross.models.heads import StructureHead, ray_elevation_maps
 from cross.models.losses import mono_loss, training_loss

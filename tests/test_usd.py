@@ -7,7 +7,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 from simworld.town import TownConfig, build_town
 from simworld.town.io import town_files, write_mjcf, write_town_json
-from simworld.town.usd import read_usd_triangles, scene_usd_bytes, write_scene_usd
+from simworld.usd import read_usd_triangles, scene_usd_bytes, write_scene_usd
 
 
 @pytest.fixture(scope="module")

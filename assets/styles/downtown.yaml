@@ -1,5 +1,5 @@
 # Town style "downtown": a dense grid of wide streets, block-filling buildings and towers.
-# Every key of simworld.town.assets.Style; ranges are [low, high], colours linear RGB.
+# Every key of simworld.assets.Style; ranges are [low, high], colours linear RGB.
 name: downtown
 layout: grid
 block_m: [48.0, 66.0]

@@ -1,5 +1,5 @@
 # Town style "suburb": detached houses on a jittered grid, front yards, street trees.
-# Every key of simworld.town.assets.Style; ranges are [low, high], colours linear RGB.
+# Every key of simworld.assets.Style; ranges are [low, high], colours linear RGB.
 name: suburb
 layout: grid                    # 'grid' or 'radial' (TownConfig.layout 'auto' uses this)
 block_m: [62.0, 90.0]           # grid spacing between street centre lines

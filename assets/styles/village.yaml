@@ -1,5 +1,5 @@
 # Town style "village": radial lanes without sidewalks, large plots, pitched roofs, many trees.
-# Every key of simworld.town.assets.Style; ranges are [low, high], colours linear RGB.
+# Every key of simworld.assets.Style; ranges are [low, high], colours linear RGB.
 name: village
 layout: radial
 block_m: [70.0, 100.0]

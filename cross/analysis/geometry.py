@@ -30,6 +30,7 @@ from tqdm import tqdm
 from simworld.dataset.layout import pose_of
 from simworld.dataset.reader import read_dataset_json, read_meta, split_ids
 
+from cross.config import SearchConfig
 from cross.data.batch import Batch
 from cross.data.datasets import to_device
 from cross.data.loader import collate
@@ -37,7 +38,6 @@ from cross.evaluation.config import EvalSetting, search_config
 from cross.evaluation.metrics import flat_metrics
 from cross.evaluation.predict import eval_dataset, sync_device
 from cross.models.alignment import GroundTarget, to_world
-from cross.models.config import SearchConfig
 from cross.models.inference import SearchResult, localize
 from cross.train.run_folder import load_run
 

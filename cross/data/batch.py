@@ -74,6 +74,9 @@ class Batch:
 
 
 FIELDS = tuple(f.name for f in dataclasses.fields(Batch))
+# The fields the model reads (what a loader asked for `keys=BATCH_KEYS` provides).
+BATCH_KEYS = ("ground", "ground_camera", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
+              "pose_init", "mono_prior")
 
 
 class BatchError(ValueError):

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import torch
 
-from cross.data.batch import Batch
+from cross.data.batch import BATCH_KEYS, Batch
 from cross.data.config import DataConfig
 from cross.data.derive import NoiseSetting
-from cross.data.loader import BATCH_KEYS, CrossViewDataset
+from cross.data.loader import CrossViewDataset
 
 EXTRA_KEYS = ("sample_id",)
 

@@ -1,33 +1,10 @@
 """A torch `Dataset` over a SPEC dataset split, at a training resolution, with an HDF5 cache.
 
 `CrossViewDataset(root, split, ground_size=(Wg, Hg), sat_size=S, ...)[i]` is an item: a dict
-with the fields of `cross.data.batch.Batch` for one sample (`collate` stacks items into a
-`Batch`):
-
-==================  =====================  ================================================
-key                 shape / dtype          meaning
-==================  =====================  ================================================
-sample_id           str                    (collate: list of str)
-ground_camera       GroundCamera           the camera of the Hg x Wg image (`resized`:
-                                           pinhole / fisheye K scaled exactly; collate:
-                                           `stack_cameras`, K as a (B, 3, 3) float32 tensor)
-ground              (3, Hg, Wg) float32    RGB in [0, 1] (area/linear resize)
-cam_height          () float32             world z of the camera centre, metres
-ground_depth        (1, Hg, Wg) float32    of the camera's depth_kind (z-depth / range), 0 = none;
-                                           nearest resize (never mixes surfaces)
-ground_semantic     (Hg, Wg) uint8         class ids, nearest resize (.long() for losses)
-ground_instance     (Hg, Wg) int32         instance ids, nearest resize
-sat                 (3, S, S) float32      satellite RGB in [0, 1], north up
-sat_height          (1, S, S) float32      world z of the top surface, nearest resize
-sat_semantic        (S, S) uint8           class ids, nearest resize
-sat_center          (2,) float32           world (x, y) of the tile centre, metres
-sat_mpp             () float32             metres per pixel of the S x S tile
-pose_true           (3,) float32           (x, y, yaw) metres, metres, radians CCW from east
-pose_init           (3,) float32           derive.initial_pose for (experiment_seed, noise);
-                                           equal to pose_true when noise is None
-mono_prior          (1, Hg, Wg) float32    only with mono_prior=MonoPriorConfig(...): simulated
-                                           monocular depth of unknown scale, 0 = none
-==================  =====================  ================================================
+with the fields of `cross.data.batch.Batch` (shapes there) for one sample, without the batch dim
+(`ground_camera` the sample's camera resized to Wg x Hg, `sample_id` a str; `pose_init` from
+`derive.initial_pose`, equal to pose_true when noise is None; `mono_prior` only with
+mono_prior=MonoPriorConfig(...)); `collate` stacks items into a `Batch`.
 
 Resizing: cross/data/resize.py (exact for the cameras: K scales with the image). Cache:
 `cache=PATH` stores every split sample at the training resolution in one HDF5 file
@@ -35,8 +12,9 @@ Resizing: cross/data/resize.py (exact for the cameras: K scales with the image).
 shared across a fork. Noisy poses and the mono prior are derived
 per item from the cached ground truth, so one cache serves every experiment seed and noise.
 
-`keys=(...)` returns only those keys (plus sample_id and ground_camera), e.g. `BATCH_KEYS`, the
-ones `cross/data/batch.py` reads; `cache_workers=N` builds the cache with N processes.
+`keys=(...)` returns only those keys (plus sample_id and ground_camera), e.g. `BATCH_KEYS`
+(cross/data/batch.py: the fields the model reads); `cache_workers=N` builds the cache with N
+processes.
 
 Errors: a missing or damaged file raises `DatasetError` naming the file; meta.json files
 (or the cache) are read when the Dataset is built, so most problems surface before training.
@@ -63,10 +41,6 @@ from cross.data.cache import ARRAYS, build_cache
 from cross.data.derive import MonoPriorConfig, NoiseSetting, initial_pose
 from cross.data.derive import mono_prior as derive_mono_prior
 from cross.data.resize import cameras_at, check_sizes, load_resized
-
-BATCH_KEYS = ("ground", "ground_camera", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
-              "pose_init", "mono_prior")
-
 
 # ---------------------------------------------------------------------------------------------
 # the Dataset

@@ -11,7 +11,7 @@ from pydantic import Field
 
 from simworld.config import StrictModel
 
-from cross.models.config import SearchConfig
+from cross.config import SearchConfig
 
 MAX_STEPS = 100_000_000   # step counts beyond this are typos (bounds every step-valued count)
 

@@ -22,8 +22,8 @@ from abc import ABC, abstractmethod
 import torch
 from torch import nn
 
+from cross.config import LossConfig, SearchConfig
 from cross.data.batch import Batch
-from cross.models.config import LossConfig, SearchConfig
 from cross.models.inference import SearchResult
 from cross.models.objectives import Matcher, Objective
 

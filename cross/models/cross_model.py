@@ -19,10 +19,10 @@ from torch import nn
 
 from simworld.geometry import GroundCamera
 
+from cross.config import ModelConfig
 from cross.data.batch import Batch, check_batch
 from cross.models.alignment import GroundTarget, SatelliteTarget, backproject
 from cross.models.base import Localizer
-from cross.models.config import ModelConfig
 from cross.models.dpt import OUT_STRIDES, DPTDecoder
 from cross.models.encoders import build_encoder
 from cross.models.heads import SemanticHead, StructureHead, map_pixel_uv, ray_elevation_maps

@@ -27,7 +27,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from cross.models.config import ModelConfig
+from cross.config import ModelConfig
 from cross.models.dinov2 import ARCHS, build_dinov2, load_dinov2
 
 STRIDES = (2, 4, 8, 16)

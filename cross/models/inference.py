@@ -19,8 +19,8 @@ from typing import Callable
 import torch
 import torch.nn.functional as F
 
+from cross.config import SearchConfig
 from cross.data.batch import Batch
-from cross.models.config import SearchConfig
 from cross.models.hypotheses import (
     FULL_CIRCLE, apply_offsets, grid_hypotheses, grid_offsets, grid_step,
 )

@@ -31,8 +31,8 @@ import math
 import torch
 import torch.nn.functional as F
 
+from cross.config import HypothesisConfig, LossConfig
 from cross.data.batch import Batch, hide_unsupervised
-from cross.models.config import HypothesisConfig, LossConfig
 from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 from cross.models.hypotheses import (
     FULL_CIRCLE, apply_offsets, axis_offsets, centre_index, grid_hypotheses, random_hypotheses,

@@ -15,8 +15,8 @@ from typing import Protocol
 
 import torch
 
+from cross.config import LossConfig, ModelConfig, SearchConfig
 from cross.data.batch import Batch
-from cross.models.config import LossConfig, ModelConfig, SearchConfig
 from cross.models.inference import SearchResult, model_score_fn, search
 from cross.models.losses import ranking_loss
 from cross.models.matching import score_hypotheses, score_hypotheses_pointwise

@@ -23,9 +23,9 @@ import torch
 
 from simworld.geometry import ortho_unproject, pixel_centers, wrap_rad
 
+from cross.config import LossConfig, SearchConfig
 from cross.data.batch import Batch
 from cross.models.alignment import SatelliteTarget, to_world
-from cross.models.config import LossConfig, SearchConfig
 from cross.models.hypotheses import grid_hypotheses
 from cross.models.inference import SearchResult, model_score_fn
 from cross.models.losses import combine_terms, hypotheses_around

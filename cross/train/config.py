@@ -3,8 +3,8 @@
 Sections (all `StrictModel`s: unknown keys, wrong types and bad choices are refused at load
 with one sentence naming the file and the key):
 
-- `model`  cross.models.config.ModelConfig (backbone, N = num_nodes, C, D, temperature, ...)
-- `loss`   cross.models.config.LossConfig; `loss.supervision` is exactly `full`, `weak_2dof` or
+- `model`  cross.config.ModelConfig (backbone, N = num_nodes, C, D, temperature, ...)
+- `loss`   cross.config.LossConfig; `loss.supervision` is exactly `full`, `weak_2dof` or
            `weak_3dof`; `loss.hypotheses` is the training K (grid n_xy^2 n_yaw) and radii
 - `data`   training resolution, split names, the initial-pose noise of the training labels
            (weak supervision centres its hypotheses on it), the simulated mono prior, the cache
@@ -23,9 +23,9 @@ from pydantic import Field, model_validator
 
 from simworld.config import ConfigError, StrictModel, load_config, validate
 
+from cross.config import LossConfig, ModelConfig, migrate_model_keys
 from cross.data.config import DataConfig
 from cross.evaluation.config import MAX_STEPS, EvalConfig
-from cross.models.config import LossConfig, ModelConfig, migrate_model_keys
 
 Supervision = Literal["full", "weak_2dof", "weak_3dof"]
 

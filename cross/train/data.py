@@ -14,14 +14,31 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader, Sampler
 
+from simworld.config import ConfigError
+from simworld.dataset.errors import DatasetError
+from simworld.dataset.reader import read_dataset_json, split_ids
+
+from cross.data.batch import BATCH_KEYS
 from cross.data.datasets import cache_path, make_dataset
 from cross.data.derive import NoiseSetting
-from cross.data.loader import BATCH_KEYS, CrossViewDataset, collate
+from cross.data.loader import CrossViewDataset, collate
 from cross.train.config import TrainConfig
 
 # The exact depth rides along for the trainer's health figures only (cross/train/health.py);
 # the loss never reads it.
 TRAIN_KEYS = BATCH_KEYS + ("ground_depth",)
+
+
+def check_dataset(cfg: TrainConfig, data_root: Path) -> dict:
+    """dataset.json readable and the train / val splits present (ConfigError otherwise)."""
+    try:
+        doc = read_dataset_json(data_root)
+        for split in (cfg.data.train_split, cfg.data.val_split):
+            if not split_ids(doc, split, data_root):
+                raise ConfigError(f"{data_root}: split '{split}' has no samples.")
+    except DatasetError as e:
+        raise ConfigError(str(e)) from None
+    return doc
 
 
 def train_dataset(cfg: TrainConfig, data_root: Path, run_dir: Path) -> CrossViewDataset:

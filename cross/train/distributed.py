@@ -23,9 +23,9 @@ import torch.distributed as dist
 import torch.nn.functional as F
 from torch.distributed.nn.functional import all_gather
 
+from cross.config import LossConfig
 from cross.data.batch import Batch, hide_unsupervised
 from cross.models.alignment import SatelliteTarget
-from cross.models.config import LossConfig
 from cross.models.cross_model import Prepared
 from cross.models.hypotheses import RowSlice
 from cross.models.losses import combine_terms, hypotheses_around, training_loss

@@ -35,14 +35,13 @@ from tqdm import tqdm
 from simworld.config import ConfigError
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.io import atomic_write_text
-from simworld.dataset.reader import read_dataset_json, split_ids
 
 from cross.data.datasets import to_device
 from cross.evaluation.predict import eval_dataset, predict
 from cross.train import checkpoint as ckpt
 from cross.train.augment import augment_batch, augment_generator
 from cross.train.config import TrainConfig, config_from_json, same_training
-from cross.train.data import train_dataset, train_loader
+from cross.train.data import check_dataset, train_dataset, train_loader
 from cross.train.distributed import (
     average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
 )
@@ -64,18 +63,6 @@ class TrainResult:
     step: int
     best_val: float | None
     stopped: str            # 'done' | 'max_steps'
-
-
-def check_dataset(cfg: TrainConfig, data_root: Path) -> dict:
-    """dataset.json readable and the train / val splits present (ConfigError otherwise)."""
-    try:
-        doc = read_dataset_json(data_root)
-        for split in (cfg.data.train_split, cfg.data.val_split):
-            if not split_ids(doc, split, data_root):
-                raise ConfigError(f"{data_root}: split '{split}' has no samples.")
-    except DatasetError as e:
-        raise ConfigError(str(e)) from None
-    return doc
 
 
 def build_optimizer(cfg: TrainConfig, model: torch.nn.Module) -> torch.optim.Optimizer:

@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import ctypes
 import os
 
 import numpy as np
@@ -21,37 +20,9 @@ import numpy as np
 from simworld.render import gl
 
 _PLAT = gl.select_platform()
-import OpenGL.contextdata  # noqa: E402
-
-if _PLAT.name == "osmesa" and not getattr(OpenGL.contextdata, "_simworld_patched", False):
-    _orig_get_context = OpenGL.contextdata.getContext
-
-    def _get_context_int(context=None):
-        ctx = _orig_get_context(context)
-        if isinstance(ctx, int):
-            return ctx
-        return ctypes.cast(ctx, ctypes.c_void_p).value
-
-    OpenGL.contextdata.getContext = _get_context_int
-    OpenGL.contextdata._simworld_patched = True
+from simworld.render import pyrender_gl  # noqa: E402,F401 (patches pyrender's GL platform)
 
 import pyrender  # noqa: E402
-
-
-def _delete_context_keep_display(self):
-    """pyrender's EGL delete_context calls eglTerminate on the device display, which is shared
-    with MuJoCo's EGL contexts in the same process (killing them): destroy only our context."""
-    from OpenGL.EGL import eglDestroyContext, eglMakeCurrent, EGL_NO_SURFACE, EGL_NO_CONTEXT
-    if self._egl_display is not None and self._egl_context is not None:
-        eglMakeCurrent(self._egl_display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT)
-        eglDestroyContext(self._egl_display, self._egl_context)
-        self._egl_context = None
-    self._egl_display = None
-
-
-if _PLAT.name == "egl":  # (importing pyrender's EGL module under OSMesa would switch PyOpenGL)
-    from pyrender.platforms import egl as _pyr_egl
-    _pyr_egl.EGLPlatform.delete_context = _delete_context_keep_display
 from pyrender.constants import BufFlags, RenderFlags  # noqa: E402
 from pyrender.shader_program import ShaderProgramCache  # noqa: E402
 

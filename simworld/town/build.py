@@ -22,9 +22,9 @@ import shapely
 from shapely.geometry import Point
 from shapely.geometry import box as sbox
 
+from simworld.assets import load_assets
 from simworld.classes import BUILDING, DEVELOPED, ROAD, TERRAIN, TREE
 from simworld.scene import Scene, SceneObject
-from simworld.town.assets import load_assets
 from simworld.town.buildings import Building, building_mesh, plan_buildings
 from simworld.town.config import TownConfig
 from simworld.town.markings import road_texcoords, road_texture

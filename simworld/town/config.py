@@ -6,8 +6,8 @@ from typing import Literal
 
 from pydantic import Field, model_serializer, model_validator
 
+from simworld.assets import NAME_PATTERN, load_assets, require
 from simworld.config import StrictModel
-from simworld.town.assets import NAME_PATTERN, load_assets, require
 
 # Keys that are left out of dumps (town ids, town.json, dataset.json) while unset, so towns
 # from before they existed keep their ids and bytes.

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from simworld.dataset.io import atomic_write_text
-from simworld.town.usd import scene_usd_bytes
+from simworld.usd import scene_usd_bytes
 
 
 def write_town_json(town, path) -> Path:

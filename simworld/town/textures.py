@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from simworld.town.assets import FacadeRecipe, shipped
+from simworld.assets import FacadeRecipe, shipped
 
 BAY_M = 3.0
 ROOF_UV = (0.5, 0.0625)

@@ -11,7 +11,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Point
 
-from simworld.town.assets import Style, TreeKind, shipped
+from simworld.assets import Style, TreeKind, shipped
 from simworld.town.meshutil import MeshBuilder, polygons_of
 
 CROWN_CLEARANCE_M = 2.6   # no crown below this height above ground (vehicles are < 2 m)

@@ -21,11 +21,11 @@ import numpy as np
 import shapely
 import trimesh
 
+from simworld.assets import Assets, MeshCar, VehicleModel, normalised, shipped
 from simworld.classes import VEHICLE
 from simworld.config import ConfigError
 from simworld.geometry import yaw_to_R_world_obj
 from simworld.scene import SceneObject
-from simworld.town.assets import Assets, MeshCar, VehicleModel, normalised, shipped
 from simworld.town.meshutil import MeshBuilder, box, oriented_rect
 from simworld.town.parcels import _axis
 from simworld.town.roads import RoadNetwork, offset_polyline
