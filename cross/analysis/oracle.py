@@ -127,7 +127,7 @@ def _need(batch: Batch, key: str) -> torch.Tensor:
 def _labels(batch: Batch, key: str) -> torch.Tensor:
     lab = _need(batch, key).long()
     if lab.numel() and (lab.min() < 0 or lab.max() >= NUM_CLASSES):
-        raise ValueError(f"batch['{key}'] holds class id {int(lab.max())} outside the SPEC "
+        raise ValueError(f"batch.{key} holds class id {int(lab.max())} outside the SPEC "
                          f"table 0..{NUM_CLASSES - 1}")
     return lab
 

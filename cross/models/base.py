@@ -56,7 +56,7 @@ class Localizer(nn.Module, ABC):
     @torch.no_grad()
     def localize(self, batch: Batch, cfg: SearchConfig = SearchConfig(),
                  centre: torch.Tensor | None = None, prep=None) -> SearchResult:
-        """The pose of every sample, searched around `centre` (default batch['pose_init'])."""
+        """The pose of every sample, searched around `centre` (default batch.pose_init)."""
         prep = self.prepare(batch) if prep is None else prep
         centre = batch.pose_init if centre is None else centre
         return self.objective.localize(self, prep, centre, cfg)

@@ -130,7 +130,7 @@ def search(score_fn: ScoreFn, centre: torch.Tensor, cfg: SearchConfig) -> Search
 @torch.no_grad()
 def localize(model, batch: Batch, cfg: SearchConfig = SearchConfig(),
              centre: torch.Tensor | None = None, prep=None) -> SearchResult:
-    """Localize every sample of `batch` around `centre` (default: batch['pose_init']).
+    """Localize every sample of `batch` around `centre` (default: batch.pose_init).
 
     `prep`: an already prepared (possibly modified, e.g. oracle-swapped) `model.prepare(batch)`.
     The search is the model's `model.objective` (cross/models/objectives.py): the hypothesis

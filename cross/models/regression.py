@@ -123,7 +123,7 @@ def regression_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Gener
                     prep=None, alignment: str = "3d") -> dict[str, torch.Tensor]:
     """L1 pose regression + lambda L_mono; keys as `losses.training_loss` ('rank' holds the L1 term).
 
-    '3d': soft-argmax over `cfg.hypotheses` centred at batch['pose_init'] (grid, or the centre
+    '3d': soft-argmax over `cfg.hypotheses` centred at batch.pose_init (grid, or the centre
     plus random perturbations in random mode); '2d': the Procrustes pose.
     `per_scale_terms` does not apply (there is one pose).
     """

@@ -35,7 +35,7 @@ def yaw_label_offset_rad(seed: int, sample_id: str, sigma_deg: float) -> float:
 
 def noisy_yaw_labels(batch: Batch, seed: int, sigma_deg: float) -> Batch:
     """A shallow copy of `batch` whose pose_true yaw (B,) is offset per sample and wrapped to
-    (-pi, pi]; x, y and every other key are unchanged. Needs batch['sample_id'] (list of str)."""
+    (-pi, pi]; x, y and every other key are unchanged. Needs batch.sample_id (list of str)."""
     if sigma_deg == 0:
         return batch
     ids = batch.sample_id
