@@ -11,7 +11,7 @@ import os
 import sys
 from pathlib import Path
 
-from simworld.config import ConfigError, check_out_dir, check_out_file
+from simworld.config import ConfigError, check_out_dir, check_out_file, os_error_sentence
 from simworld.dataset.errors import DatasetError
 
 from cross.analysis.registry import analyze, check_names, doc_path
@@ -23,7 +23,7 @@ from cross.experiments.reuse import index_finished_runs
 from cross.experiments.summary import summarize, summarize_claims
 from cross.train.config import load_train_config
 from cross.train.run_folder import evaluate_run, run_data
-from cross.train.trainer import train
+from cross.train.trainer import TrainingError, train
 
 SUBCOMMANDS = {
     "train": "train CROSS: cross train CONFIG --data DATASET --out RUN [--resume] [--max-steps N]",
@@ -215,13 +215,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cross {args.command}: {e}", file=sys.stderr)
         return 2
     except OSError as e:   # disk full, permissions: the last checkpoint is kept
-        from simworld.config import os_error_sentence
         print(f"cross {args.command}: " + os_error_sentence(
             e, "the last complete checkpoint is kept; fix it and rerun (train: with --resume)."),
             file=sys.stderr)
         return 2
     except Exception as e:
-        from cross.train.trainer import TrainingError
         if isinstance(e, TrainingError):
             print(f"cross {args.command}: {e}", file=sys.stderr)
             return 1

@@ -114,7 +114,8 @@ class ModelConfig(StrictModel):
 
     @model_validator(mode="after")
     def _check(self) -> "ModelConfig":
-        if getattr(self.objective, "alignment", "3d") == "2d" and self.matching.kind != "pointwise":
+        if isinstance(self.objective, RegressionConfig) and self.objective.alignment == "2d" \
+                and self.matching.kind != "pointwise":
             raise ValueError("objective alignment '2d' (the 2D-2D baseline) needs matching kind "
                              f"'pointwise', got {self.matching.kind!r}")
         if self.depth_max_m <= self.depth_min_m:

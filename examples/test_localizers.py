@@ -66,8 +66,6 @@ def test_cross_oracle_localizes(simworld_pairs):
     model, 128x64 panoramas, 128 px tiles), searched exhaustively over +-8 m in 0.5 m steps at
     the known yaw (pose_init = the tile centre at the true yaw)."""
     torch = pytest.importorskip("torch")
-    import simworld
-
     from cross.analysis.oracle import apply_swaps
     from cross.config import SearchConfig
     from cross.data.pairs import to_batch

@@ -172,8 +172,12 @@ def unlayered(g) -> list[str]:
     return [m for m in sorted(g) if layer_of(m) is None]
 
 
-def function_imports(g) -> list[tuple[str, str, int]]:
-    return [(a, b, line) for a, t in sorted(g.items()) for b, (line, fn) in sorted(t.items()) if fn]
+def function_imports(g=None) -> list[tuple[str, str, int]]:
+    """Every import statement of a repository module made inside a function (each occurrence,
+    also one repeating a module-level import)."""
+    known = modules()
+    return [(mod, t, line) for mod, path in sorted(known.items())
+            for t, line, fn in imports_of(mod, path, known) if fn]
 
 
 def main(argv=None) -> int:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from simworld.config import ConfigError, check_out_dir
+from simworld.config import ConfigError, check_out_dir, os_error_sentence
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.verify import report, verify
 from simworld.export.kitti import export_kitti
@@ -124,7 +124,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"simworld {a.command}: interrupted; rerun with --resume to continue.", file=sys.stderr)
         return 130
     except OSError as e:   # disk full, permissions: what is finished stays, --resume goes on
-        from simworld.config import os_error_sentence
         print(f"simworld {a.command}: " + os_error_sentence(
             e, "nothing finished was damaged; fix it and rerun (generate: with --resume)."),
             file=sys.stderr)

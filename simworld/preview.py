@@ -14,7 +14,7 @@ from PIL import Image, ImageDraw
 from simworld.classes import CLASSES
 from simworld.geometry import OrthoCamera
 from simworld.jobs import SampleRenderer, build_towns, make_jobs, render_scene
-from simworld.render import Appearance
+from simworld.render import Appearance, RenderOptions, make_renderer
 from simworld.sampling import plan_scenario
 from simworld.scenario import SPLITS, load_scenario
 
@@ -127,7 +127,6 @@ def preview(scenario_path, out, samples: int = 4, seed: int | None = None) -> li
     sr = SampleRenderer(scenario, {t.town_id: render_scene(t) for t in towns})
     try:
         all_plans = [p for s in SPLITS for p in plans[s]]
-        from simworld.render import RenderOptions, make_renderer
         for i, town in enumerate(towns):
             with make_renderer(town.scene, scenario.render.backend,
                                RenderOptions(max_width=1024, max_height=1024)) as r:

@@ -140,7 +140,7 @@ class Scenario(StrictModel):
         return self.model_dump(mode="json")
 
 
-def _assets_dirs_from(data, folder: Path):
+def assets_dirs_from(data, folder: Path):
     """The scenario mapping with each town's relative `assets_dir` made absolute against the
     scenario file's folder (where a user keeps the assets beside the scenario)."""
     towns = data.get("towns") if isinstance(data, dict) else None
@@ -154,13 +154,16 @@ def _assets_dirs_from(data, folder: Path):
     return data
 
 
-def load_scenario(path: str | Path, seed: int | None = None) -> Scenario:
-    """Read and validate a scenario; `seed` overrides its seed (the CLI's --seed). A town's
-    relative `assets_dir` is taken from the scenario file's folder."""
+def load_scenario(path: str | Path, seed: int | None = None,
+                  overrides: dict | None = None) -> Scenario:
+    """Read and validate a scenario; `seed` overrides its seed (the CLI's --seed), `overrides`
+    any dotted keys (experiments). A town's relative `assets_dir` is taken from the scenario
+    file's folder."""
     data = load_yaml(path)
-    if isinstance(data, dict) and seed is not None:
-        data = apply_overrides(data, {"seed": seed}, str(path))
-    data = _assets_dirs_from(data, Path(path).resolve().parent)
+    if isinstance(data, dict) and (seed is not None or overrides):
+        data = apply_overrides(data, {**(overrides or {}), **({} if seed is None else
+                                                             {"seed": seed})}, str(path))
+    data = assets_dirs_from(data, Path(path).resolve().parent)
     return validate(Scenario, data, str(path))
 
 

@@ -25,8 +25,7 @@ from cross.models.losses import training_loss
 from cross.models.matching import POINTWISE_EPS, score_hypotheses_pointwise
 from cross.models.nodes import Nodes
 from cross.models.regression import (
-    pose_l1, procrustes_pose, regression_loss, satellite_pixel_xy, soft_argmax_pose,
-    weighted_procrustes,
+    pose_l1, procrustes_pose, satellite_pixel_xy, soft_argmax_pose, weighted_procrustes,
 )
 from cross.train.config import load_train_config
 from cross.train.data import train_dataset, train_loader
@@ -250,7 +249,7 @@ def test_each_variant_trains_and_localizes(name, tiny_batches):
 def test_baseline_trains_depth_through_the_2d_points(tiny_batches):
     cfg = _variant_cfg("baseline", **{"loss.mono_weight": 0.0})
     net = build_model(cfg, torch.device("cpu"))
-    out = regression_loss(net, tiny_batches[0], cfg.loss)
+    out = net.loss(tiny_batches[0], cfg.loss)   # its objective: ProcrustesRegression
     assert out["mono"] == 0
     out["loss"].backward()
     grad = net.structure.depth[-1].weight.grad

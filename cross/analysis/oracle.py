@@ -236,7 +236,7 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
     for name in ROWS:
         rows[name] = flat_metrics(np.concatenate(preds[name]), true)
         # regression variants return a soft-argmax (or Procrustes) pose, not a search argmax
-        rows[name]["search_miss_rate"] = (float("nan") if model.cfg.objective.kind == "regression" else
+        rows[name]["search_miss_rate"] = (float("nan") if not model.objective.ranks else
                                           float(np.mean(np.concatenate(misses[name]))))
     init_median = float(np.median(pose_errors(np.concatenate(inits), true)["loc_err_m"]))
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -15,7 +15,7 @@ import yaml
 from simworld.config import ConfigError, apply_overrides, load_config, load_yaml
 from simworld.generate import generate
 from simworld.paths import ROOT
-from simworld.scenario import SPLITS, Scenario
+from simworld.scenario import SPLITS, assets_dirs_from, load_scenario
 
 from cross.experiments.config import (
     SCENARIO_PREFIX, DatasetEntry, ExperimentConfig, Setting, leaf, setting_name, settings_of,
@@ -70,10 +70,13 @@ def validate_scenario(entry: DatasetEntry, overrides: dict, source: str):
     if not scen.is_file():
         raise ConfigError(f"{source}: scenario '{entry.scenario}' of dataset '{entry.name}' "
                           f"not found.")
-    if overrides:
-        return _load_in_context(Scenario, scen, overrides,
-                                f"{source}: scenario override of dataset '{entry.name}'")
-    return load_config(Scenario, scen)
+    try:
+        return load_scenario(scen, overrides=overrides or None)
+    except ConfigError as e:
+        if not overrides:
+            raise
+        raise ConfigError(f"{source}: scenario override of dataset '{entry.name}': "
+                          f"{str(e).rstrip('.')}.") from None
 
 
 def prepare_dataset(plan: DatasetPlan, workers: int, progress: bool) -> Path:
@@ -91,7 +94,9 @@ def prepare_dataset(plan: DatasetPlan, workers: int, progress: bool) -> Path:
     if plan.scenario_overrides:
         root.parent.mkdir(parents=True, exist_ok=True)
         scen_out = root.parent / f"{root.name}.scenario.yaml"
-        doc = apply_overrides(load_yaml(scen), plan.scenario_overrides, str(scen))
+        # the copy lives elsewhere: its towns' relative assets_dir resolved against the original
+        doc = assets_dirs_from(apply_overrides(load_yaml(scen), plan.scenario_overrides,
+                                               str(scen)), scen.resolve().parent)
         scen_out.write_text(f"# {entry.scenario} with the experiment's scenario overrides "
                             f"{json.dumps(plan.scenario_overrides, sort_keys=True)}\n"
                             + yaml.safe_dump(doc, sort_keys=False))

@@ -20,10 +20,14 @@ from cross.data.batch import Batch
 from cross.models.inference import SearchResult, model_score_fn, search
 from cross.models.losses import ranking_loss
 from cross.models.matching import score_hypotheses, score_hypotheses_pointwise
-from cross.models.regression import localize_regression, regression_loss
+from cross.models.regression import (
+    localize_procrustes, localize_soft_argmax, procrustes_prediction, regression_loss,
+    soft_argmax_prediction,
+)
 
 
 class Objective(Protocol):
+    ranks: bool
     def loss(self, model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None,
              prep) -> dict[str, torch.Tensor]: ...
 
@@ -37,6 +41,7 @@ class Matcher(Protocol):
 
 class Ranking:
     """Hypothesis ranking: the paper's losses and search."""
+    ranks = True   # localize searches hypotheses (the oracle analysis' search-miss rate needs it)
 
     def loss(self, model, batch, cfg, generator, prep):
         return ranking_loss(model, batch, cfg, generator, prep)
@@ -47,18 +52,24 @@ class Ranking:
 
 class SoftArgmaxRegression:
     """Pose regression with 3D-grounded alignment: the soft-argmax over a hypothesis grid."""
-    alignment = "3d"
+    ranks = False
 
     def loss(self, model, batch, cfg, generator, prep):
-        return regression_loss(model, batch, cfg, generator, prep, self.alignment)
+        return regression_loss(model, batch, cfg, generator, prep, soft_argmax_prediction)
 
     def localize(self, model, prep, centre, cfg):
-        return localize_regression(model, prep, centre, cfg, self.alignment)
+        return localize_soft_argmax(model, prep, centre, cfg)
 
 
-class ProcrustesRegression(SoftArgmaxRegression):
+class ProcrustesRegression:
     """Pose regression of the 2D-2D baseline: weighted Procrustes of 2D soft matches."""
-    alignment = "2d"
+    ranks = False
+
+    def loss(self, model, batch, cfg, generator, prep):
+        return regression_loss(model, batch, cfg, generator, prep, procrustes_prediction)
+
+    def localize(self, model, prep, centre, cfg):
+        return localize_procrustes(model, prep, centre, cfg)
 
 
 class StructureMatching:

@@ -119,14 +119,25 @@ def procrustes_pose(model, prep) -> tuple[torch.Tensor, torch.Tensor]:
     return pose, -(w * ((fit - q) ** 2).sum(-1)).sum(-1)
 
 
-def regression_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,
-                    prep=None, alignment: str = "3d") -> dict[str, torch.Tensor]:
-    """L1 pose regression + lambda L_mono; keys as `losses.training_loss` ('rank' holds the L1 term).
+def soft_argmax_prediction(model, batch: Batch, prep, cfg: LossConfig,
+                           generator: torch.Generator | None) -> torch.Tensor:
+    """3D alignment kept: the soft-argmax over `cfg.hypotheses` centred at batch.pose_init (a
+    grid, or the centre plus random perturbations in random mode). (B, 3)"""
+    poses = hypotheses_around(batch.pose_init, cfg.hypotheses, generator)
+    m, _ = model.score(prep, poses, cfg.chunk_size, cfg.checkpoint_chunks)
+    return soft_argmax_pose(m, poses, model.logit_scale())
 
-    '3d': soft-argmax over `cfg.hypotheses` centred at batch.pose_init (grid, or the centre
-    plus random perturbations in random mode); '2d': the Procrustes pose.
-    `per_scale_terms` does not apply (there is one pose).
-    """
+
+def procrustes_prediction(model, batch: Batch, prep, cfg: LossConfig,
+                          generator: torch.Generator | None) -> torch.Tensor:
+    """The 2D-2D baseline: the Procrustes pose of 2D soft matches. (B, 3)"""
+    return procrustes_pose(model, prep)[0]
+
+
+def regression_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,
+                    prep=None, predict=soft_argmax_prediction) -> dict[str, torch.Tensor]:
+    """L1 pose regression of `predict`'s pose + lambda L_mono; keys as `losses.training_loss`
+    ('rank' holds the L1 term). `per_scale_terms` does not apply (there is one pose)."""
     if cfg.supervision != "full":
         raise ValueError(f"pose regression needs loss.supervision 'full', got "
                          f"{cfg.supervision!r}")
@@ -135,30 +146,25 @@ def regression_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Gener
         raise ValueError("pose regression needs a finite pose_true for every sample")
     prep = model.prepare(batch) if prep is None else prep
     scale = model.logit_scale()
-    if alignment == "2d":
-        pred, _ = procrustes_pose(model, prep)
-    else:
-        poses = hypotheses_around(batch.pose_init, cfg.hypotheses, generator)
-        m, _ = model.score(prep, poses, cfg.chunk_size, cfg.checkpoint_chunks)
-        pred = soft_argmax_pose(m, poses, scale)
+    pred = predict(model, batch, prep, cfg, generator)
     term = pose_l1(pred, true, cfg.regression_yaw_weight, cfg.reduction)
     return combine_terms([term], prep, batch, cfg, cfg.reduction, scale)
 
 
 @torch.no_grad()
-def localize_regression(model, prep, centre: torch.Tensor, cfg: SearchConfig,
-                        alignment: str = "3d") -> SearchResult:
-    """Inference of the regression variants (`objectives.Regression`).
+def localize_procrustes(model, prep, centre: torch.Tensor, cfg: SearchConfig) -> SearchResult:
+    """The 2D-2D baseline's inference: the Procrustes pose (centre unused), one hypothesis."""
+    pose, s = procrustes_pose(model, prep)
+    hyps, scores = pose[:, None], s[:, None]
+    return SearchResult(pose, s, hyps, scores, scores.view(-1, 1, 1, 1), [(hyps, scores)])
 
-    '3d': soft-argmax over the grid `cfg` names around `centre` - exhaustive: (n_xy, n_yaw);
-    c2f: its coarse grid (c2f_coarse_xy, c2f_coarse_yaw) only, no refinement levels. The
-    result's score is m at the regressed pose; hypotheses / scores / score_map are the grid's.
-    '2d': the Procrustes pose (centre unused), as a single hypothesis.
-    """
-    if alignment == "2d":
-        pose, s = procrustes_pose(model, prep)
-        hyps, scores = pose[:, None], s[:, None]
-        return SearchResult(pose, s, hyps, scores, scores.view(-1, 1, 1, 1), [(hyps, scores)])
+
+@torch.no_grad()
+def localize_soft_argmax(model, prep, centre: torch.Tensor, cfg: SearchConfig) -> SearchResult:
+    """The 3D-alignment regression's inference: the soft-argmax over the grid `cfg` names around
+    `centre` - exhaustive: (n_xy, n_yaw); c2f: its coarse grid (c2f_coarse_xy, c2f_coarse_yaw)
+    only, no refinement levels. The result's score is m at the regressed pose; hypotheses /
+    scores / score_map are the grid's."""
     if cfg.search == "exhaustive":
         n_xy, n_yaw = cfg.n_xy, cfg.n_yaw
     else:

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import os
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -148,7 +149,6 @@ def _run_jobs(fn, jobs: list, workers: int, progress: bool, desc: str) -> None:
                 fn(job)
                 bar.update(1)
             return
-        from concurrent.futures import ProcessPoolExecutor
         with ProcessPoolExecutor(workers) as pool:
             for _ in pool.map(fn, jobs, chunksize=8):
                 bar.update(1)

@@ -7,6 +7,7 @@ them.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import replace
 from typing import ClassVar
 
@@ -67,6 +68,8 @@ class GroundCamera:
     depth_kind: ClassVar[str]           # 'z' (z-depth) or 'range' (distance from the centre)
     wraps: ClassVar[bool] = False       # periodic in u (equirect panoramas)
     full_view: ClassVar[bool] = True    # every pixel sees the world
+    # rendered directly by one perspective render (a pinhole), else from cube faces
+    direct_render: ClassVar[bool] = False
     width: int
     height: int
 
@@ -89,6 +92,12 @@ class GroundCamera:
         """B of a batched camera, None for a single one."""
         return None
 
+    @classmethod
+    def stack(cls, cams: list["GroundCamera"]) -> "GroundCamera":
+        """One batched camera of same-parameter-shape cameras (`stack_cameras`); a camera
+        without per-sample parameters is its own batch."""
+        return cams[0]
+
     def index(self, idx) -> "GroundCamera":
         """The cameras of batch rows `idx`."""
         return self
@@ -110,6 +119,19 @@ class GroundCamera:
 
 def _index_K(cam, idx):
     return replace(cam, K=cam.K[idx])
+
+
+def _stack_K(cls, cams):
+    """Batch cameras whose one per-sample parameter is K: K stacked as a (B, 3, 3) float32
+    tensor; every other field must agree."""
+    import torch  # only a batch (the model's side) needs torch
+    rest = {tuple((f.name, getattr(c, f.name)) for f in dataclasses.fields(c) if f.name != "K")
+            for c in cams}
+    if len(rest) != 1:
+        raise ValueError(f"a batch mixes {cls.model} cameras with different parameters; batch "
+                         f"one camera.")
+    K = torch.stack([torch.as_tensor(np.asarray(c.K, np.float32)) for c in cams])
+    return dataclasses.replace(cams[0], K=K)
 
 
 def _K_to(cam, device):

@@ -7,10 +7,6 @@ ground camera is a module and an entry here.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
-import numpy as np
-
 from simworld.geometry.base import GroundCamera
 from simworld.geometry.equirect import EquirectCamera
 from simworld.geometry.fisheye import FisheyeCamera
@@ -40,13 +36,8 @@ def ground_camera_from_fov(model: str, width: int, height: int, fov_deg: float) 
 def stack_cameras(cams: list[GroundCamera]) -> GroundCamera:
     """One batched camera (torch float32 parameters, leading dim B) of same-model, same-size
     cameras: what a batch carries as 'ground_camera'."""
-    import torch
-    first = cams[0]
-    kinds = {(type(c), c.width, c.height, getattr(c, "fov_deg", None)) for c in cams}
+    kinds = {(type(c), c.width, c.height) for c in cams}
     if len(kinds) != 1:
         raise ValueError(f"a batch mixes ground cameras {sorted(k[0].model for k in kinds)} or "
                          f"their sizes; batch one camera model and size.")
-    if not hasattr(first, "K"):
-        return first
-    K = torch.stack([torch.as_tensor(np.asarray(c.K, np.float32)) for c in cams])
-    return replace(first, K=K)
+    return type(cams[0]).stack(cams)

@@ -82,6 +82,8 @@ class EquirectCamera(GroundCamera):
 
     @classmethod
     def meta_problem(cls, meta: dict, name: str = "ground") -> str | None:
+        if "K" in meta:
+            return f"'{name}.K' belongs to pinhole cameras only (SPEC section 1)"
         w, h = meta["width"], meta["height"]
         return None if w == 2 * h else f"equirect ground size {w}x{h} must be 2:1"
 

@@ -9,7 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from simworld.geometry._array import xp
-from simworld.geometry.base import GroundCamera, _index_K, _K_to, _lead
+from simworld.geometry.base import GroundCamera, _index_K, _K_to, _lead, _stack_K
 from simworld.geometry.pinhole import scale_intrinsics
 
 
@@ -115,6 +115,8 @@ class FisheyeCamera(GroundCamera):
 
     @classmethod
     def meta_problem(cls, meta: dict, name: str = "ground") -> str | None:
+        if "K" in meta:
+            return f"'{name}.K' belongs to pinhole cameras only (SPEC section 1); a fisheye has f, cx, cy"
         def number(v) -> bool:
             return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
         if not (number(meta.get("f")) and meta["f"] > 0):
@@ -137,4 +139,4 @@ class FisheyeCamera(GroundCamera):
     def batch_size(self):
         return self.K.shape[0] if self.K.ndim == 3 else None
 
-    index, to = _index_K, _K_to
+    index, to, stack = _index_K, _K_to, classmethod(_stack_K)

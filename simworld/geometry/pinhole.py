@@ -8,7 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from simworld.geometry._array import as_array, xp
-from simworld.geometry.base import GroundCamera, _index_K, _K_to, _lead, _meta_K
+from simworld.geometry.base import GroundCamera, _index_K, _K_to, _lead, _meta_K, _stack_K
 
 
 def pinhole_project(points_cam, K):
@@ -57,6 +57,7 @@ class PinholeCamera(GroundCamera):
 
     model: ClassVar[str] = "pinhole"
     depth_kind: ClassVar[str] = "z"
+    direct_render: ClassVar[bool] = True
 
     def project(self, points_cam):
         return pinhole_project(points_cam, _lead(self.K, points_cam, 2))
@@ -98,4 +99,4 @@ class PinholeCamera(GroundCamera):
     def batch_size(self):
         return self.K.shape[0] if self.K.ndim == 3 else None
 
-    index, to = _index_K, _K_to
+    index, to, stack = _index_K, _K_to, classmethod(_stack_K)

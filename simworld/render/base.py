@@ -140,7 +140,7 @@ class Renderer(ABC):
     def render_ground(self, cam: GroundCamera, T_world_cam: np.ndarray,
                       appearance: Appearance | None) -> Views:
         """Any ground camera: depth of its `depth_kind` (z-depth for a pinhole, else range)."""
-        if isinstance(cam, PinholeCamera):
+        if cam.direct_render:   # a pinhole: one perspective render
             return self.render_pinhole(cam, T_world_cam, appearance)
         return self.render_central(cam, T_world_cam, appearance)
 
@@ -152,7 +152,7 @@ class Renderer(ABC):
     def render_central(self, cam: GroundCamera, T_world_cam: np.ndarray,
                        appearance: Appearance | None) -> Views:
         """A central camera with range depth (its `rays()`), from six guarded cube faces."""
-        key = (type(cam), repr(cam.to_meta()))
+        key = repr(cam._identity())
         if key not in self._cube:
             self._cube[key] = CubeRemap(cam)
         cube = self._cube[key]

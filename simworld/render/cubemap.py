@@ -45,7 +45,7 @@ def face_size(cam: GroundCamera) -> int:
 def framebuffer_px(cam: GroundCamera) -> int:
     """Off-screen framebuffer side a ground render of `cam` needs (its image, or its cube faces
     with the guard band)."""
-    if isinstance(cam, PinholeCamera):
+    if cam.direct_render:
         return max(cam.width, cam.height)
     return max(cam.width, cam.height, face_size(cam) + 2)
 
