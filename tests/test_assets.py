@@ -203,3 +203,21 @@ def test_bad_mesh_vehicle_files(tmp_path):
     yaml_file.write_text("class: vehicle\nweight: 1.0\nmesh: {file: boxcar.obj, scale: 100.0, up: +y}\n")
     with pytest.raises(ConfigError, match="measures 180 x"):
         build_town(TownConfig(size_m=80, assets_dir=str(folder), vehicles=("boxcar",)), 1)
+
+
+def test_experiment_datasets_resolve_assets_dir_from_their_scenario(tmp_path, monkeypatch):
+    """An experiment's dataset entry (with or without scenario overrides) reads a town's
+    relative assets_dir from the scenario's folder, wherever the experiment runs."""
+    from cross.experiments.config import DatasetEntry
+    from cross.experiments.plan import validate_scenario
+    (tmp_path / "mine").mkdir()
+    _pastel(tmp_path / "mine")
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("name: s\ntowns:\n  same_area:\n"
+                        "    - {style: pastel, size_m: 80, assets_dir: mine}\n"
+                        "splits: {train: 1, val: 0, test_same: 0, test_cross: 0}\n")
+    monkeypatch.chdir(ASSETS_DIR)
+    entry = DatasetEntry(name="d", scenario=str(scenario))
+    for overrides in ({}, {"seed": 3}):
+        town = validate_scenario(entry, overrides, "e.yaml").towns.same_area[0]
+        assert town.assets_dir == str(tmp_path / "mine") and town.style == "pastel"
