@@ -123,13 +123,19 @@ def test_new_style_file_makes_a_town_of_that_style(tmp_path):
     assert {o.rgb for o in suburb.scene.objects if o.name.startswith("building_")}.isdisjoint(PASTEL)
 
 
-def test_scenario_assets_dir_is_relative_to_the_scenario(tmp_path, monkeypatch):
+def _scenario_with_own_assets(tmp_path) -> Path:
+    """A scenario whose town names the pastel style of its own folder `mine/`, relatively."""
     (tmp_path / "mine").mkdir()
     _pastel(tmp_path / "mine")
     scenario = tmp_path / "s.yaml"
     scenario.write_text("name: s\ntowns:\n  same_area:\n"
                         "    - {style: pastel, size_m: 80, assets_dir: mine}\n"
                         "splits: {train: 1, val: 0, test_same: 0, test_cross: 0}\n")
+    return scenario
+
+
+def test_scenario_assets_dir_is_relative_to_the_scenario(tmp_path, monkeypatch):
+    scenario = _scenario_with_own_assets(tmp_path)
     monkeypatch.chdir(ASSETS_DIR)
     town = load_scenario(scenario).towns.same_area[0]
     assert town.assets_dir == str(tmp_path / "mine") and town.style == "pastel"
@@ -210,12 +216,7 @@ def test_experiment_datasets_resolve_assets_dir_from_their_scenario(tmp_path, mo
     relative assets_dir from the scenario's folder, wherever the experiment runs."""
     from cross.experiments.config import DatasetEntry
     from cross.experiments.plan import validate_scenario
-    (tmp_path / "mine").mkdir()
-    _pastel(tmp_path / "mine")
-    scenario = tmp_path / "s.yaml"
-    scenario.write_text("name: s\ntowns:\n  same_area:\n"
-                        "    - {style: pastel, size_m: 80, assets_dir: mine}\n"
-                        "splits: {train: 1, val: 0, test_same: 0, test_cross: 0}\n")
+    scenario = _scenario_with_own_assets(tmp_path)
     monkeypatch.chdir(ASSETS_DIR)
     entry = DatasetEntry(name="d", scenario=str(scenario))
     for overrides in ({}, {"seed": 3}):

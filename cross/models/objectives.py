@@ -53,23 +53,20 @@ class Ranking:
 class SoftArgmaxRegression:
     """Pose regression with 3D-grounded alignment: the soft-argmax over a hypothesis grid."""
     ranks = False
+    predict = staticmethod(soft_argmax_prediction)   # the regressed pose (training)
+    search = staticmethod(localize_soft_argmax)      # the regressed pose (inference)
 
     def loss(self, model, batch, cfg, generator, prep):
-        return regression_loss(model, batch, cfg, generator, prep, soft_argmax_prediction)
+        return regression_loss(model, batch, cfg, generator, prep, self.predict)
 
     def localize(self, model, prep, centre, cfg):
-        return localize_soft_argmax(model, prep, centre, cfg)
+        return self.search(model, prep, centre, cfg)
 
 
-class ProcrustesRegression:
+class ProcrustesRegression(SoftArgmaxRegression):
     """Pose regression of the 2D-2D baseline: weighted Procrustes of 2D soft matches."""
-    ranks = False
-
-    def loss(self, model, batch, cfg, generator, prep):
-        return regression_loss(model, batch, cfg, generator, prep, procrustes_prediction)
-
-    def localize(self, model, prep, centre, cfg):
-        return localize_procrustes(model, prep, centre, cfg)
+    predict = staticmethod(procrustes_prediction)
+    search = staticmethod(localize_procrustes)
 
 
 class StructureMatching:
