@@ -2,7 +2,7 @@
 protocol (base), one module per model (pinhole, equirect, fisheye, ortho), their registry
 (cameras) and the pose math (poses)."""
 
-from simworld.geometry.base import GroundCamera, pixel_centers, pixel_to_grid
+from simworld.geometry.base import GroundCamera, pixel_centers, pixel_to_grid, scale_intrinsics
 from simworld.geometry.cameras import (
     GROUND_CAMERAS, ground_camera_class, ground_camera_from_fov, ground_camera_from_meta,
     stack_cameras,
@@ -15,7 +15,7 @@ from simworld.geometry.ortho import (
     OrthoCamera, in_central_quarter, ortho_camera_from_meta, ortho_project, ortho_unproject,
 )
 from simworld.geometry.pinhole import (
-    PinholeCamera, pinhole_intrinsics, pinhole_project, pinhole_unproject, scale_intrinsics,
+    PinholeCamera, pinhole_intrinsics, pinhole_project, pinhole_unproject,
 )
 from simworld.geometry.poses import (
     angle_error_deg, ground_cam_to_world, ground_T_world_cam, lateral_longitudinal,

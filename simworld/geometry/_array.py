@@ -26,6 +26,7 @@ _NUMPY = SimpleNamespace(
     zeros_like=np.zeros_like,
     abs=np.abs,
     where=np.where,
+    clip_min=lambda x, lo: np.clip(x, lo, None),
     pi=math.pi,
 )
 
@@ -51,6 +52,7 @@ def _torch_ns() -> SimpleNamespace:
             zeros_like=torch.zeros_like,
             abs=torch.abs,
             where=torch.where,
+            clip_min=lambda x, lo: torch.clamp(x, min=lo),
             pi=math.pi,
         )
     return _TORCH

@@ -106,9 +106,10 @@ class GroundCamera:
         return self
 
     def _identity(self) -> tuple:
-        K = getattr(self, "K", None)
-        return (self.model, self.width, self.height, getattr(self, "fov_deg", None),
-                None if K is None else np.asarray(K, float).tolist())
+        """Every field by value (arrays as lists): what equality and hashing compare."""
+        return (self.model,) + tuple(
+            (f.name, np.asarray(getattr(self, f.name), float).tolist() if f.name == "K"
+             else getattr(self, f.name)) for f in dataclasses.fields(self))
 
     def __eq__(self, other) -> bool:   # parameters compared by value (K is an array)
         return type(self) is type(other) and self._identity() == other._identity()
@@ -117,22 +118,38 @@ class GroundCamera:
         return hash(repr(self._identity()))
 
 
-def _index_K(cam, idx):
-    return replace(cam, K=cam.K[idx])
+def scale_intrinsics(K, sx: float, sy: float):
+    """K for an image resized by (sx, sy). Exact under the continuous pixel convention."""
+    S = as_array([[sx, 0.0, 0.0], [0.0, sy, 0.0], [0.0, 0.0, 1.0]], K)
+    return S @ K
 
 
-def _stack_K(cls, cams):
-    """Batch cameras whose one per-sample parameter is K: K stacked as a (B, 3, 3) float32
-    tensor; every other field must agree."""
-    import torch  # only a batch (the model's side) needs torch
-    rest = {tuple((f.name, getattr(c, f.name)) for f in dataclasses.fields(c) if f.name != "K")
-            for c in cams}
-    if len(rest) != 1:
-        raise ValueError(f"a batch mixes {cls.model} cameras with different parameters; batch "
-                         f"one camera.")
-    K = torch.stack([torch.as_tensor(np.asarray(c.K, np.float32)) for c in cams])
-    return dataclasses.replace(cams[0], K=K)
+class WithIntrinsics:
+    """For cameras whose one per-sample parameter is a K matrix (pinhole, fisheye): a batched
+    camera holds K as a (B, 3, 3) tensor; resizing scales K exactly (SPEC pixel convention)."""
 
+    @property
+    def batch_size(self):
+        return self.K.shape[0] if self.K.ndim == 3 else None
 
-def _K_to(cam, device):
-    return replace(cam, K=cam.K.to(device))
+    def index(self, idx):
+        return replace(self, K=self.K[idx])
+
+    def to(self, device):
+        return replace(self, K=self.K.to(device))
+
+    def resized(self, width: int, height: int):
+        K = scale_intrinsics(np.asarray(self.K, float), width / self.width, height / self.height)
+        return replace(self, width=width, height=height, K=K)
+
+    @classmethod
+    def stack(cls, cams):
+        """K stacked as a (B, 3, 3) float32 tensor; every other field must agree."""
+        import torch  # only a batch (the model's side) needs torch
+        rest = {tuple((f.name, getattr(c, f.name)) for f in dataclasses.fields(c)
+                      if f.name != "K") for c in cams}
+        if len(rest) != 1:
+            raise ValueError(f"a batch mixes {cls.model} cameras with different parameters; "
+                             f"batch one camera.")
+        K = torch.stack([torch.as_tensor(np.asarray(c.K, np.float32)) for c in cams])
+        return replace(cams[0], K=K)

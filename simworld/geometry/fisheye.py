@@ -9,8 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from simworld.geometry._array import xp
-from simworld.geometry.base import GroundCamera, _index_K, _K_to, _lead, _stack_K
-from simworld.geometry.pinhole import scale_intrinsics
+from simworld.geometry.base import GroundCamera, WithIntrinsics, _lead
 
 
 def fisheye_project(points_cam, K):
@@ -21,7 +20,7 @@ def fisheye_project(points_cam, K):
     X, Y, Z = points_cam[..., 0], points_cam[..., 1], points_cam[..., 2]
     r = ns.sqrt(X * X + Y * Y)
     theta = ns.atan2(r, Z)
-    safe = ns.clip(r, 1e-12, None) if ns.name == "numpy" else ns.clip(r, min=1e-12)
+    safe = ns.clip_min(r, 1e-12)
     s = theta / safe
     x, y = X * s, Y * s
     u = K[..., 0, 0] * x + K[..., 0, 1] * y + K[..., 0, 2]
@@ -36,7 +35,7 @@ def fisheye_rays(uv, K):
     y = (uv[..., 1] - K[..., 1, 2]) / K[..., 1, 1]
     x = (uv[..., 0] - K[..., 0, 2] - K[..., 0, 1] * y) / K[..., 0, 0]
     theta = ns.sqrt(x * x + y * y)
-    safe = ns.clip(theta, 1e-12, None) if ns.name == "numpy" else ns.clip(theta, min=1e-12)
+    safe = ns.clip_min(theta, 1e-12)
     s = ns.where(theta > 1e-12, ns.sin(theta) / safe, ns.ones_like(theta))
     return ns.stack([x * s, y * s, ns.cos(theta)], axis=-1), theta
 
@@ -45,7 +44,7 @@ MAX_FISHEYE_FOV_DEG = 200.0   # SPEC section 1
 
 
 @dataclass(frozen=True, eq=False)
-class FisheyeCamera(GroundCamera):
+class FisheyeCamera(WithIntrinsics, GroundCamera):
     """Equidistant fisheye (SPEC section 1; OpenCV's fisheye model with k1..k4 = 0): a ray at
     angle theta from the optical axis and azimuth psi lands at (cx + f theta cos psi,
     cy + f theta sin psi); depth is the range. Pixels beyond fov_deg / 2 from the axis see
@@ -89,10 +88,6 @@ class FisheyeCamera(GroundCamera):
         f, t = float(np.asarray(self.K)[..., 0, 0].max()), min(self.max_theta, np.pi * 0.95)
         return f * max(1.0, t / np.sin(t))
 
-    def resized(self, width: int, height: int) -> "FisheyeCamera":
-        K = scale_intrinsics(np.asarray(self.K, float), width / self.width, height / self.height)
-        return FisheyeCamera(width, height, K, self.fov_deg)
-
     @classmethod
     def from_fov(cls, width: int, height: int, fov_deg: float) -> "FisheyeCamera":
         """Square pixels, principal point at the image centre, the image circle of `fov_deg`
@@ -134,9 +129,3 @@ class FisheyeCamera(GroundCamera):
         f, cx, cy = float(meta["f"]), float(meta["cx"]), float(meta["cy"])
         K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
         return cls(int(meta["width"]), int(meta["height"]), K, float(meta["fov_deg"]))
-
-    @property
-    def batch_size(self):
-        return self.K.shape[0] if self.K.ndim == 3 else None
-
-    index, to, stack = _index_K, _K_to, classmethod(_stack_K)

@@ -7,8 +7,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from simworld.geometry._array import as_array, xp
-from simworld.geometry.base import GroundCamera, _index_K, _K_to, _lead, _meta_K, _stack_K
+from simworld.geometry._array import xp
+from simworld.geometry.base import GroundCamera, WithIntrinsics, _lead, _meta_K
 
 
 def pinhole_project(points_cam, K):
@@ -19,7 +19,7 @@ def pinhole_project(points_cam, K):
     """
     ns = xp(points_cam, K)
     X, Y, Z = points_cam[..., 0], points_cam[..., 1], points_cam[..., 2]
-    safe = ns.clip(Z, 1e-9, None) if ns.name == "numpy" else ns.clip(Z, min=1e-9)
+    safe = ns.clip_min(Z, 1e-9)
     u = (K[..., 0, 0] * X + K[..., 0, 1] * Y) / safe + K[..., 0, 2]
     v = K[..., 1, 1] * Y / safe + K[..., 1, 2]
     return ns.stack([u, v], axis=-1), Z
@@ -43,14 +43,8 @@ def pinhole_intrinsics(width: int, height: int, hfov_deg: float) -> np.ndarray:
     return np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
 
 
-def scale_intrinsics(K, sx: float, sy: float):
-    """K for an image resized by (sx, sy). Exact under the continuous pixel convention."""
-    S = as_array([[sx, 0.0, 0.0], [0.0, sy, 0.0], [0.0, 0.0, 1.0]], K)
-    return S @ K
-
-
 @dataclass(frozen=True, eq=False)
-class PinholeCamera(GroundCamera):
+class PinholeCamera(WithIntrinsics, GroundCamera):
     width: int
     height: int
     K: np.ndarray  # (3, 3) for this image size; batched: (B, 3, 3) tensor
@@ -72,10 +66,6 @@ class PinholeCamera(GroundCamera):
         uv, z = self.project(points_cam)
         return uv, z, (z > 1e-6) & self._inside(uv)
 
-    def resized(self, width: int, height: int) -> "PinholeCamera":
-        K = scale_intrinsics(np.asarray(self.K, float), width / self.width, height / self.height)
-        return PinholeCamera(width, height, K)
-
     @classmethod
     def from_fov(cls, width: int, height: int, fov_deg: float) -> "PinholeCamera":
         if not 0 < fov_deg < 170:
@@ -94,9 +84,3 @@ class PinholeCamera(GroundCamera):
     @classmethod
     def from_meta(cls, meta: dict) -> "PinholeCamera":
         return cls(int(meta["width"]), int(meta["height"]), np.asarray(meta["K"], float))
-
-    @property
-    def batch_size(self):
-        return self.K.shape[0] if self.K.ndim == 3 else None
-
-    index, to, stack = _index_K, _K_to, classmethod(_stack_K)
