@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy
+from pxr import Usd
 from tqdm import tqdm
 
 from simworld import stages
@@ -32,13 +33,8 @@ from simworld.version import __version__
 def library_versions() -> dict:
     # imported here, after simworld.render chose the GL platform (mujoco reads MUJOCO_GL once)
     import mujoco
-    out = {"simworld": __version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__}
-    try:
-        from pxr import Usd
-        out["usd"] = ".".join(str(v) for v in Usd.GetVersion())
-    except Exception:  # pragma: no cover - usd-core is a dependency
-        pass
-    return out
+    return {"simworld": __version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__,
+            "usd": ".".join(str(v) for v in Usd.GetVersion())}
 
 
 def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, resume: bool = False,

@@ -124,10 +124,9 @@ class SampleRenderer:
     def _renderer(self, town_id: str):
         if town_id not in self._renderers:
             s = self.scenario
-            size = max(framebuffer_px(self.camera), s.satellite.size)
-            opts = RenderOptions(max_width=max(size, 64), max_height=max(size, 64))
-            self._renderers[town_id] = make_renderer(self.scenes[town_id].scene, s.render.backend,
-                                                     opts)
+            self._renderers[town_id] = capture_renderer(
+                self.scenes[town_id], s.render.backend,
+                max(framebuffer_px(self.camera), s.satellite.size))
         return self._renderers[town_id]
 
     def close(self):
