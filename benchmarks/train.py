@@ -47,7 +47,6 @@ def synthetic(root: Path, model: str, n: int) -> Path:
 def one(config: str, steps: int, data: str | None) -> dict:
     import torch
 
-    from cross.data.datasets import to_device
     from cross.train.checkpoint import lr_at
     from cross.train.config import load_train_config
     from cross.train.data import train_dataset, train_loader
@@ -67,7 +66,7 @@ def one(config: str, steps: int, data: str | None) -> dict:
         opt = build_optimizer(cfg, model)
         times = []
         for s, batch in enumerate(train_loader(ds, cfg, 0, steps + 1)):
-            batch = to_device(batch, device)
+            batch = batch.to(device)
             if device.type == "cuda":
                 torch.cuda.synchronize()
             t0 = time.perf_counter()

@@ -17,7 +17,6 @@ from simworld.config import ConfigError
 from simworld.geometry import EquirectCamera, angle_error_deg
 
 from cross.config import LossConfig, ModelConfig, SearchConfig
-from cross.data.datasets import to_device
 from cross.models.alignment import GroundTarget, SatelliteTarget
 from cross.models.hypotheses import grid_hypotheses
 from cross.models.inference import localize
@@ -177,7 +176,7 @@ def test_satellite_pixel_xy_is_the_ortho_camera_at_pixel_centres():
 def tiny_batches(tiny_dataset, tmp_path_factory):
     cfg = load_train_config(TRAIN_TINY)
     ds = train_dataset(cfg, tiny_dataset, tmp_path_factory.mktemp("ablation"))
-    return [to_device(b, torch.device("cpu")) for b in train_loader(ds, cfg, 0, 3)]
+    return [b.to(torch.device("cpu")) for b in train_loader(ds, cfg, 0, 3)]
 
 
 def _variant_cfg(name, **extra):

@@ -11,7 +11,6 @@ import sys
 import pytest
 import torch
 
-from cross.data.datasets import to_device
 from cross.train import checkpoint as ckpt
 from cross.train.config import load_train_config
 from cross.train.data import train_dataset, train_loader
@@ -110,7 +109,7 @@ def test_bad_config_refused_with_one_sentence(tiny_dataset, tmp_path):
 
 def _first_batch(cfg, data, tmp_path):
     ds = train_dataset(cfg, data, tmp_path)
-    return to_device(next(iter(train_loader(ds, cfg, 0, 1))), torch.device("cpu"))
+    return next(iter(train_loader(ds, cfg, 0, 1))).to(torch.device("cpu"))
 
 
 @pytest.mark.parametrize("supervision,hidden", [("weak_3dof", slice(0, 3)),

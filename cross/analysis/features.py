@@ -36,7 +36,7 @@ from tqdm import tqdm
 from simworld.geometry import GroundCamera
 
 from cross.data.batch import Batch
-from cross.data.datasets import cache_path, make_dataset, to_device
+from cross.data.datasets import cache_path, make_dataset
 from cross.data.loader import collate
 from cross.models.cross_model import CrossModel
 from cross.models.encoders import DinoV2Encoder, EfficientNetLite0Encoder
@@ -244,7 +244,7 @@ def iter_pairs(cfg: TrainConfig, data_root: Path, split: str, sources: dict[str,
     index = 0
     for batch in loader:
         cpu = batch
-        batch = to_device(batch, device)
+        batch = batch.to(device)
         outs = {name: fn(batch) for name, fn in sources.items()}
         for i, sid in enumerate(cpu.sample_id):
             yield PairFeatures(

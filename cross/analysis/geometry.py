@@ -32,7 +32,6 @@ from simworld.dataset.reader import read_dataset_json, read_meta, split_ids
 
 from cross.config import SearchConfig
 from cross.data.batch import Batch
-from cross.data.datasets import to_device
 from cross.data.loader import collate
 from cross.evaluation.config import EvalSetting, search_config
 from cross.evaluation.metrics import flat_metrics
@@ -212,8 +211,8 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
     model.eval()
     for b0 in chunks:
         chunk = pairs[b0:b0 + B]
-        qb = to_device(collate([ds[index[q]] for q, _ in chunk]), device)
-        rb = to_device(collate([ds[index[r]] for _, r in chunk]), device)
+        qb = collate([ds[index[q]] for q, _ in chunk]).to(device)
+        rb = collate([ds[index[r]] for _, r in chunk]).to(device)
         with torch.no_grad():
             # one prepare for both rows; its time counts for each
             sync_device(device)

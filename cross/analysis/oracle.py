@@ -38,7 +38,6 @@ from tqdm import tqdm
 from simworld.classes import CLASSES, TRANSIENT_CLASSES, VOID
 
 from cross.data.batch import Batch
-from cross.data.datasets import to_device
 from cross.data.loader import collate
 from cross.data.resize import nearest_index
 from cross.evaluation.config import EvalSetting, search_config
@@ -219,7 +218,7 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
     misses = {name: [] for name in ROWS}
     trues, inits = [], []
     for batch in loader:
-        batch = to_device(batch, device)
+        batch = batch.to(device)
         prep = model.prepare(batch)
         for name, swaps in ROWS.items():
             swapped = apply_swaps(prep, batch, swaps)

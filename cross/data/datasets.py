@@ -1,17 +1,14 @@
-"""Datasets of a `DataConfig`: the loader at its resolution, its cache file, batches on a device."""
+"""Datasets of a `DataConfig`: the loader at its resolution and its cache file."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import torch
 
-from cross.data.batch import BATCH_KEYS, Batch
+from cross.data.batch import BATCH_KEYS
 from cross.data.config import DataConfig
 from cross.data.derive import NoiseSetting
 from cross.data.loader import CrossViewDataset
-
-EXTRA_KEYS = ("sample_id",)
 
 
 def cache_path(cfg: DataConfig, run_dir: Path, split: str, data_root: Path) -> Path | None:
@@ -30,9 +27,5 @@ def make_dataset(cfg: DataConfig, data_root: Path, split: str, *, noise: NoiseSe
         data_root, split, ground_size=tuple(cfg.ground_size), sat_size=cfg.sat_size,
         experiment_seed=experiment_seed, noise=noise,
         mono_prior=cfg.mono_prior if mono else None, cache=cache,
-        keys=tuple(keys) + EXTRA_KEYS)
+        keys=tuple(keys))
 
-
-def to_device(batch: Batch, device: torch.device) -> Batch:
-    """The batch's tensors and camera on `device`."""
-    return batch.to(device)

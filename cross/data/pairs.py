@@ -10,14 +10,16 @@ import numpy as np
 
 from simworld.api import Pair
 
+from cross.data.batch import Batch
 from cross.data.loader import collate, make_item
 from cross.data.resize import resize_sample
 
 
 def to_batch(pairs: list[Pair], ground_size: tuple[int, int] | None = None,
-             sat_size: int | None = None, pose_init: list | None = None) -> dict:
-    """The batch CROSS consumes (cross/data/batch.py) from in-memory pairs of `simworld.api`,
-    resized as the dataset loader does (its `make_item`, so the two agree exactly); `pose_init`: per pair (x, y, yaw rad), default the true pose."""
+             sat_size: int | None = None, pose_init: list | None = None) -> Batch:
+    """The `Batch` CROSS consumes from in-memory pairs of `simworld.api`, resized as the
+    dataset loader does (its `make_item`, so the two agree exactly); `pose_init`: per pair
+    (x, y, yaw rad), default the true pose."""
     items = []
     for i, p in enumerate(pairs):
         fields = {"ground_rgb": p.ground.rgb, "ground_depth": p.ground.depth,

@@ -17,16 +17,16 @@ import torch
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
+from cross.data.batch import BATCH_KEYS
 from cross.data.config import DataConfig
-from cross.data.datasets import cache_path, make_dataset, to_device
+from cross.data.datasets import cache_path, make_dataset
 from cross.data.derive import NoiseSetting
 from cross.data.loader import collate
 from cross.evaluation.config import EvalConfig, EvalSetting, search_config
 from cross.evaluation.metrics import pose_errors
 from cross.models.inference import localize
 
-EVAL_KEYS = ("ground", "ground_camera", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
-             "pose_init")
+EVAL_KEYS = tuple(k for k in BATCH_KEYS if k != "mono_prior")   # what the search reads
 
 
 def eval_dataset(data: DataConfig, evaluation: EvalConfig, data_root: Path, split: str,
@@ -68,7 +68,7 @@ def predict(model, ds, evaluation: EvalConfig, setting: EvalSetting, split: str,
     if progress:
         it = tqdm(loader, desc=f"eval {split} {setting.name}", unit="batch", leave=False)
     for batch in it:
-        batch = to_device(batch, device)
+        batch = batch.to(device)
         sync_device(device)
         t0 = time.perf_counter()
         res = localize(model, batch, scfg)

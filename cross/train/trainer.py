@@ -36,7 +36,6 @@ from simworld.config import ConfigError
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.io import atomic_write_text
 
-from cross.data.datasets import to_device
 from cross.evaluation.predict import eval_dataset, predict
 from cross.train import checkpoint as ckpt
 from cross.train.augment import augment_batch, augment_generator
@@ -204,7 +203,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
                             cfg.optim.min_lr_ratio)
             for g in opt.param_groups:
                 g["lr"] = lr
-            batch = to_device(batch, device)
+            batch = batch.to(device)
             aug = cfg.data.augment
             if aug.pano_roll or aug.sat_rot90:
                 batch = augment_batch(batch, aug, augment_generator(
