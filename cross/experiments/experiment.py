@@ -186,7 +186,7 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
         dataset_key=r.dataset.key, scenario_overrides=r.dataset.scenario_overrides,
         dataset_fingerprint=fp, run_dir=str(r.run_dir), run_rel=_rel(r.run_dir, plan.out),
         metrics=state["metrics"], reused_from=timing.get("reused_from"),
-        time=RunTime(**{k: float(t.get(k) or 0.0) for k in ("train_s", "eval_s", "analysis_s")}),
+        time=RunTime.from_json(t),
         analyses=analyses)
 
 

@@ -20,6 +20,12 @@ class RunTime:
     eval_s: float = 0.0
     analysis_s: float = 0.0
 
+    @classmethod
+    def from_json(cls, times: dict | None) -> "RunTime":
+        """From timing.json / a results row's `time` (missing or null: 0)."""
+        times = times or {}
+        return cls(**{f.name: float(times.get(f.name) or 0.0) for f in fields(cls)})
+
 
 @dataclass
 class RunRecord:
@@ -55,9 +61,8 @@ class RunRecord:
         for key in ("name", "dataset", "settings"):
             if key not in row:
                 raise ConfigError(f"{source}: a run row lacks '{key}'.")
-        values = {k: v for k, v in row.items() if v is not None or k in ("x", "reused_from")}
-        values["time"] = RunTime(**{k: float(v or 0.0) for k, v in (row.get("time") or {}).items()
-                                    if k in ("train_s", "eval_s", "analysis_s")})
+        values = {k: v for k, v in row.items() if v is not None}   # null: the field's default
+        values["time"] = RunTime.from_json(row.get("time"))
         values["analyses"] = row.get("analyses") or {}
         values["metrics"] = row.get("metrics") or {}
         return cls(**values)
