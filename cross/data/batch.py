@@ -73,7 +73,6 @@ class Batch:
         return self.replace(ground_camera=self.ground_camera.index(idx), sample_id=ids, **rows)
 
 
-FIELDS = tuple(f.name for f in dataclasses.fields(Batch))
 # The fields the model reads (what a loader asked for `keys=BATCH_KEYS` provides).
 BATCH_KEYS = ("ground", "ground_camera", "cam_height", "sat", "sat_center", "sat_mpp", "pose_true",
               "pose_init", "mono_prior")

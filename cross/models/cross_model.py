@@ -106,31 +106,29 @@ class CrossModel(Localizer):
         sem = [self.semantic(f) for f in self.features(image)]
         return [s[0] for s in sem], [s[1] for s in sem]
 
-    def nodes(self, ground: GroundMaps, image_size: tuple[int, int],
-              camera: GroundCamera) -> Nodes:
+    def nodes(self, ground: GroundMaps, camera: GroundCamera) -> Nodes:
+        """The N nodes of ground maps of images `camera` (batched) took."""
         c = self.cfg
+        H, W = camera.height, camera.width
         far = None
         if c.node_max_range_m is not None:   # horizontal range d cos(e) of each map pixel
-            H, W = image_size
             rays = ray_elevation_maps(camera, H, W, OUT_STRIDES, ground.depth[0].device,
                                       ground.depth[0].dtype)
             far = [(d.detach() * r[:, 1:2]) > c.node_max_range_m
                    for d, r in zip(ground.depth, rays)]
         blind = None
         if not camera.full_view:   # pixels outside the field of view never become nodes
-            H, W = image_size
             blind = [~camera.valid_at(map_pixel_uv(H, W, l, ground.depth[0].device)[None])[:, None]
                      for l in OUT_STRIDES]
-        return select_nodes(ground.emb, ground.rel, ground.depth, image_size, c.num_nodes,
+        return select_nodes(ground.emb, ground.rel, ground.depth, (H, W), c.num_nodes,
                             c.nms_radius, c.node_border, camera.wraps, far, blind)
 
     def prepare(self, batch: Batch) -> Prepared:
         check_batch(batch)
         image = batch.ground
-        H, W = image.shape[-2:]
         camera = batch.ground_camera
         ground = self.ground_maps(image, camera)
-        nodes = self.nodes(ground, (H, W), camera)
+        nodes = self.nodes(ground, camera)
         points = backproject(nodes.uv, nodes.depth, camera)
         sat_emb, sat_rel = self.satellite_maps(batch.sat)
         target = SatelliteTarget(sat_emb, sat_rel, batch.sat_center, batch.sat_mpp,

@@ -152,10 +152,9 @@ class Renderer(ABC):
     def render_central(self, cam: GroundCamera, T_world_cam: np.ndarray,
                        appearance: Appearance | None) -> Views:
         """A central camera with range depth (its `rays()`), from six guarded cube faces."""
-        key = repr(cam._identity())
-        if key not in self._cube:
-            self._cube[key] = CubeRemap(cam)
-        cube = self._cube[key]
+        if cam not in self._cube:   # cameras hash and compare by their parameters
+            self._cube[cam] = CubeRemap(cam)
+        cube = self._cube[cam]
         T = np.asarray(T_world_cam, float)
         app = appearance if self._want_rgb(appearance) else None
         faces = []
