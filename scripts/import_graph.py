@@ -112,12 +112,19 @@ def layer_of(mod: str) -> int | None:
     return None
 
 
-def graph() -> dict[str, dict[str, tuple[int, bool]]]:
+def all_imports() -> dict[str, list[tuple[str, int, bool]]]:
+    """Every module's imports of the repository's modules, each occurrence (`imports_of`)."""
     known = modules()
+    return {mod: imports_of(mod, path, known) for mod, path in known.items()}
+
+
+def graph(imports=None) -> dict[str, dict[str, tuple[int, bool]]]:
+    """module -> {imported module: (line, inside a function)}: one edge per pair, a top-level
+    import before one inside a function."""
     g: dict[str, dict[str, tuple[int, bool]]] = {}
-    for mod, path in known.items():
+    for mod, found in (imports or all_imports()).items():
         g[mod] = {}
-        for t, line, fn in imports_of(mod, path, known):
+        for t, line, fn in found:
             if t not in g[mod] or not fn:
                 g[mod][t] = (line, fn)
     return g
@@ -172,25 +179,25 @@ def unlayered(g) -> list[str]:
     return [m for m in sorted(g) if layer_of(m) is None]
 
 
-def function_imports(g=None) -> list[tuple[str, str, int]]:
+def function_imports(imports=None) -> list[tuple[str, str, int]]:
     """Every import statement of a repository module made inside a function (each occurrence,
     also one repeating a module-level import)."""
-    known = modules()
-    return [(mod, t, line) for mod, path in sorted(known.items())
-            for t, line, fn in imports_of(mod, path, known) if fn]
+    return [(mod, t, line) for mod, found in sorted((imports or all_imports()).items())
+            for t, line, fn in found if fn]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--edges", action="store_true")
     args = ap.parse_args(argv)
-    g = graph()
+    imports = all_imports()
+    g = graph(imports)
     n_edges = sum(len(t) for t in g.values())
     cyc, up = cycles(g), upward(g)
     print(f"| modules | edges | layers | cycles | upward imports | imports inside functions |")
     print(f"|---|---|---|---|---|---|")
     print(f"| {len(g)} | {n_edges} | {len(LAYERS)} | {len(cyc)} | {len(up)} | "
-          f"{len(function_imports(g))} |")
+          f"{len(function_imports(imports))} |")
     for c in cyc:
         print("cycle:", " <-> ".join(c))
     for a, b, line in up:

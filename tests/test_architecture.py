@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,6 +48,6 @@ def test_architecture_doc_lists_every_module():
     """docs/architecture.md has one line per module (and none for a module that is gone)."""
     doc = (ROOT / "docs" / "architecture.md").read_text()
     files = {str(p.relative_to(ROOT)) for p in ig.modules().values() if p.name != "__init__.py"}
-    listed = set(__import__("re").findall(r"^- `((?:simworld|cross)/[^`]+\.py)`", doc, flags=8))
+    listed = set(re.findall(r"^- `((?:simworld|cross)/[^`]+\.py)`", doc, flags=re.M))
     assert files - listed == set(), "undocumented modules"
     assert listed - files == set(), "documented modules that do not exist"
