@@ -3,7 +3,7 @@ town build + planning apart from render + write, then the loader's samples/s on 
 
     python benchmarks/generate.py [--scenarios tiny,kitti-like,vigor-like] [--limits 12,40,40]
                                   [--workers 1,2] [--executors process[,ray]] [--batch 8]
-                                  [--keep DIR]
+                                  [--no-loader] [--pair-seconds 4] [--keep DIR]
 
 Each run is `simworld.generate.generate(scenario, out, workers=W, limit=N)` into a fresh
 folder (--limit samples equal the full run's, so any subset is representative). Columns:
@@ -11,6 +11,13 @@ folder (--limit samples equal the full run's, so any subset is representative). 
 `render+write s` is rendering and writing the samples (worker start-up included);
 `samples/s` is rendered samples per render+write second, `end-to-end` per total second.
 Runs with different worker counts / executors must give one fingerprint (checked).
+
+`vs render.py`: right after a scenario's runs, `benchmarks/render.py`'s full-res pair of that
+scenario (vigor-like: `vigor-full`, a 1024x512 panorama and a 640² tile; kitti-like: `kitti`)
+is timed with the same backend, shadows and worker count (`--pair-seconds`), so both rates see
+the same machine load; `ratio` = samples/s (render + write, as `simworld generate` prints it;
+`end-to-end` includes the towns) / pairs/s. Issue goals: vigor-like >= 0.3, kitti-like >= 0.5.
+A vigor-like sample is a pair plus VIGOR's 3 semi-positive 640² tiles.
 
 The loader part times `CrossViewDataset` (cross.data.loader) over the train split of each
 scenario's dataset at a training resolution, from the PNG folders and from its HDF5 cache, with
@@ -22,14 +29,18 @@ instance (one CPU per worker) is started once beforehand, so its start-up is not
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import importlib
 import os
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# the benchmarks/render.py pair each scenario's samples are compared with, and the issue's goal
+RENDER_PAIR = {"vigor-like": ("vigor-full", 0.3), "kitti-like": ("kitti", 0.5)}
 
 # training resolutions for the loader part: (ground WxH, satellite px); None = as stored
 LOADER_SIZES = {
@@ -39,11 +50,13 @@ LOADER_SIZES = {
 }
 
 
-def _loader_bench():
-    spec = importlib.util.spec_from_file_location("bench_loader", ROOT / "benchmarks" / "loader.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def _bench(name: str):
+    """benchmarks/<name>.py as a module (benchmarks/ is not a package). Imported by its plain
+    name from benchmarks/ on sys.path, which spawned workers inherit, so they can unpickle its
+    functions (render.py's workers)."""
+    if str(ROOT / "benchmarks") not in sys.path:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+    return importlib.import_module(name)
 
 
 def _csv(text: str, cast=str) -> list:
@@ -59,6 +72,8 @@ def main() -> None:
     ap.add_argument("--executors", type=_csv, default=["process"])
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--no-loader", action="store_true", help="skip the loader part")
+    ap.add_argument("--pair-seconds", type=float, default=4.0,
+                    help="seconds per benchmarks/render.py pair timing (0: skip it)")
     ap.add_argument("--keep", default=None, help="write the datasets here instead of a temp dir")
     args = ap.parse_args()
     limits = args.limits * len(args.scenarios) if len(args.limits) == 1 else args.limits
@@ -68,6 +83,7 @@ def main() -> None:
     import torch
 
     from simworld.generate import generate
+    from simworld.scenario import load_scenario
 
     from cross.data.loader import CrossViewDataset
 
@@ -82,7 +98,7 @@ def main() -> None:
 
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start")
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="simworld-bench-"))
-    gen_rows, load_rows, stage_rows = [], [], []
+    gen_rows, load_rows, stage_rows, pair_rows = [], [], [], []
     try:
         for scen, limit in zip(args.scenarios, limits):
             path = ROOT / "scenarios" / f"{scen}.yaml"
@@ -104,9 +120,19 @@ def main() -> None:
                     print("  " + _fmt_gen(gen_rows[-1]), flush=True)
             same = "same" if len(prints) == 1 else f"DIFFERENT ({len(prints)})"
             print(f"  {scen}: fingerprint across runs {same}", flush=True)
+            if scen in RENDER_PAIR and args.pair_seconds > 0 and "process" in args.executors:
+                pair, goal = RENDER_PAIR[scen]
+                scenario = load_scenario(path)
+                for w in args.workers:
+                    rate = _bench("render").run(scenario.render.backend, pair,
+                                                scenario.appearance.shadows, w,
+                                                args.pair_seconds)[0]
+                    row = next(r for r in gen_rows if r[:3] == (scen, "process", w))
+                    pair_rows.append((scen, w, row[6], row[7], pair, rate, goal))
+                    print("  " + _fmt_pair(pair_rows[-1]), flush=True)
             if args.no_loader:
                 continue
-            lb = _loader_bench()
+            lb = _bench("loader")
             gsize, ssize = LOADER_SIZES.get(scen, (None, None))
             folder = CrossViewDataset(first, "train", ground_size=gsize, sat_size=ssize)
             t0 = time.perf_counter()
@@ -139,6 +165,12 @@ def main() -> None:
     print(_STAGE_HEAD)
     for r in stage_rows:
         print(_fmt_stages(r))
+    if pair_rows:
+        print("\nvs benchmarks/render.py (its full-res pair, same backend, shadows and workers, "
+              "timed right after the scenario's runs); ratio = samples/s / pairs/s")
+        print(_PAIR_HEAD)
+        for r in pair_rows:
+            print(_fmt_pair(r))
     if load_rows:
         print("\nloader (CrossViewDataset, train split, batch "
               f"{args.batch}; DataLoader workers 0 and 2)")
@@ -165,6 +197,17 @@ def _fmt_stages(r) -> str:
     return (f"{scen:<11} {ex:<8} {w:>7} {st.get('towns', 0):>8.1f} {st.get('town_files', 0):>8.1f} "
             f"{st.get('plan', 0):>7.1f} {per['render']:>8.3f} {per['encode']:>8.3f} "
             f"{per['hash']:>8.3f} {per['write']:>8.3f} {bound:>14.2f} {sps / bound:>6.2f}")
+
+
+_PAIR_HEAD = (f"{'scenario':<11} {'workers':>7} {'samples/s':>9} {'end-to-end':>10} {'pair':<11} "
+              f"{'pairs/s':>8} {'ratio':>6} {'e2e ratio':>9} {'goal':>5}")
+
+
+def _fmt_pair(r) -> str:
+    scen, w, sps, e2e, pair, rate, goal = r
+    ok = "met" if sps / rate >= goal else "MISSED"
+    return (f"{scen:<11} {w:>7} {sps:>9.2f} {e2e:>10.2f} {pair:<11} {rate:>8.2f} "
+            f"{sps / rate:>6.2f} {e2e / rate:>9.2f} {goal:>5.2f} {ok}")
 
 
 def _fmt_gen(r) -> str:

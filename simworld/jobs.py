@@ -145,8 +145,8 @@ class SampleRenderer:
             r.set_transients(self.scenes[job.town_id].satellite_vehicles)
             sat_cam = ortho_for(p, s.satellite.size)
             sv = r.render_ortho(sat_cam, app_s)
-            semis = [r.render_ortho(ortho_for(p, s.satellite.size, c), app_s).rgb
-                     for c in p.semi_centers]
+            semis = [r.render_ortho_rgb(ortho_for(p, s.satellite.size, c), app_s)
+                     for c in p.semi_centers]   # their labels are not kept: RGB pass only
         x, y, z, yaw = p.pose
         meta = build_meta(
             p.sample_id, job.town_id, p.split, self.camera, x, y, z, float(np.degrees(yaw)),

@@ -70,7 +70,7 @@ def town_overview(renderer, town, plans, size: int = 1024, max_poses: int = 400)
     xmin, ymin, xmax, ymax = town.bounds
     ext = max(xmax - xmin, ymax - ymin)
     cam = OrthoCamera(size, ext / size, ((xmin + xmax) / 2, (ymin + ymax) / 2))
-    rgb = renderer.render_ortho(cam, Appearance()).rgb
+    rgb = renderer.render_ortho_rgb(cam, Appearance())
     im = Image.fromarray(rgb)
     d = ImageDraw.Draw(im)
     step = max(1, len(plans) // max_poses)   # a readable subset when there are thousands

@@ -130,6 +130,22 @@ def test_void_is_zero(renderer):
     assert (v.rgb == 0).all()                     # default sky colour is 0
 
 
+def test_rgb_only_ortho_is_the_same_bytes(renderer):
+    """render_ortho_rgb (semi-positive tiles: no label pass where the backend allows) gives the
+    bytes of render_ortho(...).rgb, sky-coloured void, shadows and sampled colour shifts incl."""
+    from dataclasses import replace
+    rng = np.random.default_rng(5)
+    cfg = AppearanceConfig()
+    sky = replace(sample_appearance(cfg, "satellite", rng), sky_rgb=(0.2, 0.5, 0.9))
+    cams = [*ORTHO, OrthoCamera(64, 1.0, (40.0, 40.0)), OrthoCamera(48, 2.0, (500.0, 0.0))]
+    for k, cam in enumerate(cams):   # the last two lie partly / wholly beyond the scene
+        app = replace(sky if k % 2 else sample_appearance(cfg, "satellite", rng),
+                      shadows=k % 3 == 0)
+        full = renderer.render_ortho(cam, app)
+        assert np.array_equal(renderer.render_ortho_rgb(cam, app), full.rgb), (renderer.backend, k)
+        if k == len(cams) - 1:
+            assert (full.instance == 0).all()
+
 def test_labels_only_render(renderer, caster):
     v = renderer.render_pinhole(PIN, POSES[0], None)
     assert v.rgb is None

@@ -95,7 +95,7 @@ class SatelliteRenderer:
                                f"its scenario; its satellite appearance cannot be redrawn.")
         app = sample_appearance(self.scenario.appearance, "satellite",
                                 plan.rng("appearance_satellite"))
-        return self._renderer(meta["town_id"], camera.size).render_ortho(camera, app).rgb
+        return self._renderer(meta["town_id"], camera.size).render_ortho_rgb(camera, app)
 
     def close(self) -> None:
         for r in self._renderers.values():

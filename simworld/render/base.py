@@ -98,6 +98,11 @@ class Renderer(ABC):
         """Orthographic, looking straight down from height z_cam, north up."""
 
     @abstractmethod
+    def _render_top_rgb(self, cam: OrthoCamera, z_cam: float,
+                        appearance: Appearance) -> tuple[np.ndarray, np.ndarray]:
+        """`_render_top`'s lit RGB pass alone: (rgb (H, W, 3) uint8, void (H, W) bool)."""
+
+    @abstractmethod
     def move_objects(self, transforms: dict[int, np.ndarray]) -> None:
         """Re-place transient objects: {instance_id: (4, 4) T_world_obj}."""
 
@@ -173,6 +178,14 @@ class Renderer(ABC):
         z_cam = self._top_z() + 10.0
         raw = self._render_top(cam, z_cam, appearance if self._want_rgb(appearance) else None)
         return self._finish(raw, z_cam - raw.zdepth, appearance)
+
+    def render_ortho_rgb(self, cam: OrthoCamera, appearance: Appearance) -> np.ndarray:
+        """`render_ortho(cam, appearance).rgb` without the label pass, for views whose labels
+        nobody keeps (the semi-positive tiles): (H, W, 3) uint8, the same bytes."""
+        if not self.options.rgb:
+            raise ValueError("render_ortho_rgb needs RenderOptions.rgb")
+        rgb, void = self._render_top_rgb(cam, self._top_z() + 10.0, appearance)
+        return apply_color_shift(rgb, appearance, void)
 
     # --- helpers ------------------------------------------------------------------------------
     @abstractmethod

@@ -27,6 +27,7 @@ from simworld.render.appearance import Appearance  # noqa: E402
 from simworld.render.base import RawView, Renderer, RenderOptions  # noqa: E402
 
 _HIDDEN_GROUP = 3
+_DEPTH_CLEAR = 0.0   # reverse-Z: the depth buffer clears to 0 (the far plane)
 _FLIP = np.diag([1.0, -1.0, -1.0])  # OpenCV camera axes -> MuJoCo/OpenGL camera axes
 
 
@@ -261,11 +262,14 @@ class MujocoRenderer(Renderer):
             self._seg_cache = (n, lut_i, lut_c)
         return self._seg_cache[1], self._seg_cache[2]
 
-    def _render(self, width: int, height: int, ortho: bool, app: Appearance | None) -> RawView:
+    def _check_size(self, width: int, height: int) -> None:
         if width > self.options.max_width or height > self.options.max_height:
             raise ValueError(f"render size {width}x{height} exceeds the framebuffer "
                              f"{self.options.max_width}x{self.options.max_height}; raise "
                              "RenderOptions.max_width/max_height.")
+
+    def _render(self, width: int, height: int, ortho: bool, app: Appearance | None) -> RawView:
+        self._check_size(width, height)
         m, sc, ctx = self.model, self._vscene, self._ctx
         self._gl.make_current()
         rect = mujoco.MjrRect(0, 0, width, height)
@@ -314,13 +318,36 @@ class MujocoRenderer(Renderer):
                 z = dd / (d32 + c)
         return RawView(rgb, z, inst, cls)
 
+    def _render_rgb(self, width: int, height: int, app: Appearance) -> tuple[np.ndarray, np.ndarray]:
+        """The lit RGB pass alone, (rgb (H, W, 3) uint8, void (H, W) bool): void where no geometry
+        was drawn (the depth buffer keeps its clear value), the pixels `_render` labels 0."""
+        self._gl.make_current()
+        rect = mujoco.MjrRect(0, 0, width, height)
+        self._apply(app)
+        mujoco.mjv_updateScene(self.model, self.data, self._opt, None, self._vcam,
+                               mujoco.mjtCatBit.mjCAT_ALL.value, self._vscene)
+        self._vscene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 1 if app.shadows else 0
+        mujoco.mjr_render(rect, self._vscene, self._ctx)
+        rgb = np.empty((height, width, 3), np.uint8)
+        dep = np.empty((height, width), np.float32)
+        mujoco.mjr_readPixels(rgb, dep, rect, self._ctx)
+        return rgb[::-1], dep[::-1] == _DEPTH_CLEAR
+
     def _render_perspective(self, width, height, fovy, T_world_cam, appearance):
         self._set_camera(T_world_cam, fovy, ortho=False)
         return self._render(width, height, False, appearance)
 
-    def _render_top(self, cam: OrthoCamera, z_cam: float, appearance):
+    def _top_camera(self, cam: OrthoCamera, z_cam: float) -> None:
         T = np.eye(4)
         T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # OpenCV: x east, y south, z down (north up)
         T[:3, 3] = (cam.center[0], cam.center[1], z_cam)
         self._set_camera(T, cam.extent_m, ortho=True)
+
+    def _render_top(self, cam: OrthoCamera, z_cam: float, appearance):
+        self._top_camera(cam, z_cam)
         return self._render(cam.size, cam.size, True, appearance)
+
+    def _render_top_rgb(self, cam: OrthoCamera, z_cam: float, appearance):
+        self._top_camera(cam, z_cam)
+        self._check_size(cam.size, cam.size)
+        return self._render_rgb(cam.size, cam.size, appearance)

@@ -298,13 +298,24 @@ class PyrenderRenderer(Renderer):
         rgb, z, inst, cls = self._passes(width, height, appearance)
         return RawView(rgb, z, inst, cls)
 
-    def _render_top(self, cam: OrthoCamera, z_cam: float, appearance):
+    def _top_camera(self, cam: OrthoCamera, z_cam: float) -> tuple[float, float]:
+        """Place the orthographic camera; returns its (near, far) planes."""
         n, f = 1.0, z_cam - self._zmin + 10.0
         half = cam.extent_m / 2.0
         c = pyrender.OrthographicCamera(xmag=half, ymag=half, znear=n, zfar=f)
         T = np.eye(4)
         T[:3, 3] = (cam.center[0], cam.center[1], z_cam)   # GL camera: looks down -z, y north
         self._set_camera(c, T)
+        return n, f
+
+    def _render_top_rgb(self, cam: OrthoCamera, z_cam: float, appearance):
+        # both passes: the RGB pass's coverage differs from the label pass's at a few edge
+        # pixels here, and void (sky colour) must be the label pass's for the same bytes
+        raw = self._render_top(cam, z_cam, appearance)
+        return raw.rgb, raw.inst == 0
+
+    def _render_top(self, cam: OrthoCamera, z_cam: float, appearance):
+        n, f = self._top_camera(cam, z_cam)
         rgb, D, inst, cls = self._passes(cam.size, cam.size, appearance)
         # pyrender applied the perspective formula D = 2nf / (f + n - z_ndc (f - n)); undo it
         with np.errstate(divide="ignore"):
