@@ -173,10 +173,23 @@ class LossConfig(StrictModel):
     # The paper's L_mono is scale-invariant, which leaves the metric scale to the ranking alone;
     # with a prior that is metric up to a per-image error this anchors it. 0: the paper.
     mono_scale_weight: float = Field(0.0, ge=0)
+    # False: node positions are detached in the ranking (or regression) term, so only the
+    # monocular loss trains depth. `structure_warmup_steps` sets it False for the first N
+    # training steps: early embeddings carry no signal, and the ranking's noise on node depth
+    # (25x the monocular gradient) slows depth learning (docs/recipe.md). 0 / True: the paper.
+    rank_trains_depth: bool = True
+    structure_warmup_steps: int = Field(0, ge=0)
     # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
     chunk_size: int = Field(2048, ge=1, le=10_000_000)     # hypotheses scored at once
     checkpoint_chunks: bool = False         # recompute chunks in backward (bounded memory)
+
+    def at_step(self, step: int) -> "LossConfig":
+        """The objective of training step `step` (0-based): within the structure warm-up the
+        ranking does not train depth."""
+        if step < self.structure_warmup_steps and self.rank_trains_depth:
+            return self.model_copy(update={"rank_trains_depth": False})
+        return self
 
 
 class SearchConfig(StrictModel):

@@ -113,3 +113,28 @@ def test_frozen_dinov2_backbone_gets_no_gradient(tmp_path):
     opt.step()
     for k, v in vit.state_dict().items():
         torch.testing.assert_close(v, before[k], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("supervision", ["full", "weak_2dof", "weak_3dof"])
+def test_structure_warmup_leaves_depth_to_the_monocular_loss(supervision):
+    """rank_trains_depth False (the structure warm-up): the ranking term gives the depth branch
+    no gradient, the matching heads the same gradient (the shared encoder and decoder lose the
+    part that came through depth); the monocular term still trains depth and the loss value is
+    unchanged. `at_step` applies it to the first N steps only."""
+    torch.manual_seed(0)
+    model = CrossModel(ModelConfig(**TINY)).train()
+    no_prior = _batch().replace(mono_prior=None)
+    cfg = LossConfig(supervision=supervision, hypotheses=HYP, structure_warmup_steps=3)
+    assert not cfg.at_step(0).rank_trains_depth and not cfg.at_step(2).rank_trains_depth
+    assert cfg.at_step(3) is cfg and cfg.at_step(3).rank_trains_depth
+    plain, warm = _grads(model, no_prior, cfg.at_step(3)), _grads(model, no_prior, cfg.at_step(0))
+    for n, g in plain.items():
+        if n.startswith("structure.depth."):
+            assert _has(g) and (warm[n] is None or not warm[n].any()), n
+        elif n.startswith("semantic.") or n == "log_inv_tau":
+            torch.testing.assert_close(warm[n], g, msg=n)
+    a = training_loss(model, _batch(), cfg.at_step(0))["loss"]
+    b = training_loss(model, _batch(), cfg.at_step(3))["loss"]
+    assert float(a) == float(b)
+    warm = _grads(model, _batch(), cfg.at_step(0))
+    assert all(_has(g) for n, g in warm.items() if n.startswith("structure.depth."))

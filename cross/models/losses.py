@@ -26,6 +26,7 @@ supervision each scale's term uses its own grid with radii times sqrt(stride), a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import torch
@@ -192,11 +193,20 @@ def training_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generat
     return model.loss(batch, cfg, generator, prep)
 
 
+def prepare_for_loss(model, batch: Batch, cfg: LossConfig, prep=None):
+    """`model.prepare(batch)` (unless given) as a loss sees it: with `cfg.rank_trains_depth`
+    False the node positions carry no gradient, so the pose term leaves depth to L_mono."""
+    prep = model.prepare(batch) if prep is None else prep
+    if not cfg.rank_trains_depth:
+        prep = dataclasses.replace(prep, points_cam=prep.points_cam.detach())
+    return prep
+
+
 def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,
                  prep=None) -> dict[str, torch.Tensor]:
     """L = L_rank + lambda L_mono (paper Sec. 3.4) for one batch; keys as `training_loss`."""
     batch = hide_unsupervised(batch, cfg.supervision)   # weak runs never see true x, y (yaw)
-    prep = model.prepare(batch) if prep is None else prep
+    prep = prepare_for_loss(model, batch, cfg, prep)
     scale = model.logit_scale()
     h, red = cfg.hypotheses, cfg.reduction
     score = lambda p, poses: model.score(p, poses, cfg.chunk_size, cfg.checkpoint_chunks)

@@ -28,7 +28,7 @@ from cross.data.batch import Batch
 from cross.models.alignment import SatelliteTarget, to_world
 from cross.models.hypotheses import grid_hypotheses
 from cross.models.inference import SearchResult, model_score_fn
-from cross.models.losses import combine_terms, hypotheses_around
+from cross.models.losses import combine_terms, hypotheses_around, prepare_for_loss
 from cross.models.matching import pointwise_probs
 
 
@@ -144,7 +144,7 @@ def regression_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Gener
     true = batch.pose_true
     if not torch.isfinite(true).all():
         raise ValueError("pose regression needs a finite pose_true for every sample")
-    prep = model.prepare(batch) if prep is None else prep
+    prep = prepare_for_loss(model, batch, cfg, prep)
     scale = model.logit_scale()
     pred = predict(model, batch, prep, cfg, generator)
     term = pose_l1(pred, true, cfg.regression_yaw_weight, cfg.reduction)

@@ -28,7 +28,9 @@ from cross.data.batch import Batch, hide_unsupervised
 from cross.models.alignment import SatelliteTarget
 from cross.models.cross_model import Prepared
 from cross.models.hypotheses import RowSlice
-from cross.models.losses import combine_terms, hypotheses_around, training_loss
+from cross.models.losses import (
+    combine_terms, hypotheses_around, prepare_for_loss, training_loss,
+)
 
 
 @dataclass
@@ -97,7 +99,7 @@ def weak_3dof_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Genera
                    info: DistInfo) -> dict[str, torch.Tensor]:
     """3-DoF weak ranking over the global batch (local ground rows x all satellite tiles)."""
     batch = hide_unsupervised(batch, "weak_3dof")
-    prep = model.prepare(batch)
+    prep = prepare_for_loss(model, batch, cfg)
     scale = model.logit_scale()
     h, red = cfg.hypotheses, cfg.reduction
     t = prep.target

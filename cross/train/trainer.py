@@ -211,7 +211,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             if cfg.data.yaw_label_noise_deg > 0:   # weak_2dof only (TrainConfig checks)
                 batch = noisy_yaw_labels(batch, cfg.seed, cfg.data.yaw_label_noise_deg)
             gen = step_generator(cfg.seed, step, info, batch.ground.shape[0])
-            out = loss_fn(model, batch, cfg.loss, gen, info)
+            out = loss_fn(model, batch, cfg.loss.at_step(step), gen, info)
             loss_val = float(reduce_scalar(out["loss"].detach(), info.world, red))
             if not math.isfinite(loss_val):
                 raise TrainingError(nonfinite_message(step + 1, loss_val, "loss", run_dir, latest))
