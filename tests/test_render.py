@@ -146,6 +146,7 @@ def test_rgb_only_ortho_is_the_same_bytes(renderer):
         if k == len(cams) - 1:
             assert (full.instance == 0).all()
 
+
 def test_labels_only_render(renderer, caster):
     v = renderer.render_pinhole(PIN, POSES[0], None)
     assert v.rgb is None

@@ -262,21 +262,32 @@ class MujocoRenderer(Renderer):
             self._seg_cache = (n, lut_i, lut_c)
         return self._seg_cache[1], self._seg_cache[2]
 
-    def _check_size(self, width: int, height: int) -> None:
+    def _update_scene(self, width: int, height: int, app: Appearance | None):
+        """Make the context current and copy the model's state (and `app`'s lights) into the
+        scene; returns the viewport rectangle of a `width` x `height` render."""
         if width > self.options.max_width or height > self.options.max_height:
             raise ValueError(f"render size {width}x{height} exceeds the framebuffer "
                              f"{self.options.max_width}x{self.options.max_height}; raise "
                              "RenderOptions.max_width/max_height.")
-
-    def _render(self, width: int, height: int, ortho: bool, app: Appearance | None) -> RawView:
-        self._check_size(width, height)
-        m, sc, ctx = self.model, self._vscene, self._ctx
         self._gl.make_current()
-        rect = mujoco.MjrRect(0, 0, width, height)
         if app is not None:
             self._apply(app)   # before mjv_updateScene, which copies the lights into the scene
-        mujoco.mjv_updateScene(m, self.data, self._opt, None, self._vcam,
-                               mujoco.mjtCatBit.mjCAT_ALL.value, sc)
+        mujoco.mjv_updateScene(self.model, self.data, self._opt, None, self._vcam,
+                               mujoco.mjtCatBit.mjCAT_ALL.value, self._vscene)
+        return mujoco.MjrRect(0, 0, width, height)
+
+    def _lit_pass(self, rect, app: Appearance, dep: np.ndarray | None = None) -> np.ndarray:
+        """The lit RGB pass: (H, W, 3) uint8, top row first; fills `dep` (H, W) float32 with
+        its depth buffer (bottom row first, as GL reads it) when given."""
+        self._vscene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 1 if app.shadows else 0
+        mujoco.mjr_render(rect, self._vscene, self._ctx)
+        rgb = np.empty((rect.height, rect.width, 3), np.uint8)
+        mujoco.mjr_readPixels(rgb, dep, rect, self._ctx)
+        return rgb[::-1]
+
+    def _render(self, width: int, height: int, ortho: bool, app: Appearance | None) -> RawView:
+        m, sc, ctx = self.model, self._vscene, self._ctx
+        rect = self._update_scene(width, height, app)
         flags = sc.flags
         flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
         flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
@@ -287,13 +298,7 @@ class MujocoRenderer(Renderer):
         mujoco.mjr_readPixels(seg, dep, rect, ctx)
         flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
         flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
-        rgb = None
-        if app is not None:
-            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 1 if app.shadows else 0
-            mujoco.mjr_render(rect, sc, ctx)
-            rgb = np.empty((height, width, 3), np.uint8)
-            mujoco.mjr_readPixels(rgb, None, rect, ctx)
-            rgb = rgb[::-1]
+        rgb = None if app is None else self._lit_pass(rect, app)
         seg = seg[::-1]
         segid = seg[..., 0].astype(np.int32)
         segid |= seg[..., 1].astype(np.int32) << 8
@@ -321,17 +326,10 @@ class MujocoRenderer(Renderer):
     def _render_rgb(self, width: int, height: int, app: Appearance) -> tuple[np.ndarray, np.ndarray]:
         """The lit RGB pass alone, (rgb (H, W, 3) uint8, void (H, W) bool): void where no geometry
         was drawn (the depth buffer keeps its clear value), the pixels `_render` labels 0."""
-        self._gl.make_current()
-        rect = mujoco.MjrRect(0, 0, width, height)
-        self._apply(app)
-        mujoco.mjv_updateScene(self.model, self.data, self._opt, None, self._vcam,
-                               mujoco.mjtCatBit.mjCAT_ALL.value, self._vscene)
-        self._vscene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 1 if app.shadows else 0
-        mujoco.mjr_render(rect, self._vscene, self._ctx)
-        rgb = np.empty((height, width, 3), np.uint8)
+        rect = self._update_scene(width, height, app)
         dep = np.empty((height, width), np.float32)
-        mujoco.mjr_readPixels(rgb, dep, rect, self._ctx)
-        return rgb[::-1], dep[::-1] == _DEPTH_CLEAR
+        rgb = self._lit_pass(rect, app, dep)
+        return rgb, dep[::-1] == _DEPTH_CLEAR
 
     def _render_perspective(self, width, height, fovy, T_world_cam, appearance):
         self._set_camera(T_world_cam, fovy, ortho=False)
@@ -349,5 +347,4 @@ class MujocoRenderer(Renderer):
 
     def _render_top_rgb(self, cam: OrthoCamera, z_cam: float, appearance):
         self._top_camera(cam, z_cam)
-        self._check_size(cam.size, cam.size)
         return self._render_rgb(cam.size, cam.size, appearance)
