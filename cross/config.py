@@ -181,8 +181,30 @@ class LossConfig(StrictModel):
     structure_warmup_steps: int = Field(0, ge=0)
     # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
+    # Full supervision only: a Gaussian soft target over the candidates instead of the paper's
+    # one-hot truth, q_k ~ exp(-d_xy^2 / 2 sx^2 - d_yaw^2 / 2 syaw^2) (distances to the truth).
+    # With one-hot targets and negatives within a metre, training can sharpen the score's basin
+    # to a needle (~0.5 m) no search grid finds (docs/recipe.md); the soft target sets its width.
+    # 0 / 0: the paper. Both or neither.
+    soft_target_xy_m: float = Field(0.0, ge=0)
+    soft_target_yaw_deg: float = Field(0.0, ge=0)
     chunk_size: int = Field(2048, ge=1, le=10_000_000)     # hypotheses scored at once
     checkpoint_chunks: bool = False         # recompute chunks in backward (bounded memory)
+
+    @model_validator(mode="after")
+    def _check_soft_target(self) -> "LossConfig":
+        if (self.soft_target_xy_m > 0) != (self.soft_target_yaw_deg > 0):
+            raise ValueError("soft_target_xy_m and soft_target_yaw_deg must both be > 0 (a soft "
+                             f"target) or both 0 (one-hot), got {self.soft_target_xy_m} and "
+                             f"{self.soft_target_yaw_deg}")
+        if self.soft_target_xy_m > 0 and self.supervision != "full":
+            raise ValueError("soft_target_xy_m / soft_target_yaw_deg need supervision 'full' (the "
+                             f"target is centred on the true pose), got {self.supervision!r}")
+        return self
+
+    @property
+    def soft_target(self) -> bool:
+        return self.soft_target_xy_m > 0
 
     def at_step(self, step: int) -> "LossConfig":
         """The objective of training step `step` (0-based): within the structure warm-up the

@@ -1,6 +1,6 @@
 """The localization recipe's levers (docs/recipe.md), each against a hand-computed value or an
 independent computation: ray-elevation input, depth initialisation, far-node exclusion, the
-mono scale anchor, local negatives and the trainer's health figures."""
+mono scale anchor, local negatives, the soft target and the trainer's health figures."""
 
 from __future__ import annotations
 
@@ -145,6 +145,53 @@ def test_local_negatives_enter_the_full_ranking_loss():
         torch.Generator().manual_seed(1))
     # more candidates: the cross-entropy of the same label can only grow
     assert float(more["rank"]) > float(plain["rank"])
+
+
+def test_soft_target_is_a_gaussian_in_distance_to_the_truth_by_hand():
+    from cross.models.losses import rank_full, soft_targets
+    truth = torch.tensor([[1.0, 2.0, math.pi - 0.05]])
+    # the truth; 1 m off; 2 m off; 0.1 rad off across the +-pi seam (yaw distance wraps)
+    poses = torch.tensor([[[1.0, 2.0, math.pi - 0.05], [1.0, 3.0, math.pi - 0.05],
+                           [3.0, 2.0, math.pi - 0.05], [1.0, 2.0, -math.pi + 0.05]]])
+    q = soft_targets(poses, truth, sigma_xy_m=1.0, sigma_yaw_rad=0.1)
+    logq = torch.tensor([0.0, -0.5, -2.0, -0.5])
+    torch.testing.assert_close(q, (logq.exp() / logq.exp().sum())[None])
+    # the loss is the cross-entropy -sum q log softmax(scale m)
+    m = torch.tensor([[0.5, 0.2, -0.1, 0.3]])
+    expected = -(q * torch.log_softmax(10.0 * m, -1)).sum()
+    assert float(rank_full(m, 0, 10.0, soft=q)) == pytest.approx(float(expected), rel=1e-6)
+    # a vanishing width is the one-hot truth (the paper's loss)
+    q0 = soft_targets(poses, truth, sigma_xy_m=1e-3, sigma_yaw_rad=1e-3)
+    assert float(rank_full(m, 0, 10.0, soft=q0)) == pytest.approx(float(rank_full(m, 0, 10.0)),
+                                                                   rel=1e-6)
+
+
+def test_soft_target_config_needs_both_widths_and_full_supervision():
+    assert not LossConfig().soft_target
+    assert LossConfig(soft_target_xy_m=1.0, soft_target_yaw_deg=4.0).soft_target
+    with pytest.raises(ValidationError, match="soft_target_yaw_deg"):
+        LossConfig(soft_target_xy_m=1.0)
+    with pytest.raises(ValidationError, match="supervision 'full'"):
+        LossConfig(supervision="weak_2dof", soft_target_xy_m=1.0, soft_target_yaw_deg=4.0)
+
+
+def test_soft_target_changes_the_full_ranking_loss_only_by_its_target():
+    torch.manual_seed(0)
+    model = CrossModel(ModelConfig(**TINY))
+    g = torch.Generator().manual_seed(0)
+    B, H, W = 2, 32, 64
+    b = Batch(ground=torch.rand(B, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
+             cam_height=torch.full((B,), 1.6), sat=torch.rand(B, 3, 64, 64, generator=g),
+             sat_center=torch.zeros(B, 2), sat_mpp=torch.full((B,), 0.5),
+             pose_true=torch.zeros(B, 3), pose_init=torch.zeros(B, 3))
+    h = HypothesisConfig(n_xy=3, n_yaw=3, max_xy_m=6.0)
+    hard = training_loss(model, b, LossConfig(hypotheses=h, mono_weight=0))
+    tiny = training_loss(model, b, LossConfig(hypotheses=h, mono_weight=0,
+                                              soft_target_xy_m=1e-3, soft_target_yaw_deg=1e-3))
+    wide = training_loss(model, b, LossConfig(hypotheses=h, mono_weight=0,
+                                              soft_target_xy_m=10.0, soft_target_yaw_deg=90.0))
+    assert float(tiny["rank"]) == pytest.approx(float(hard["rank"]), rel=1e-5)
+    assert float(wide["rank"]) != pytest.approx(float(hard["rank"]), rel=1e-3)
 
 
 def test_depth_health_figures_by_hand():

@@ -7,6 +7,9 @@ Logits are matching scores times the learnable 1 / tau (`CrossModel.logit_scale`
              Grid mode: the (x, y, yaw) grid centred on the true pose, label = its centre
              (so the grid holds H* and K = n_xy^2 n_yaw - 1 negatives, as the authors' code).
              Random mode: H* first, then `n_random` uniform perturbations, label 0.
+             With `soft_target_xy_m` / `soft_target_yaw_deg` the target is a Gaussian over the
+             candidates around H* (`soft_targets`) instead of the one-hot label (not the paper:
+             it sets the width of the score's basin, docs/recipe.md).
 - weak_2dof: hypotheses around the NOISY translation with yaw candidates around the TRUE yaw
              (the centre (x~, y~, yaw*) - true x, y are never read); scores (B, Kxy, Kyaw) are
              max-pooled over translation; label = the zero yaw offset.
@@ -39,6 +42,7 @@ from cross.models.hypotheses import (
     FULL_CIRCLE, apply_offsets, axis_offsets, centre_index, grid_hypotheses, random_hypotheses,
     uniform_rows, yaw_offsets,
 )
+from simworld.geometry import wrap_rad
 
 
 def nll_rank(logits: torch.Tensor, target: torch.Tensor, reduction: str = "mean") -> torch.Tensor:
@@ -46,10 +50,24 @@ def nll_rank(logits: torch.Tensor, target: torch.Tensor, reduction: str = "mean"
     return F.cross_entropy(logits, target, reduction=reduction)
 
 
-def rank_full(m: torch.Tensor, label: int | torch.Tensor, scale, reduction: str = "mean"):
-    """Full supervision: m (B, K) scores incl. the ground truth at index `label`."""
+def rank_full(m: torch.Tensor, label: int | torch.Tensor, scale, reduction: str = "mean",
+              soft: torch.Tensor | None = None):
+    """Full supervision: m (B, K) scores incl. the ground truth at index `label`.
+    soft (B, K): a target distribution over the candidates instead of the one-hot label."""
+    if soft is not None:
+        return F.cross_entropy(m * scale, soft, reduction=reduction)
     target = torch.as_tensor(label, device=m.device).expand(m.shape[0]).long()
     return nll_rank(m * scale, target, reduction)
+
+
+def soft_targets(poses: torch.Tensor, truth: torch.Tensor, sigma_xy_m: float,
+                 sigma_yaw_rad: float) -> torch.Tensor:
+    """Gaussian target over candidates: poses (B, K, 3), truth (B, 3) -> q (B, K), rows sum
+    to 1, q_k ~ exp(-|dxy|^2 / 2 sigma_xy^2 - wrap(dyaw)^2 / 2 sigma_yaw^2)."""
+    d = poses - truth[:, None]
+    dyaw = wrap_rad(d[..., 2])
+    logq = -0.5 * (d[..., :2].square().sum(-1) / sigma_xy_m ** 2 + dyaw.square() / sigma_yaw_rad ** 2)
+    return logq.softmax(-1)
 
 
 def rank_2dof(m: torch.Tensor, label: int, scale, reduction: str = "mean"):
@@ -222,18 +240,23 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
             poses = torch.cat([poses, local_hypotheses(centre, h, generator)], 1)
         label = centre_index(h.n_xy, h.n_yaw) if h.mode == "grid" else 0
         m, ml = score(prep, poses)
-        terms = [rank_full(m, label, scale, red)]
+        soft = (soft_targets(poses, centre, cfg.soft_target_xy_m,
+                             math.radians(cfg.soft_target_yaw_deg)) if cfg.soft_target else None)
+        terms = [rank_full(m, label, scale, red, soft)]
         if cfg.per_scale_terms and cfg.per_scale_sqrt_radius and h.mode == "grid":
             for l, stride in enumerate(SCALE_STRIDES):
                 if stride == 1:
-                    terms.append(rank_full(ml[..., l], label, scale, red))
+                    terms.append(rank_full(ml[..., l], label, scale, red, soft))
                     continue
                 r = math.sqrt(stride)
                 poses_l = grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m * r,
                                           min(h.max_yaw_rad * r, math.pi))
-                terms.append(rank_full(score(prep, poses_l)[1][..., l], label, scale, red))
+                soft_l = (soft_targets(poses_l, centre, cfg.soft_target_xy_m,
+                                       math.radians(cfg.soft_target_yaw_deg))
+                          if cfg.soft_target else None)
+                terms.append(rank_full(score(prep, poses_l)[1][..., l], label, scale, red, soft_l))
         elif cfg.per_scale_terms:
-            terms += [rank_full(ml[..., l], label, scale, red) for l in range(ml.shape[-1])]
+            terms += [rank_full(ml[..., l], label, scale, red, soft) for l in range(ml.shape[-1])]
 
     elif cfg.supervision == "weak_2dof":
         _check_centred(h)
