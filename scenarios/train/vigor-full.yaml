@@ -7,8 +7,10 @@
 # negatives within 3 m / 15 deg of the truth. The recipe's other levers, each measured in
 # docs/recipe.md: the structure head reads the ray elevation and starts at ~8 m depth, the mono
 # loss weighs 1 (mean over pixels) and anchors the log-scale to the prior's, nodes beyond 30 m
-# are picked last, and batches are augmented exactly (panorama roll with the yaw, tile quarter
-# turns with the poses).
+# are picked last, batches are augmented exactly (panorama roll with the yaw, tile quarter
+# turns with the poses), and the ranking's target is a Gaussian of 1 m / 4 deg around the truth
+# instead of the one-hot truth (one-hot runs at this lr often sharpen the score to a 0.5 m needle
+# that no search grid finds).
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
 name: vigor-full
 seed: 0
@@ -30,6 +32,8 @@ loss:
                n_local: 256, local_xy_m: 3.0, local_yaw_deg: 15.0}
   mono_weight: 1.0
   mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
+  soft_target_xy_m: 1.0            # Gaussian target around the truth (not the paper): keeps the
+  soft_target_yaw_deg: 4.0         # score's basin wider than the search grid (docs/recipe.md)
 data:
   ground_size: [128, 64]
   sat_size: 128
@@ -37,7 +41,7 @@ data:
   orientation_noise_deg: 180.0
   augment: {pano_roll: true, sat_rot90: true}
 optim:
-  lr: 3.0e-4                     # paper 1e-4; higher for the short CPU schedule
+  lr: 1.0e-3                     # paper 1e-4; higher for the short CPU schedule (docs/recipe.md)
   weight_decay: 0.01
   warmup_steps: 50
   grad_clip: 1.0
