@@ -8,7 +8,7 @@
 # docs/recipe.md: the structure head reads the ray elevation and starts at ~8 m depth, the mono
 # loss weighs 1 (mean over pixels) and anchors the log-scale to the prior's, nodes beyond 30 m
 # are picked last, batches are augmented exactly (panorama roll with the yaw, tile quarter
-# turns with the poses), and the ranking's target is a Gaussian of 1 m / 4 deg around the truth
+# turns with the poses), and the ranking's target is a Gaussian of 0.5 m / 2 deg around the truth
 # instead of the one-hot truth (one-hot runs at this lr often sharpen the score to a 0.5 m needle
 # that no search grid finds).
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
@@ -32,8 +32,8 @@ loss:
                n_local: 256, local_xy_m: 3.0, local_yaw_deg: 15.0}
   mono_weight: 1.0
   mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
-  soft_target_xy_m: 1.0            # Gaussian target around the truth (not the paper): keeps the
-  soft_target_yaw_deg: 4.0         # score's basin wider than the search grid (docs/recipe.md)
+  soft_target_xy_m: 0.5            # Gaussian target around the truth (not the paper): keeps the
+  soft_target_yaw_deg: 2.0         # score's basin wider than the search grid (docs/recipe.md)
 data:
   ground_size: [128, 64]
   sat_size: 128
