@@ -77,6 +77,7 @@ def plot(rows: list[dict], path: Path) -> None:
     for a, half_step, name in ((ax[0], 1.25, "translation offset from the truth (m)"),
                                (ax[1], 5.625, "yaw offset from the truth (deg)")):
         a.set_xscale("symlog", linthresh=1)
+        a.set_xlim(left=0)
         a.axvline(half_step, color="0.6", lw=0.8)
         a.set_xlabel(name)
         a.grid(alpha=0.3)
