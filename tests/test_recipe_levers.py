@@ -129,7 +129,8 @@ def test_local_negatives_sit_near_the_truth_and_need_full_supervision():
         TrainConfig(loss={"supervision": "weak_2dof", "hypotheses": {"n_local": 8}})
 
 
-def test_local_negatives_enter_the_full_ranking_loss():
+def _tiny_model_and_batch():
+    """A tiny CROSS (seeded) and a random 2-sample panorama batch with the truth at the origin."""
     torch.manual_seed(0)
     model = CrossModel(ModelConfig(**TINY))
     g = torch.Generator().manual_seed(0)
@@ -138,6 +139,11 @@ def test_local_negatives_enter_the_full_ranking_loss():
              cam_height=torch.full((B,), 1.6), sat=torch.rand(B, 3, 64, 64, generator=g),
              sat_center=torch.zeros(B, 2), sat_mpp=torch.full((B,), 0.5),
              pose_true=torch.zeros(B, 3), pose_init=torch.zeros(B, 3))
+    return model, b
+
+
+def test_local_negatives_enter_the_full_ranking_loss():
+    model, b = _tiny_model_and_batch()
     base = HypothesisConfig(n_xy=3, n_yaw=3, max_xy_m=6.0)
     plain = training_loss(model, b, LossConfig(hypotheses=base, mono_weight=0))
     more = training_loss(model, b, LossConfig(
@@ -176,14 +182,7 @@ def test_soft_target_config_needs_both_widths_and_full_supervision():
 
 
 def test_soft_target_changes_the_full_ranking_loss_only_by_its_target():
-    torch.manual_seed(0)
-    model = CrossModel(ModelConfig(**TINY))
-    g = torch.Generator().manual_seed(0)
-    B, H, W = 2, 32, 64
-    b = Batch(ground=torch.rand(B, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
-             cam_height=torch.full((B,), 1.6), sat=torch.rand(B, 3, 64, 64, generator=g),
-             sat_center=torch.zeros(B, 2), sat_mpp=torch.full((B,), 0.5),
-             pose_true=torch.zeros(B, 3), pose_init=torch.zeros(B, 3))
+    model, b = _tiny_model_and_batch()
     h = HypothesisConfig(n_xy=3, n_yaw=3, max_xy_m=6.0)
     hard = training_loss(model, b, LossConfig(hypotheses=h, mono_weight=0))
     tiny = training_loss(model, b, LossConfig(hypotheses=h, mono_weight=0,
