@@ -240,8 +240,10 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
             poses = torch.cat([poses, local_hypotheses(centre, h, generator)], 1)
         label = centre_index(h.n_xy, h.n_yaw) if h.mode == "grid" else 0
         m, ml = score(prep, poses)
-        soft = (soft_targets(poses, centre, cfg.soft_target_xy_m,
-                             math.radians(cfg.soft_target_yaw_deg)) if cfg.soft_target else None)
+        target_of = lambda p: (soft_targets(p, centre, cfg.soft_target_xy_m,     # None: one-hot
+                                            math.radians(cfg.soft_target_yaw_deg))
+                               if cfg.soft_target else None)
+        soft = target_of(poses)
         terms = [rank_full(m, label, scale, red, soft)]
         if cfg.per_scale_terms and cfg.per_scale_sqrt_radius and h.mode == "grid":
             for l, stride in enumerate(SCALE_STRIDES):
@@ -251,10 +253,8 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
                 r = math.sqrt(stride)
                 poses_l = grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m * r,
                                           min(h.max_yaw_rad * r, math.pi))
-                soft_l = (soft_targets(poses_l, centre, cfg.soft_target_xy_m,
-                                       math.radians(cfg.soft_target_yaw_deg))
-                          if cfg.soft_target else None)
-                terms.append(rank_full(score(prep, poses_l)[1][..., l], label, scale, red, soft_l))
+                terms.append(rank_full(score(prep, poses_l)[1][..., l], label, scale, red,
+                                       target_of(poses_l)))
         elif cfg.per_scale_terms:
             terms += [rank_full(ml[..., l], label, scale, red, soft) for l in range(ml.shape[-1])]
 
