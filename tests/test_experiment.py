@@ -11,6 +11,7 @@ from simworld.config import load_config
 
 from cross.experiments.config import ExperimentConfig
 from cross.experiments.experiment import run_experiment
+from cross.experiments.record import RunRecord
 
 from conftest import ROOT
 
@@ -44,6 +45,7 @@ def test_tiny_experiment_resumes(tiny_dataset, tmp_path):
     md = (out / "results.md").read_text()
     assert "supervision=full" in md and "±" in md and "spread" in md
     assert list((out / "plots").glob("cdf-*.png"))
+    assert not list((out / "plots").glob("learning-*.png"))   # val_every 0: nothing to draw
     logs = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/train_log.jsonl")}
     assert len(logs) == 4
     # a finished run is skipped; a run that lost its done marker is re-evaluated, not retrained
@@ -517,7 +519,6 @@ def test_summarize_refuses_missing_and_unfinished(rich, tmp_path):
 
 
 def test_knob_series_mean_std_over_seeds():
-    from cross.experiments.record import RunRecord
     from cross.experiments.results import knob_series
     def row(x, seed, med, group="g"):
         m = {"by_setting": [{"setting": "s", "loc_median_m": med}]}
@@ -528,6 +529,24 @@ def test_knob_series_mean_std_over_seeds():
     s = knob_series(rows, "loc_median_m")
     assert s[("d", "te", "s", "g")] == [(0.0, 1.0, 0.0, 2), (1.0, 3.0, math.sqrt(2.0), 2)]
     assert s[("d", "te", "s", "h")] == [(0.0, 7.0, 0.0, 1)]
+
+
+def test_learning_curves_read_the_validation_log_last_entry_wins(tmp_path):
+    from cross.experiments.results import validation_curve, write_learning_curves
+    run = tmp_path / "run"
+    run.mkdir()
+    lines = [{"step": 250, "val_loc_median_m": 6.0, "setting": "ori180_t20_c2f"},
+             {"step": 500, "val_loc_median_m": 3.0, "setting": "ori180_t20_c2f"},
+             {"step": 500, "val_loc_median_m": 2.5, "setting": "ori180_t20_c2f"},  # resumed
+             {"step": 750, "val_loc_median_m": 1.5, "setting": "ori180_t20_c2f"}]
+    (run / "val_log.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    assert validation_curve(run) == ([250, 500, 750], [6.0, 2.5, 1.5], "ori180_t20_c2f")
+    assert validation_curve(tmp_path / "none") == ([], [], None)
+    rows = [RunRecord(name="a-seed0", dataset="vigor", settings={}, run_dir=str(run)),
+            RunRecord(name="b-seed0", dataset="kitti", settings={},
+                      run_dir=str(tmp_path / "none"))]
+    paths = write_learning_curves(rows, tmp_path / "plots")
+    assert [p.name for p in paths] == ["learning-vigor.png"] and paths[0].stat().st_size > 0
 
 
 def test_analysis_table_flags_differences_beyond_the_spread():

@@ -1,4 +1,5 @@
-"""Experiment summaries: results.md (mean ± std over seeds), error-CDF and knob plots (PNG, Agg).
+"""Experiment summaries: results.md (mean ± std over seeds), error-CDF, learning-curve and knob
+plots (PNG, Agg).
 
 Input: the results.json document of cross/experiments/experiment.py; its rows are
 `RunRecord`s (cross/experiments/record.py).
@@ -9,6 +10,7 @@ Input: the results.json document of cross/experiments/experiment.py; its rows ar
 
 from __future__ import annotations
 
+import json
 import re
 from collections import OrderedDict
 from pathlib import Path
@@ -19,6 +21,7 @@ import numpy as np
 
 from cross.evaluation.metrics import read_predictions
 from cross.experiments.record import RunRecord, records_of
+from cross.train.run_folder import VAL_LOG
 
 COLUMNS = (("loc_mean_m", "loc mean m"), ("loc_median_m", "loc median m"),
            ("ori_mean_deg", "ori mean °"), ("ori_median_deg", "ori median °"),
@@ -347,6 +350,57 @@ def write_plots(rows: list[RunRecord], folder: Path) -> list[Path]:
         path = folder / f"cdf-{ds}-{split}-{setting}.png"
         cdf_plot(curves, f"{ds} · {split} · {setting} (pooled over seeds)",
                  "localization error (m)", path)
+        paths.append(path)
+    paths += write_learning_curves(rows, folder)
+    return paths
+
+
+def validation_curve(run_dir: Path) -> tuple[list[int], list[float], str | None]:
+    """(steps, validation median localization errors in m, validation setting) of one run,
+    from its val_log.jsonl (a resumed run may log a step twice: the last entry wins)."""
+    p = Path(run_dir) / VAL_LOG
+    if not p.is_file():
+        return [], [], None
+    by_step, setting = {}, None
+    for line in p.read_text().splitlines():
+        if line.strip():
+            rec = json.loads(line)
+            by_step[int(rec["step"])] = float(rec["val_loc_median_m"])
+            setting = rec.get("setting", setting)
+    steps = sorted(by_step)
+    return steps, [by_step[s] for s in steps], setting
+
+
+def write_learning_curves(rows: list[RunRecord], folder: Path) -> list[Path]:
+    """plots/learning-<dataset>.png: the validation median against the training step, one
+    line per run (colour: its row label, marker: its seed)."""
+    matplotlib.use("Agg")
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ds in dict.fromkeys(r.dataset for r in rows):
+        runs = [(r, *validation_curve(Path(r.run_dir))) for r in rows if r.dataset == ds]
+        runs = [x for x in runs if x[1]]
+        if not runs:
+            continue
+        labels = list(dict.fromkeys(row_label(r) for r, *_ in runs))
+        colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        fig, ax = plt.subplots(figsize=(6.5, 4.2), dpi=100)
+        for r, steps, med, _ in runs:
+            ax.plot(steps, med, marker="osD^v<>"[r.seed % 7], linewidth=1.2,
+                    color=colours[labels.index(row_label(r)) % len(colours)],
+                    label=f"{row_label(r)} · seed {r.seed}")
+        settings = sorted({s for *_, s in runs if s})
+        ax.set_yscale("log")
+        ax.set_xlabel("training step")
+        ax.set_ylabel("validation median localization error (m)")
+        ax.grid(alpha=0.3, which="both")
+        ax.set_title(f"{ds} · validation ({', '.join(settings) or 'recipe setting'}), per run",
+                     fontsize=10)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = folder / f"learning-{ds}.png"
+        fig.savefig(path)
+        plt.close(fig)
         paths.append(path)
     return paths
 
