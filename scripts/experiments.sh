@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Every paper analysis / ablation / sweep experiment, one after another on this machine, then
-# docs/results.md (docs/experiments.md: about a day on 2 idle CPU cores). The experiments share
+# docs/results.md (docs/experiments.md: about 29 h on 2 idle CPU cores). The experiments share
 # one dataset folder (a dataset is generated once for all experiments that use it). Rerunning
 # resumes: finished runs are skipped, a killed run continues from its latest checkpoint.
 # EXPERIMENTS="semantics structure" picks a subset; OUT (default exp) is the output root.
 # SHORT=1 runs the session-sized cuts instead (supervision-short first, then every *-short.yaml;
-# ~5 h). Each experiment adopts the finished runs of the ones before it that train identically
+# ~5 h), tests of the runner whose summary goes to $OUT/results-short.md, not docs/. Each experiment adopts the finished runs of the ones before it that train identically
 # (--reuse-runs, cross/experiments/reuse.py), so e.g. the full-supervision runs train once.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,7 +17,7 @@ if [ "${SHORT:-0}" = 1 ]; then
     ablation-short robustness-short efficiency-short oracle-short sweep-appearance-short
     sweep-transients-short sweep-mono-prior-short sweep-label-noise-short"
 else
-  DEFAULT="semantics structure geometry ablation robustness efficiency oracle sweep-appearance
+  DEFAULT="recipe-full recipe-kitti recipe-weak semantics structure geometry ablation robustness efficiency oracle sweep-appearance
     sweep-transients sweep-mono-prior sweep-label-noise"
 fi
 EXPERIMENTS=${EXPERIMENTS:-$DEFAULT}
@@ -29,4 +29,8 @@ for e in $EXPERIMENTS; do
     --workers "$WORKERS" --no-progress "${reuse[@]}"
   dirs+=("$OUT/$e")
 done
-cross summarize "${dirs[@]}" --out docs/results.md
+if [ "${SHORT:-0}" = 1 ]; then
+  cross summarize "${dirs[@]}" --out "$OUT/results-short.md"
+else
+  cross summarize "${dirs[@]}" --out docs/results.md
+fi
