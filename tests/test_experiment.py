@@ -45,7 +45,7 @@ def test_tiny_experiment_resumes(tiny_dataset, tmp_path):
     md = (out / "results.md").read_text()
     assert "supervision=full" in md and "±" in md and "spread" in md
     assert list((out / "plots").glob("cdf-*.png"))
-    assert not list((out / "plots").glob("learning-*.png"))   # val_every 0: nothing to draw
+    assert not list((out / "plots").glob("learning-*.png"))   # val_every 0: one point, no curve
     logs = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/train_log.jsonl")}
     assert len(logs) == 4
     # a finished run is skipped; a run that lost its done marker is re-evaluated, not retrained
@@ -542,9 +542,13 @@ def test_learning_curves_read_the_validation_log_last_entry_wins(tmp_path):
     (run / "val_log.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
     assert validation_curve(run) == ([250, 500, 750], [6.0, 2.5, 1.5], "ori180_t20_c2f")
     assert validation_curve(tmp_path / "none") == ([], [], None)
+    single = tmp_path / "single"       # only the final validation (val_every 0): no curve
+    single.mkdir()
+    (single / "val_log.jsonl").write_text(json.dumps(lines[0]) + "\n")
     rows = [RunRecord(name="a-seed0", dataset="vigor", settings={}, run_dir=str(run)),
             RunRecord(name="b-seed0", dataset="kitti", settings={},
-                      run_dir=str(tmp_path / "none"))]
+                      run_dir=str(tmp_path / "none")),
+            RunRecord(name="c-seed0", dataset="tiny", settings={}, run_dir=str(single))]
     paths = write_learning_curves(rows, tmp_path / "plots")
     assert [p.name for p in paths] == ["learning-vigor.png"] and paths[0].stat().st_size > 0
 

@@ -373,13 +373,14 @@ def validation_curve(run_dir: Path) -> tuple[list[int], list[float], str | None]
 
 def write_learning_curves(rows: list[RunRecord], folder: Path) -> list[Path]:
     """plots/learning-<dataset>.png: the validation median against the training step, one
-    line per run (colour: its row label, marker: its seed)."""
+    line per run (colour: its row label, marker: its seed); a run validated at fewer than two
+    steps (e.g. val_every 0: only the final validation) has no curve."""
     matplotlib.use("Agg")
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for ds in dict.fromkeys(r.dataset for r in rows):
         runs = [(r, *validation_curve(Path(r.run_dir))) for r in rows if r.dataset == ds]
-        runs = [x for x in runs if x[1]]
+        runs = [x for x in runs if len(x[1]) >= 2]
         if not runs:
             continue
         labels = list(dict.fromkeys(row_label(r) for r, *_ in runs))
