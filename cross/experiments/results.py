@@ -297,6 +297,14 @@ def write_results_md(doc: dict, path: Path) -> None:
     Path(path).write_text(results_markdown(doc))
 
 
+def save_figure(fig, path: Path) -> Path:
+    """Write a finished figure to `path` and free it (every plot of this module)."""
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
 def cdf_plot(curves: "OrderedDict[str, np.ndarray]", title: str, xlabel: str, path: Path,
              xmax: float | None = None) -> None:
     matplotlib.use("Agg")
@@ -317,9 +325,7 @@ def cdf_plot(curves: "OrderedDict[str, np.ndarray]", title: str, xlabel: str, pa
     ax.grid(alpha=0.3)
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def prediction_errors(run_dir: Path, split: str, setting: str) -> tuple[list, list]:
@@ -398,11 +404,7 @@ def write_learning_curves(rows: list[RunRecord], folder: Path) -> list[Path]:
         ax.set_title(f"{ds} · validation ({', '.join(settings) or 'recipe setting'}), per run",
                      fontsize=10)
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = folder / f"learning-{ds}.png"
-        fig.savefig(path)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_figure(fig, folder / f"learning-{ds}.png"))
     return paths
 
 
@@ -448,9 +450,5 @@ def write_knob_plots(rows: list[RunRecord], folder: Path, x_key: str) -> list[Pa
         ax.grid(alpha=0.3)
         ax.set_title(f"{ylabel} vs {knob} (mean ± std over seeds)", fontsize=10)
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = folder / f"{metric}-vs-{knob}.png"
-        fig.savefig(path)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_figure(fig, folder / f"{metric}-vs-{knob}.png"))
     return paths
