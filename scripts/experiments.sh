@@ -5,7 +5,8 @@
 # resumes: finished runs are skipped, a killed run continues from its latest checkpoint.
 # EXPERIMENTS="semantics structure" picks a subset; OUT (default exp) is the output root.
 # SHORT=1 runs the session-sized cuts instead (supervision-short first, then every *-short.yaml;
-# ~5 h), tests of the runner whose summary goes to $OUT/results-short.md, not docs/. Each experiment adopts the finished runs of the ones before it that train identically
+# ~5 h), tests of the runner whose summary goes to $OUT/results-short.md, not docs/. Each
+# experiment adopts the finished runs of the ones before it that train identically
 # (--reuse-runs, cross/experiments/reuse.py), so e.g. the full-supervision runs train once.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,9 +17,11 @@ if [ "${SHORT:-0}" = 1 ]; then
   DEFAULT="supervision-short semantics-short structure-short sweep-mono-weight-short geometry-short
     ablation-short robustness-short efficiency-short oracle-short sweep-appearance-short
     sweep-transients-short sweep-mono-prior-short sweep-label-noise-short"
+  SUMMARY="$OUT/results-short.md"
 else
-  DEFAULT="recipe-full recipe-kitti recipe-weak semantics structure geometry ablation robustness efficiency oracle sweep-appearance
-    sweep-transients sweep-mono-prior sweep-label-noise"
+  DEFAULT="recipe-full recipe-kitti recipe-weak semantics structure geometry ablation robustness
+    efficiency oracle sweep-appearance sweep-transients sweep-mono-prior sweep-label-noise"
+  SUMMARY=docs/results.md
 fi
 EXPERIMENTS=${EXPERIMENTS:-$DEFAULT}
 dirs=()
@@ -29,8 +32,4 @@ for e in $EXPERIMENTS; do
     --workers "$WORKERS" --no-progress "${reuse[@]}"
   dirs+=("$OUT/$e")
 done
-if [ "${SHORT:-0}" = 1 ]; then
-  cross summarize "${dirs[@]}" --out "$OUT/results-short.md"
-else
-  cross summarize "${dirs[@]}" --out docs/results.md
-fi
+cross summarize "${dirs[@]}" --out "$SUMMARY"
