@@ -4,8 +4,11 @@ For the first N samples of a split: search them (+-180 deg, +-20 m, the run's c2
 the score at the true pose, at the found pose and at the true pose moved by fixed offsets
 (8 directions in x, y; +- in yaw). One JSON line per run: the median error, the share found
 (<= 5 m), the share of misses whose true pose outscores the found one (the search missed a
-basin the score has), and the mean score change at each offset. With --plot, the figure of
-docs/recipe/basins.png.
+basin the score has), the mean score change at each offset, and how the truth fares against the
+run's own training grid (its fixed negatives) and against a dense grid of every pose 3 m or more
+away (1 m x 5 deg over +-20 m x +-180 deg): a truth that beats the first and not the second is
+a score trained only where the grid looks (docs/recipe.md, "A grid that moves"). With --plot,
+the figure of docs/recipe/basins.png.
 
     python scripts/score_basin.py runs/a runs/b --split val --samples 32 --out basins.jsonl \
         --plot basins.png
@@ -24,11 +27,13 @@ from torch.utils.data import Subset
 from cross.data.loader import collate
 from cross.evaluation.config import EvalSetting
 from cross.evaluation.predict import eval_dataset, predict
+from cross.models.hypotheses import grid_hypotheses
 from cross.models.inference import model_score_fn
 from cross.train.run_folder import load_run, run_data
 
 XY_M = (0, 0.25, 0.5, 1, 1.5, 2, 3, 5, 10)
 YAW_DEG = (0, 1, 2, 5, 10, 20, 45, 90)
+FAR_M = 3.0   # "another place": at least this far from the truth
 
 
 @torch.no_grad()
@@ -52,6 +57,19 @@ def basin(run: Path, split: str, n: int, which: str = "latest") -> dict:
         return float((score(truth[:, None] + offsets[None].to(dev, truth.dtype))
                       - s_true[:, None]).mean())
 
+    def best_far(poses: torch.Tensor) -> torch.Tensor:   # best score of poses >= 3 m away
+        far = (poses[..., :2] - truth[:, None, :2]).norm(dim=-1) >= FAR_M
+        return score(poses).masked_fill(~far, -math.inf).max(1).values
+
+    h = cfg.loss.hypotheses
+    beats_grid = s_true > best_far(grid_hypotheses(truth, h.n_xy, h.n_yaw, h.max_xy_m,
+                                                   h.max_yaw_rad))
+    beats_dense = s_true > best_far(grid_hypotheses(truth, 41, 72, 20.0, math.pi))
+
+    def share(x: torch.Tensor, m: torch.Tensor | None = None):
+        x = x if m is None else x[m]
+        return float(x.float().mean()) if x.numel() else None
+
     dirs = [2 * math.pi * k / 8 for k in range(8)]
     d_xy = [mean_change(torch.tensor([[r * math.cos(a), r * math.sin(a), 0.0] for a in dirs]))
             for r in XY_M]
@@ -61,6 +79,10 @@ def basin(run: Path, split: str, n: int, which: str = "latest") -> dict:
             "median_m": float(err.median()), "found": float((~miss).float().mean()),
             "truth_beats_found_on_misses":
                 float((s_true > s_found)[miss].float().mean()) if miss.any() else None,
+            "truth_beats_training_grid": share(beats_grid),
+            "truth_beats_training_grid_on_misses": share(beats_grid, miss),
+            "truth_beats_dense_far": share(beats_dense),
+            "truth_beats_dense_far_on_misses": share(beats_dense, miss),
             "logit_scale": float(model.logit_scale()), "xy_m": list(XY_M), "d_score_xy": d_xy,
             "yaw_deg": list(YAW_DEG), "d_score_yaw": d_yaw}
 

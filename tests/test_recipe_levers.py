@@ -222,7 +222,52 @@ def test_score_basin_script_on_a_trained_run(tiny_run, tmp_path):
     assert row["d_score_yaw"][0] == pytest.approx(0.0, abs=1e-6)
     assert len(row["d_score_xy"]) == len(mod.XY_M) and len(row["d_score_yaw"]) == len(mod.YAW_DEG)
     assert 0.0 <= row["found"] <= 1.0
+    for k in ("truth_beats_training_grid", "truth_beats_dense_far"):
+        assert 0.0 <= row[k] <= 1.0
     out = tmp_path / "b.jsonl"
     out.write_text(json.dumps(row) + "\n")
     mod.plot([row], tmp_path / "b.png")
     assert (tmp_path / "b.png").stat().st_size > 1000
+
+
+def test_jittered_grid_shifts_each_sample_by_at_most_half_a_step_keeping_the_truth():
+    from cross.models.hypotheses import centre_index, grid_hypotheses
+    from cross.models.losses import jittered_grid
+    h = HypothesisConfig(n_xy=5, n_yaw=8, max_xy_m=10.0, max_yaw_deg=180.0)
+    centre = torch.tensor([[1.0, 2.0, 0.3], [5.0, -3.0, 3.0], [0.0, 0.0, 0.0]])
+    plain = grid_hypotheses(centre, 5, 8, 10.0, math.pi)
+    # off: the fixed grid, no draw needed
+    torch.testing.assert_close(jittered_grid(centre, h, None), plain)
+    jit = h.model_copy(update={"jitter_xy": True})
+    a = jittered_grid(centre, jit, torch.Generator().manual_seed(3))
+    b = jittered_grid(centre, jit, torch.Generator().manual_seed(3))
+    torch.testing.assert_close(a, b)                      # seeded: reproducible
+    k = centre_index(5, 8)
+    torch.testing.assert_close(a[:, k], centre)           # the label is the exact truth
+    shift = a - plain                                     # one shift per sample, every cell
+    others = torch.ones(a.shape[1], dtype=torch.bool)
+    others[k] = False
+    torch.testing.assert_close(shift[:, others], shift[:, :1].expand(-1, int(others.sum()), -1))
+    assert float(shift[..., :2].abs().max()) <= 2.5 + 1e-5        # half the 5 m step
+    assert float(shift[..., :2].abs().max()) > 0.1
+    torch.testing.assert_close(shift[..., 2], torch.zeros_like(shift[..., 2]))   # yaw untouched
+    both = jittered_grid(centre, h.model_copy(update={"jitter_xy": True, "jitter_yaw": True}),
+                         torch.Generator().manual_seed(3))
+    dyaw = torch.remainder(both[:, 0, 2] - plain[:, 0, 2] + math.pi, 2 * math.pi) - math.pi
+    assert float(dyaw.abs().max()) <= math.radians(22.5) + 1e-6 and float(dyaw.abs().max()) > 0
+    from cross.train.config import TrainConfig
+    with pytest.raises(ValidationError, match="jitter"):
+        TrainConfig(loss={"supervision": "weak_2dof", "hypotheses": {"jitter_xy": True}})
+
+
+def test_jittered_grid_enters_the_full_ranking_loss_reproducibly():
+    model, b = _tiny_model_and_batch()
+    base = HypothesisConfig(n_xy=3, n_yaw=3, max_xy_m=6.0)
+    jit = LossConfig(hypotheses=base.model_copy(update={"jitter_xy": True}), mono_weight=0)
+    plain = training_loss(model, b, LossConfig(hypotheses=base, mono_weight=0))
+    one = training_loss(model, b, jit, torch.Generator().manual_seed(1))
+    again = training_loss(model, b, jit, torch.Generator().manual_seed(1))
+    assert float(one["rank"]) == float(again["rank"])
+    assert float(one["rank"]) != pytest.approx(float(plain["rank"]), rel=1e-4)
+    with pytest.raises(ValueError, match="jittered grid needs a seeded"):
+        training_loss(model, b, jit)

@@ -6,6 +6,8 @@ Logits are matching scores times the learnable 1 / tau (`CrossModel.logit_scale`
 - full:      candidates = the ground-truth hypothesis and K perturbations of it.
              Grid mode: the (x, y, yaw) grid centred on the true pose, label = its centre
              (so the grid holds H* and K = n_xy^2 n_yaw - 1 negatives, as the authors' code).
+             `jitter_xy` / `jitter_yaw` shift each sample's grid by up to half a step (the
+             centre cell stays H*), so negatives cover every offset over training.
              Random mode: H* first, then `n_random` uniform perturbations, label 0.
              With `soft_target_xy_m` / `soft_target_yaw_deg` the target is a Gaussian over the
              candidates around H* (`soft_targets`) instead of the one-hot label (not the paper:
@@ -39,8 +41,8 @@ from cross.config import HypothesisConfig, LossConfig
 from cross.data.batch import Batch, hide_unsupervised
 from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 from cross.models.hypotheses import (
-    FULL_CIRCLE, apply_offsets, axis_offsets, centre_index, grid_hypotheses, random_hypotheses,
-    uniform_rows, yaw_offsets,
+    FULL_CIRCLE, RowSlice, apply_offsets, axis_offsets, centre_index, grid_hypotheses,
+    grid_step, random_hypotheses, uniform_rows, yaw_offsets,
 )
 from simworld.geometry import wrap_rad
 
@@ -190,6 +192,26 @@ def hypotheses_around(centre: torch.Tensor, h, generator: torch.Generator | None
         centre, h.n_random, h.max_xy_m, h.max_yaw_rad, generator)], 1)
 
 
+def jittered_grid(centre: torch.Tensor, h: HypothesisConfig,
+                  generator: "torch.Generator | RowSlice | None") -> torch.Tensor:
+    """(B, 3) -> (B, K, 3): h's grid around centre shifted per sample by a uniform draw within
+    +-half a step (x and y with `h.jitter_xy`, yaw with `h.jitter_yaw`); the centre cell
+    (`centre_index`) is centre itself, so it stays the label."""
+    if not (h.jitter_xy or h.jitter_yaw):
+        return grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
+    if generator is None:
+        raise ValueError("a jittered grid needs a seeded torch.Generator")
+    u = uniform_rows(generator, centre.shape[0], 3) - 0.5          # (B, 3) in [-0.5, 0.5)
+    step = torch.tensor([grid_step(h.n_xy, h.max_xy_m) * h.jitter_xy,
+                         grid_step(h.n_xy, h.max_xy_m) * h.jitter_xy,
+                         grid_step(h.n_yaw, h.max_yaw_rad, is_yaw=True) * h.jitter_yaw],
+                        dtype=torch.float64)
+    shift = (u * step).to(device=centre.device, dtype=centre.dtype)
+    poses = grid_hypotheses(centre + shift, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
+    poses[:, centre_index(h.n_xy, h.n_yaw)] = centre
+    return poses
+
+
 def local_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
                      generator: torch.Generator | None) -> torch.Tensor:
     """(B, 3) -> (B, h.n_local, 3) uniform perturbations within +-local_xy_m, +-local_yaw_deg."""
@@ -235,7 +257,8 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
             raise ValueError("full supervision needs a finite pose_true for every sample")
         if h.mode == "grid":
             _check_centred(h)
-        poses = hypotheses_around(centre, h, generator)
+        poses = (jittered_grid(centre, h, generator) if h.mode == "grid" else
+                 hypotheses_around(centre, h, generator))
         if h.n_local:
             poses = torch.cat([poses, local_hypotheses(centre, h, generator)], 1)
         label = centre_index(h.n_xy, h.n_yaw) if h.mode == "grid" else 0

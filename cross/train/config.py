@@ -70,6 +70,11 @@ class TrainConfig(StrictModel):
         if self.loss.hypotheses.n_local and self.loss.supervision != "full":
             raise ValueError("loss.hypotheses.n_local (negatives near the true pose) needs "
                              f"loss.supervision 'full', got '{self.loss.supervision}'")
+        h = self.loss.hypotheses
+        if (h.jitter_xy or h.jitter_yaw) and (self.loss.supervision != "full" or h.mode != "grid"):
+            raise ValueError("loss.hypotheses.jitter_xy / jitter_yaw (a jittered training grid) "
+                             "need loss.supervision 'full' and hypotheses mode 'grid', got "
+                             f"'{self.loss.supervision}' and '{h.mode}'")
         return self
 
     @model_validator(mode="after")
