@@ -148,6 +148,10 @@ class HypothesisConfig(StrictModel):
     n_local: int = Field(0, ge=0, le=1_000_000)
     local_xy_m: float = Field(3.0, ge=0)
     local_yaw_deg: float = Field(15.0, ge=0, le=180)
+    # ... and n_local_turns more around each quarter turn of the true pose (yaw + 90 / 180 /
+    # 270 deg, the same box): the flips of symmetric streets and crossings, close to the truth's
+    # position (docs/recipe.md, 2026-12-21). 0: none.
+    n_local_turns: int = Field(0, ge=0, le=1_000_000)
     # Full supervision, grid mode: shift each sample's grid by a uniform draw within +-half a
     # step in x and y (`jitter_xy`) and in yaw (`jitter_yaw`), the centre cell staying the exact
     # truth. A grid always centred on the truth scores negatives only at fixed offsets (5 m

@@ -244,9 +244,11 @@ def test_jittered_grid_shifts_each_sample_by_at_most_half_a_step_keeping_the_tru
     torch.testing.assert_close(a, b)                      # seeded: reproducible
     k = centre_index(5, 8)
     torch.testing.assert_close(a[:, k], centre)           # the label is the exact truth
-    shift = a - plain                                     # one shift per sample, every cell
+    column = slice(k - 8 // 2, k - 8 // 2 + 8)            # the truth's turns in place: exact
+    torch.testing.assert_close(a[:, column], plain[:, column])
+    shift = a - plain                                     # one shift per sample, every other cell
     others = torch.ones(a.shape[1], dtype=torch.bool)
-    others[k] = False
+    others[column] = False
     torch.testing.assert_close(shift[:, others], shift[:, :1].expand(-1, int(others.sum()), -1))
     assert float(shift[..., :2].abs().max()) <= 2.5 + 1e-5        # half the 5 m step
     assert float(shift[..., :2].abs().max()) > 0.1
@@ -271,3 +273,27 @@ def test_jittered_grid_enters_the_full_ranking_loss_reproducibly():
     assert float(one["rank"]) != pytest.approx(float(plain["rank"]), rel=1e-4)
     with pytest.raises(ValueError, match="jittered grid needs a seeded"):
         training_loss(model, b, jit)
+
+
+def test_turn_negatives_sit_near_the_quarter_turns_of_the_truth():
+    from cross.models.losses import local_hypotheses
+    h = HypothesisConfig(n_xy=3, n_yaw=3, n_local=10, n_local_turns=50, local_xy_m=2.0,
+                         local_yaw_deg=10.0)
+    centre = torch.tensor([[10.0, -5.0, 3.0], [0.0, 1.0, -0.5]])
+    loc = local_hypotheses(centre, h, torch.Generator().manual_seed(0))
+    assert loc.shape == (2, 10 + 3 * 50, 3)
+    d = loc - centre[:, None]
+    assert float(d[..., :2].abs().max()) <= 2.0
+    dyaw = torch.remainder(d[..., 2] + math.pi, 2 * math.pi) - math.pi
+    assert float(dyaw[:, :10].abs().max()) <= math.radians(10.0) + 1e-6
+    for k, turn in enumerate((math.pi / 2, math.pi, -math.pi / 2)):
+        block = dyaw[:, 10 + 50 * k: 10 + 50 * (k + 1)]
+        off = torch.remainder(block - turn + math.pi, 2 * math.pi) - math.pi
+        assert float(off.abs().max()) <= math.radians(10.0) + 1e-5
+    # the first n_local draws are those without turns (same generator seed)
+    plain = local_hypotheses(centre, h.model_copy(update={"n_local_turns": 0}),
+                             torch.Generator().manual_seed(0))
+    torch.testing.assert_close(loc[:, :10], plain)
+    from cross.train.config import TrainConfig
+    with pytest.raises(ValidationError, match="n_local_turns"):
+        TrainConfig(loss={"supervision": "weak_2dof", "hypotheses": {"n_local_turns": 8}})

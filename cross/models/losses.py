@@ -195,8 +195,10 @@ def hypotheses_around(centre: torch.Tensor, h, generator: torch.Generator | None
 def jittered_grid(centre: torch.Tensor, h: HypothesisConfig,
                   generator: "torch.Generator | RowSlice | None") -> torch.Tensor:
     """(B, 3) -> (B, K, 3): h's grid around centre shifted per sample by a uniform draw within
-    +-half a step (x and y with `h.jitter_xy`, yaw with `h.jitter_yaw`); the centre cell
-    (`centre_index`) is centre itself, so it stays the label."""
+    +-half a step (x and y with `h.jitter_xy`, yaw with `h.jitter_yaw`). The cells of the
+    centre translation stay unshifted: the centre cell (`centre_index`) is centre itself, the
+    label, and the others are its turns in place (the 90 / 180 deg flips of symmetric streets
+    are negatives at the exact position, as in the fixed grid)."""
     if not (h.jitter_xy or h.jitter_yaw):
         return grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
     if generator is None:
@@ -208,17 +210,26 @@ def jittered_grid(centre: torch.Tensor, h: HypothesisConfig,
                         dtype=torch.float64)
     shift = (u * step).to(device=centre.device, dtype=centre.dtype)
     poses = grid_hypotheses(centre + shift, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
-    poses[:, centre_index(h.n_xy, h.n_yaw)] = centre
+    c = (h.n_xy // 2) * h.n_xy + h.n_xy // 2              # the centre translation's yaw column
+    column = slice(c * h.n_yaw, (c + 1) * h.n_yaw)
+    poses[:, column] = grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m,
+                                       h.max_yaw_rad)[:, column]
     return poses
 
 
 def local_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
                      generator: torch.Generator | None) -> torch.Tensor:
-    """(B, 3) -> (B, h.n_local, 3) uniform perturbations within +-local_xy_m, +-local_yaw_deg."""
+    """(B, 3) -> (B, h.n_local + 3 h.n_local_turns, 3): uniform perturbations within
+    +-local_xy_m, +-local_yaw_deg of centre, then h.n_local_turns of each of its quarter turns
+    (yaw + 90, 180, 270 deg) in turn."""
     if generator is None:
         raise ValueError("local hypotheses need a seeded torch.Generator")
-    return random_hypotheses(centre, h.n_local, h.local_xy_m, math.radians(h.local_yaw_deg),
-                             generator)
+    yaw = math.radians(h.local_yaw_deg)
+    out = [random_hypotheses(centre, h.n_local, h.local_xy_m, yaw, generator)]
+    for k in (1, 2, 3) if h.n_local_turns else ():
+        turned = torch.cat([centre[:, :2], wrap_rad(centre[:, 2:] + k * math.pi / 2)], 1)
+        out.append(random_hypotheses(turned, h.n_local_turns, h.local_xy_m, yaw, generator))
+    return torch.cat(out, 1)
 
 
 def training_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,
@@ -259,7 +270,7 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
             _check_centred(h)
         poses = (jittered_grid(centre, h, generator) if h.mode == "grid" else
                  hypotheses_around(centre, h, generator))
-        if h.n_local:
+        if h.n_local or h.n_local_turns:
             poses = torch.cat([poses, local_hypotheses(centre, h, generator)], 1)
         label = centre_index(h.n_xy, h.n_yaw) if h.mode == "grid" else 0
         m, ml = score(prep, poses)

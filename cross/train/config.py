@@ -67,10 +67,11 @@ class TrainConfig(StrictModel):
 
     @model_validator(mode="after")
     def _local_needs_full(self) -> "TrainConfig":
-        if self.loss.hypotheses.n_local and self.loss.supervision != "full":
-            raise ValueError("loss.hypotheses.n_local (negatives near the true pose) needs "
-                             f"loss.supervision 'full', got '{self.loss.supervision}'")
         h = self.loss.hypotheses
+        if (h.n_local or h.n_local_turns) and self.loss.supervision != "full":
+            raise ValueError("loss.hypotheses.n_local / n_local_turns (negatives near the true "
+                             "pose) need "
+                             f"loss.supervision 'full', got '{self.loss.supervision}'")
         if (h.jitter_xy or h.jitter_yaw) and (self.loss.supervision != "full" or h.mode != "grid"):
             raise ValueError("loss.hypotheses.jitter_xy / jitter_yaw (a jittered training grid) "
                              "need loss.supervision 'full' and hypotheses mode 'grid', got "
