@@ -4,13 +4,15 @@
 # frozen ImageNet EfficientNet-Lite0 instead of the frozen DINOv2 (both frozen encoders under a
 # trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 12 training grid
 # (paper 17^3; 30 deg yaw steps include the 90 and 180 deg turns of symmetric streets) plus 256
-# negatives within 3 m / 15 deg of the truth. The recipe's other levers, each measured in
-# docs/recipe.md: the structure head reads the ray elevation and starts at ~8 m depth, the mono
-# loss weighs 1 (mean over pixels) and anchors the log-scale to the prior's, nodes beyond 30 m
-# are picked last, batches are augmented exactly (panorama roll with the yaw, tile quarter
-# turns with the poses), and the ranking's target is a Gaussian of 0.5 m / 2 deg around the truth
-# instead of the one-hot truth (one-hot runs at this lr often sharpen the score to a 0.5 m needle
-# that no search grid finds).
+# negatives within 3 m / 15 deg of the truth and 64 around each of its quarter turns (the flips
+# of symmetric streets), the grid shifted per sample by up to half a step in x and y (a fixed
+# grid lets the score peak between its points). The recipe's other levers,
+# each measured in docs/recipe.md: the structure head reads the ray elevation and starts at ~8 m
+# depth, the mono loss weighs 1 (mean over pixels) and anchors the log-scale to the prior's,
+# nodes beyond 30 m are picked last, batches are augmented exactly (panorama roll with the yaw,
+# tile quarter turns with the poses), and the ranking's target is a Gaussian of 0.5 m / 2 deg
+# around the truth instead of the one-hot truth (one-hot runs at this lr often sharpen the score
+# to a 0.5 m needle that no search grid finds).
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
 name: vigor-full
 seed: 0
@@ -29,7 +31,9 @@ model:
 loss:
   supervision: full
   hypotheses: {mode: grid, n_xy: 9, n_yaw: 12, max_xy_m: 20.0, max_yaw_deg: 180.0,
-               n_local: 256, local_xy_m: 3.0, local_yaw_deg: 15.0}
+               n_local: 256, local_xy_m: 3.0, local_yaw_deg: 15.0,
+               n_local_turns: 64,        # and 64 near each quarter turn of the truth
+               jitter_xy: true}          # the grid shifted per sample (docs/recipe.md)
   mono_weight: 1.0
   mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
   soft_target_xy_m: 0.5            # Gaussian target around the truth (not the paper): keeps the
