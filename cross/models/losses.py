@@ -7,7 +7,8 @@ Logits are matching scores times the learnable 1 / tau (`CrossModel.logit_scale`
              Grid mode: the (x, y, yaw) grid centred on the true pose, label = its centre
              (so the grid holds H* and K = n_xy^2 n_yaw - 1 negatives, as the authors' code).
              `jitter_xy` / `jitter_yaw` shift each sample's grid by up to half a step (the
-             centre cell stays H*), so negatives cover every offset over training.
+             cells at H*'s translation, H* and its turns in place, stay exact), so negatives
+             cover every offset over training.
              Random mode: H* first, then `n_random` uniform perturbations, label 0.
              With `soft_target_xy_m` / `soft_target_yaw_deg` the target is a Gaussian over the
              candidates around H* (`soft_targets`) instead of the one-hot label (not the paper:
@@ -42,7 +43,7 @@ from cross.data.batch import Batch, hide_unsupervised
 from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 from cross.models.hypotheses import (
     FULL_CIRCLE, RowSlice, apply_offsets, axis_offsets, centre_index, grid_hypotheses,
-    grid_step, random_hypotheses, uniform_rows, yaw_offsets,
+    grid_offsets, grid_step, random_hypotheses, uniform_rows, yaw_offsets,
 )
 from simworld.geometry import wrap_rad
 
@@ -209,11 +210,12 @@ def jittered_grid(centre: torch.Tensor, h: HypothesisConfig,
                          grid_step(h.n_yaw, h.max_yaw_rad, is_yaw=True) * h.jitter_yaw],
                         dtype=torch.float64)
     shift = (u * step).to(device=centre.device, dtype=centre.dtype)
-    poses = grid_hypotheses(centre + shift, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
-    c = (h.n_xy // 2) * h.n_xy + h.n_xy // 2              # the centre translation's yaw column
-    column = slice(c * h.n_yaw, (c + 1) * h.n_yaw)
-    poses[:, column] = grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m,
-                                       h.max_yaw_rad)[:, column]
+    offsets = grid_offsets(h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad, centre.device,
+                           centre.dtype)
+    poses = apply_offsets(centre + shift, offsets)
+    start = centre_index(h.n_xy, h.n_yaw) - h.n_yaw // 2   # the centre translation's yaws
+    column = slice(start, start + h.n_yaw)
+    poses[:, column] = apply_offsets(centre, offsets[column])
     return poses
 
 
