@@ -1,9 +1,12 @@
 """CROSS inference: exhaustive grid vs coarse-to-fine, speed and error, on the CPU.
 
     python benchmarks/inference.py [--config scenarios/train/vigor-full.yaml] [--threads 2]
-        [--pairs 2] [--dataset DIR] [--samples 48] [--no-error]
+        [--pairs 2] [--dataset DIR] [--samples 48] [--orientations 180,0] [--no-error]
+    python benchmarks/inference.py --config scenarios/train/kitti-full.yaml \
+        --dataset data/kitti --orientations 10                # kitti-like's oracle at +-10 deg
 
-Searches (the config's `eval.search`, ranges of the VIGOR protocol: +-20 m, +-180 deg or 0 deg):
+Searches (the config's `eval.search`, +-20 m and each of `--orientations`, default the VIGOR
+protocol's +-180 deg and 0 deg):
 - `exhaustive`: the n_xy x n_xy x n_yaw grid;
 - `c2f`: the shipped coarse-to-fine (coarse grid seeded at its best local maxima, then finer
   levels around each seed);
@@ -11,14 +14,15 @@ Searches (the config's `eval.search`, ranges of the VIGOR protocol: +-20 m, +-18
   coarse grid (9 x 9 x 32, 3 seeds): what the efficiency table measured before the recipe.
 
 Speed: the config's model (randomly initialised: speed does not depend on the weights) at its
-training resolution, batch 1, `--pairs` random pairs: hypotheses per pair, hypotheses scored
-per second (search only), pairs per second (prepare + search) and the peak resident memory
-of the process (each configuration runs in a fresh spawned process).
+training resolution (an equirect ground camera of the config's size), batch 1, `--pairs`
+random pairs: hypotheses per pair, hypotheses scored per second (search only), pairs per second
+(prepare + search) and the peak resident memory of the process (each configuration runs in a
+fresh spawned process).
 
 Error: the ORACLE of tests/test_cross_rendered.py (one-hot true classes as embeddings,
 reliability from the true classes, rendered depth, the model's own node selection, alignment
-and matching) on the first `--samples` test_same samples of a vigor-like dataset (generated
-into a temporary folder with `--limit 240` unless `--dataset` is given) at the config's
+and matching) on the first `--samples` test_same samples of `--dataset` (default a vigor-like
+dataset generated into a temporary folder with `--limit 240`) at the config's
 training resolution, initial poses as the evaluation draws them (noise seed 0). It isolates
 the search: every miss is a search failure or an ambiguity of the exact score, not the model.
 """
@@ -133,7 +137,7 @@ def _run(fn, args):
         return pool.apply(fn, (args,))
 
 
-ROWS = [(n, o) for o in (180.0, 0.0) for n in ("exhaustive", "c2f", "c2f-cells")]
+SEARCHES = ("exhaustive", "c2f", "c2f-cells")
 
 
 def main() -> None:
@@ -141,15 +145,23 @@ def main() -> None:
     ap.add_argument("--config", type=Path, default=ROOT / "scenarios/train/vigor-full.yaml")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--pairs", type=int, default=2)
-    ap.add_argument("--dataset", type=Path, default=None, help="vigor-like dataset folder")
+    ap.add_argument("--dataset", type=Path, default=None,
+                    help="dataset folder (default: a 240-sample vigor-like one)")
+    ap.add_argument("--orientations", default="180,0",
+                    help="orientation noise of each row, deg (kitti-like: 10,180)")
     ap.add_argument("--samples", type=int, default=48, help="oracle error: test_same samples")
     ap.add_argument("--no-error", action="store_true", help="skip the oracle error measurement")
     a = ap.parse_args()
+    try:
+        oris = [float(o) for o in a.orientations.split(",")]
+    except ValueError:
+        ap.error(f"--orientations {a.orientations!r}: expected comma-separated degrees, e.g. 180,0")
+    cases = [(n, o) for o in oris for n in SEARCHES]
 
     import torch
     print(f"torch {torch.__version__}, CPU, {a.threads} threads, config {a.config.name}, "
           f"batch 1, {a.pairs} pairs per row")
-    rows = [_run(_job_speed, (a.config, n, o, a.pairs, a.threads)) for n, o in ROWS]
+    rows = [_run(_job_speed, (a.config, n, o, a.pairs, a.threads)) for n, o in cases]
     print(f"\n{'orientation':<13}{'search':<12}{'hyps/pair':>10}{'hyps/s':>11}{'pairs/s':>10}"
           f"{'peak RSS MB':>13}{'fewer hyps':>12}")
     for r in rows:
@@ -165,7 +177,7 @@ def main() -> None:
             ds = Path(tmp) / "vigor"
             generate(ROOT / "scenarios" / "vigor-like.yaml", ds, workers=a.threads, limit=240,
                      progress=False)
-        errs = [_run(_job_error, (a.config, ds, n, o, a.samples, a.threads)) for n, o in ROWS]
+        errs = [_run(_job_error, (a.config, ds, n, o, a.samples, a.threads)) for n, o in cases]
     print(f"\noracle (one-hot true classes, class reliability, true depth, 256 nodes) on "
           f"{errs[0]['n']} test_same samples of {ds}, init within +-20 m:")
     print(f"{'orientation':<13}{'search':<12}{'hyps':>7}{'median m':>10}{'mean m':>8}{'R@1m':>6}"

@@ -1,15 +1,16 @@
 # recipe-kitti: the localization recipe's goal figures on kitti-like under full supervision
 # (docs/recipe.md): +-10 and +-180 deg, 3 training seeds, same-area and cross-area test splits,
 # coarse-to-fine search.
-# Dataset: kitti-like 1500 samples (1000 train / 100 val / 200 test_same / 200 test_cross);
-# the first 150 test samples of each split.
+# Dataset: the whole kitti-like scenario, 4500 samples (3000 train / 300 val / 600 test_same /
+# 600 test_cross): its 1500-sample cut has 17 training drives, on which the recipe overfits
+# (docs/recipe.md, "kitti-like: the levers and more drives"); the first 150 test samples of
+# each split.
 # Runs: 3, 1000 steps each (scenarios/train/kitti-full.yaml).
-# Estimated CPU time on 2 idle cores: ~4 min generation + 3 x ~20 min.
+# Estimated CPU time on 2 idle cores: ~7 min generation + 3 x ~40 min (two at a time: ~1.4 h).
 name: recipe-kitti
 datasets:
   - name: kitti-like
     scenario: scenarios/kitti-like.yaml
-    limit: 1500
     train_config: scenarios/train/kitti-full.yaml
 overrides: {threads: 1}     # two experiment processes share 2 cores
 seeds: [0, 1, 2]

@@ -3,11 +3,13 @@
 # Shrunk from the paper: 160x48 front images (paper 1024 wide) and 128 px tiles (paper 512), a
 # frozen ImageNet EfficientNet-Lite0 instead of the frozen DINOv2 (both frozen encoders under a
 # trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 9 training grid
-# (paper 17^3) plus 256 negatives within 3 m / 15 deg of the truth. The recipe's levers, each
-# measured in docs/recipe.md: the structure head reads the ray elevation and starts at ~8 m
-# depth, the mono loss weighs 1 (mean over pixels) and anchors the log-scale to the prior's,
-# nodes beyond 30 m are picked last, and
-# batches are augmented exactly (tile quarter turns with the pose; a pinhole image cannot roll).
+# (paper 17^3) plus 256 negatives within 3 m / 15 deg of the truth, the grid shifted per sample
+# by up to half a step in x and y (a fixed grid lets the score peak between its points). The
+# recipe's other levers, each measured in docs/recipe.md: the structure head reads the ray
+# elevation and starts at ~8 m depth, the mono loss weighs 1 (mean over pixels) and anchors the
+# log-scale to the prior's, nodes beyond 30 m are picked last, batches are augmented exactly
+# (tile quarter turns with the pose; a pinhole image cannot roll), and the ranking's target is
+# a Gaussian of 0.5 m / 2 deg around the truth (as vigor-full.yaml's).
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
 name: kitti-full
 seed: 0
@@ -26,8 +28,11 @@ model:
 loss:
   supervision: full
   hypotheses: {mode: grid, n_xy: 9, n_yaw: 9, max_xy_m: 20.0, max_yaw_deg: 180.0,
-               n_local: 256, local_xy_m: 3.0, local_yaw_deg: 15.0}
+               n_local: 256, local_xy_m: 3.0, local_yaw_deg: 15.0,
+               jitter_xy: true}          # the grid shifted per sample (docs/recipe.md)
   mono_weight: 1.0
+  soft_target_xy_m: 0.5            # Gaussian target around the truth (not the paper): keeps the
+  soft_target_yaw_deg: 2.0         # score's basin wider than the search grid (docs/recipe.md)
   mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
 data:
   ground_size: [160, 48]
@@ -36,7 +41,7 @@ data:
   orientation_noise_deg: 180.0
   augment: {sat_rot90: true}
 optim:
-  lr: 3.0e-4                     # paper 1e-4; higher for the short CPU schedule
+  lr: 1.0e-3                     # paper 1e-4; higher for the short CPU schedule (docs/recipe.md)
   weight_decay: 0.01
   warmup_steps: 50
   grad_clip: 1.0
