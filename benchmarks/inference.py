@@ -14,7 +14,7 @@ protocol's +-180 deg and 0 deg):
   coarse grid (9 x 9 x 32, 3 seeds): what the efficiency table measured before the recipe.
 
 Speed: the config's model (randomly initialised: speed does not depend on the weights) at its
-training resolution (an equirect ground camera of the config's size), batch 1, `--pairs`
+training resolution (the ground camera of `--dataset`, else a panorama), batch 1, `--pairs`
 random pairs: hypotheses per pair, hypotheses scored per second (search only), pairs per second
 (prepare + search) and the peak resident memory of the process (each configuration runs in a
 fresh spawned process).
@@ -59,8 +59,18 @@ def _search_cfg(config: Path, name: str, ori: float):
     return cfg, search_config(base, setting)
 
 
+def _test_same_item(config_data, dataset: Path, ori: float, i: int):
+    """Test_same sample i of `dataset` at the config's resolution as a batch of one."""
+    from cross.data.derive import NoiseSetting
+    from cross.data.loader import CrossViewDataset, collate
+    ds = CrossViewDataset(dataset, "test_same", ground_size=tuple(config_data.ground_size),
+                          sat_size=config_data.sat_size, experiment_seed=0,
+                          noise=NoiseSetting(translation_m=20.0, orientation_deg=ori))
+    return collate([ds[i]]) if i < len(ds) else None
+
+
 def _job_speed(args) -> dict:
-    config, name, ori, pairs, threads = args
+    config, dataset, name, ori, pairs, threads = args
     import torch
     torch.set_num_threads(threads)
     from simworld.geometry import EquirectCamera
@@ -73,12 +83,16 @@ def _job_speed(args) -> dict:
     model = CrossModel(cfg.model).eval()
     W, H = cfg.data.ground_size
     S = cfg.data.sat_size
+    # The ground camera of --dataset (a pinhole for kitti-like), else a panorama of the size.
+    real = _test_same_item(cfg.data, dataset, ori, 0) if dataset is not None else None
+    camera = real.ground_camera if real is not None else EquirectCamera(W, H)
+    cam_height = real.cam_height if real is not None else torch.tensor([2.5])
 
     def batch(seed):
         g = torch.Generator().manual_seed(seed)
         centre = torch.randn(1, 2, generator=g) * 50
-        return Batch(ground=torch.rand(1, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
-                    cam_height=torch.tensor([2.5]), sat=torch.rand(1, 3, S, S, generator=g),
+        return Batch(ground=torch.rand(1, 3, H, W, generator=g), ground_camera=camera,
+                    cam_height=cam_height, sat=torch.rand(1, 3, S, S, generator=g),
                     sat_center=centre, sat_mpp=torch.tensor([72.0 / S]),
                     pose_init=torch.cat([centre, torch.zeros(1, 1)], 1))
 
@@ -108,17 +122,14 @@ def _job_error(args) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     from test_cross_rendered import oracle_score_fn
 
-    from cross.data.derive import NoiseSetting
-    from cross.data.loader import CrossViewDataset, collate
     from cross.evaluation.metrics import pose_errors
     from cross.models.inference import search
     cfg, scfg = _search_cfg(config, name, ori)
-    ds = CrossViewDataset(dataset, "test_same", ground_size=tuple(cfg.data.ground_size),
-                          sat_size=cfg.data.sat_size, experiment_seed=0,
-                          noise=NoiseSetting(translation_m=20.0, orientation_deg=ori))
     preds, trues, n_hyp = [], [], 0
-    for i in range(min(samples, len(ds))):
-        it = collate([ds[i]])
+    for i in range(samples):
+        it = _test_same_item(cfg.data, dataset, ori, i)
+        if it is None:
+            break
         fn = oracle_score_fn(it, torch.Generator().manual_seed(i))
         with torch.no_grad():
             r = search(fn, it.pose_init, scfg)
@@ -157,11 +168,16 @@ def main() -> None:
     except ValueError:
         ap.error(f"--orientations {a.orientations!r}: expected comma-separated degrees, e.g. 180,0")
     cases = [(n, o) for o in oris for n in SEARCHES]
+    from cross.train.config import load_train_config
+    W, H = load_train_config(a.config).data.ground_size
+    if a.dataset is None and W != 2 * H:
+        ap.error(f"{a.config} trains at {W}x{H}, not a 2:1 panorama: give --dataset of its "
+                 f"scenario (its ground camera is used)")
 
     import torch
     print(f"torch {torch.__version__}, CPU, {a.threads} threads, config {a.config.name}, "
           f"batch 1, {a.pairs} pairs per row")
-    rows = [_run(_job_speed, (a.config, n, o, a.pairs, a.threads)) for n, o in cases]
+    rows = [_run(_job_speed, (a.config, a.dataset, n, o, a.pairs, a.threads)) for n, o in cases]
     print(f"\n{'orientation':<13}{'search':<12}{'hyps/pair':>10}{'hyps/s':>11}{'pairs/s':>10}"
           f"{'peak RSS MB':>13}{'fewer hyps':>12}")
     for r in rows:
