@@ -59,14 +59,13 @@ def _search_cfg(config: Path, name: str, ori: float):
     return cfg, search_config(base, setting)
 
 
-def _test_same_item(config_data, dataset: Path, ori: float, i: int):
-    """Test_same sample i of `dataset` at the config's resolution as a batch of one."""
+def _test_same(config_data, dataset: Path, ori: float):
+    """`dataset`'s test_same split at the config's resolution, initial poses as evaluated."""
     from cross.data.derive import NoiseSetting
-    from cross.data.loader import CrossViewDataset, collate
-    ds = CrossViewDataset(dataset, "test_same", ground_size=tuple(config_data.ground_size),
-                          sat_size=config_data.sat_size, experiment_seed=0,
-                          noise=NoiseSetting(translation_m=20.0, orientation_deg=ori))
-    return collate([ds[i]]) if i < len(ds) else None
+    from cross.data.loader import CrossViewDataset
+    return CrossViewDataset(dataset, "test_same", ground_size=tuple(config_data.ground_size),
+                            sat_size=config_data.sat_size, experiment_seed=0,
+                            noise=NoiseSetting(translation_m=20.0, orientation_deg=ori))
 
 
 def _job_speed(args) -> dict:
@@ -76,6 +75,7 @@ def _job_speed(args) -> dict:
     from simworld.geometry import EquirectCamera
 
     from cross.data.batch import Batch
+    from cross.data.loader import collate
     from cross.models.cross_model import CrossModel
     from cross.models.inference import model_score_fn, search
     cfg, scfg = _search_cfg(config, name, ori)
@@ -84,7 +84,7 @@ def _job_speed(args) -> dict:
     W, H = cfg.data.ground_size
     S = cfg.data.sat_size
     # The ground camera of --dataset (a pinhole for kitti-like), else a panorama of the size.
-    real = _test_same_item(cfg.data, dataset, ori, 0) if dataset is not None else None
+    real = collate([_test_same(cfg.data, dataset, ori)[0]]) if dataset is not None else None
     camera = real.ground_camera if real is not None else EquirectCamera(W, H)
     cam_height = real.cam_height if real is not None else torch.tensor([2.5])
 
@@ -122,14 +122,14 @@ def _job_error(args) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     from test_cross_rendered import oracle_score_fn
 
+    from cross.data.loader import collate
     from cross.evaluation.metrics import pose_errors
     from cross.models.inference import search
     cfg, scfg = _search_cfg(config, name, ori)
+    ds = _test_same(cfg.data, dataset, ori)
     preds, trues, n_hyp = [], [], 0
-    for i in range(samples):
-        it = _test_same_item(cfg.data, dataset, ori, i)
-        if it is None:
-            break
+    for i in range(min(samples, len(ds))):
+        it = collate([ds[i]])
         fn = oracle_score_fn(it, torch.Generator().manual_seed(i))
         with torch.no_grad():
             r = search(fn, it.pose_init, scfg)

@@ -154,9 +154,10 @@ class HypothesisConfig(StrictModel):
     n_local_turns: int = Field(0, ge=0, le=1_000_000)
     # Full supervision, grid mode: shift each sample's grid by a uniform draw within +-half a
     # step in x and y (`jitter_xy`) and in yaw (`jitter_yaw`), the cells at the truth's
-    # translation (the truth and its turns in place) staying exact. A grid always centred on the truth scores negatives only at fixed offsets (5 m
-    # apart for 9 steps over +-20 m), and a score may peak between them at no cost to the loss
-    # (docs/recipe.md, 2026-12-21). Not the paper (its grid is fixed).
+    # translation (the truth and its turns in place) staying exact. A grid always centred on
+    # the truth scores negatives only at fixed offsets (5 m apart for 9 steps over +-20 m), and
+    # a score may peak between them at no cost to the loss (docs/recipe.md, 2026-12-21). Not
+    # the paper (its grid is fixed).
     jitter_xy: bool = False
     jitter_yaw: bool = False
 
