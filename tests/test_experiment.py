@@ -4,6 +4,7 @@ invocation skips the finished runs."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import yaml
 
@@ -482,6 +483,23 @@ def test_summarize_builds_one_document(rich, tmp_path):
         assert any("-depth-test_same-" in l for l in links)
     for l in links:   # relative, next to the document, copied
         assert l.startswith("results/tiny-rich/") and (target.parent / l).is_file()
+
+
+def test_summary_names_the_folders_as_given(tmp_path, monkeypatch):
+    """`cross summarize exp/NAME` where exp links elsewhere: the reproducing command and the
+    adopted runs' donors read `exp/...`, and `--out` is the folder as given (renamed since)."""
+    from cross.experiments.summary import as_given
+    store = (tmp_path / "store").resolve()
+    (store / "e").mkdir(parents=True)
+    (tmp_path / "repo").mkdir()
+    (tmp_path / "repo" / "exp").symlink_to(store)
+    monkeypatch.chdir(tmp_path / "repo")
+    doc = {"command": f"cross experiment a.yaml --out {store}/e-old --datasets {store}/datasets",
+           "rows": [{"name": "r0", "reused_from": f"{store}/donor/runs/d/r0"}, {"name": "r1"}]}
+    got = as_given(doc, Path("exp/e"))
+    assert got["command"] == "cross experiment a.yaml --out exp/e --datasets exp/datasets"
+    assert got["rows"] == [{"name": "r0", "reused_from": "exp/donor/runs/d/r0"}, {"name": "r1"}]
+    assert as_given(doc, store / "e") == doc and doc["rows"][0]["reused_from"].startswith("/")
 
 
 def test_summarize_stores_a_figure_shared_by_experiments_once(rich, tmp_path):

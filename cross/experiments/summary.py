@@ -52,6 +52,28 @@ def load_experiment(exp_dir: Path) -> dict:
     return doc
 
 
+def as_given(doc: dict, exp_dir: Path) -> dict:
+    """`doc` with its paths as the reader of the summary names them: the reproducing command's
+    `--out` is `exp_dir` as given to `cross summarize` (the folder may have been renamed since
+    it ran), and absolute paths next to the folder (its `--datasets`, adopted runs' donors)
+    are written relative to it, e.g. `exp/datasets` rather than where `exp` links to."""
+    exp_dir = Path(exp_dir)
+    if exp_dir.is_absolute():
+        return doc
+    prefix, given = str(exp_dir.resolve().parent) + os.sep, exp_dir.parent.as_posix() + "/"
+
+    def rel(text: str) -> str:
+        return text.replace(prefix, "" if given == "./" else given)
+
+    out = dict(doc)
+    if doc.get("command"):
+        out["command"] = rel(re.sub(r"--out \S+", f"--out {exp_dir.as_posix()}", doc["command"]))
+    if doc.get("rows"):
+        out["rows"] = [dict(r, reused_from=rel(r["reused_from"])) if r.get("reused_from")
+                       else r for r in doc["rows"]]
+    return out
+
+
 def _safe(s: str) -> str:
     return re.sub(r"[^A-Za-z0-9._=+-]", "-", s)
 
@@ -96,7 +118,8 @@ def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | Non
     if not exp_dirs:
         raise ConfigError("summarize needs at least one experiment folder.")
     out = Path(out)
-    docs = [(Path(d), load_experiment(Path(d))) for d in exp_dirs]   # all checked first
+    # all checked first
+    docs = [(Path(d), as_given(load_experiment(Path(d)), Path(d))) for d in exp_dirs]
     names = [d["experiment"] for _, d in docs]
     dup = next((n for n in names if names.count(n) > 1), None)
     if dup is not None:
