@@ -124,9 +124,11 @@ class SampleRenderer:
     def _renderer(self, town_id: str):
         if town_id not in self._renderers:
             s = self.scenario
+            sat = s.satellite.size
+            # the semi-positive tiles come from one render of their 1.5 S bounding tile
+            tiles = sat + sat // 2 if s.satellite.semi_positives else sat
             self._renderers[town_id] = capture_renderer(
-                self.scenes[town_id], s.render.backend,
-                max(framebuffer_px(self.camera), s.satellite.size))
+                self.scenes[town_id], s.render.backend, max(framebuffer_px(self.camera), tiles))
         return self._renderers[town_id]
 
     def close(self):
@@ -145,8 +147,8 @@ class SampleRenderer:
             r.set_transients(self.scenes[job.town_id].satellite_vehicles)
             sat_cam = ortho_for(p, s.satellite.size)
             sv = r.render_ortho(sat_cam, app_s)
-            semis = [r.render_ortho_rgb(ortho_for(p, s.satellite.size, c), app_s)
-                     for c in p.semi_centers]   # their labels are not kept: RGB pass only
+            semis = r.render_ortho_rgb_tiles(   # their labels are not kept: RGB pass only
+                [ortho_for(p, s.satellite.size, c) for c in p.semi_centers], app_s)
         x, y, z, yaw = p.pose
         meta = build_meta(
             p.sample_id, job.town_id, p.split, self.camera, x, y, z, float(np.degrees(yaw)),

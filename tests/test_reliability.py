@@ -487,7 +487,7 @@ def test_unfinished_dataset_of_another_encoding_is_not_resumed(tmp_path):
     del doc["encoding"]                                   # as the older versions wrote it
     marker.write_text(json.dumps(doc))
     before = _tree(out)
-    with pytest.raises(DatasetError, match="encodes PNGs with {'png_zlib_level': 6}"):
+    with pytest.raises(DatasetError, match="writes samples with {'png_zlib_level': 6}"):
         DatasetWriter.create(out, {"name": "x"}, resume=True)
     assert _tree(out) == before
 
@@ -500,7 +500,7 @@ def test_datasets_of_the_older_encoding_still_verify(tiny_dataset, tmp_path):
     ds = tmp_path / "old"
     shutil.copytree(tiny_dataset, ds)
     doc = json.loads((ds / "dataset.json").read_text())
-    assert doc["encoding"] == {"png_zlib_level": 2}
+    assert doc["encoding"] == {"png_zlib_level": 2, "semi_tiles": "cropped"}
     del doc["encoding"]                                   # dataset.json of an older version
     (ds / "dataset.json").write_text(json.dumps(doc))
     assert verify(ds) == []

@@ -147,6 +147,30 @@ def test_rgb_only_ortho_is_the_same_bytes(renderer):
             assert (full.instance == 0).all()
 
 
+def test_semi_positive_tiles_are_crops_of_one_render(renderer):
+    """render_ortho_rgb_tiles: VIGOR's semi-positive layout (three tiles half a tile apart)
+    comes from one render of their bounding tile; each crop shows the scene on the pixels of a
+    render of its own (the sky-coloured void: the same pixels), shading within a few levels
+    (pyrender: <= 1; MuJoCo's specular follows the eye, which sits above each tile's centre);
+    cameras off one pixel lattice fall back to separate renders, byte for byte."""
+    from dataclasses import replace
+    app = replace(sample_appearance(AppearanceConfig(), "satellite", np.random.default_rng(2)),
+                  sky_rgb=(0.2, 0.5, 0.9))
+    S, mpp, h = 96, 0.5, 48 * 0.5                       # the last tile reaches beyond the scene
+    cams = [OrthoCamera(S, mpp, c) for c in ((40.0, 20.0), (40.0 + h, 20.0), (40.0 + h, 20.0 - h))]
+    sky = np.round(np.array(app.sky_rgb) * 255).astype(np.uint8)
+    for crop, cam in zip(renderer.render_ortho_rgb_tiles(cams, app), cams):
+        own = renderer.render_ortho_rgb(cam, app)
+        assert crop.shape == own.shape == (S, S, 3) and crop.flags["C_CONTIGUOUS"]
+        void_crop, void_own = (crop == sky).all(-1), (own == sky).all(-1)
+        assert void_own.any() and (void_crop == void_own).mean() > 0.998, renderer.backend
+        diff = np.abs(crop.astype(int) - own.astype(int))   # MuJoCo: eye-position specular
+        assert diff.mean() < 3.0 and (diff.max(-1) <= 10).mean() > 0.98, renderer.backend
+    off = [cams[0], OrthoCamera(S, mpp, (40.0 + h + 0.1, 20.0))]   # 0.2 px off the lattice
+    for tile, cam in zip(renderer.render_ortho_rgb_tiles(off, app), off):
+        assert np.array_equal(tile, renderer.render_ortho_rgb(cam, app))
+
+
 def test_labels_only_render(renderer, caster):
     v = renderer.render_pinhole(PIN, POSES[0], None)
     assert v.rgb is None

@@ -33,9 +33,12 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # zlib level of every PNG (lossless at any level). 2, not 6: ~4x faster to encode for ~11 %
 # more bytes (a vigor-like sample's 9 PNGs on 2 busy cores: 110 ms at 2, 481 ms at 6). Datasets
 # written before 2026-12-15 used 6: their bytes, and so fingerprints, differ from a fresh run's,
-# and both verify. `ENCODING` goes into dataset.json and the in-progress marker.
+# and both verify. `ENCODING` goes into dataset.json and the in-progress marker, with how the
+# semi-positive tiles are rendered: since 2026-12-21 cropped from one render of their bounding
+# tile (Renderer.render_ortho_rgb_tiles; MuJoCo's shading there differs from a render of each
+# tile by a few levels), so an unfinished dataset of the earlier generator is not mixed.
 PNG_ZLIB_LEVEL = 2
-ENCODING = {"png_zlib_level": PNG_ZLIB_LEVEL}
+ENCODING = {"png_zlib_level": PNG_ZLIB_LEVEL, "semi_tiles": "cropped"}
 TEMP_MARK = ".tmp-"
 
 # ---------------------------------------------------------------------------------------------

@@ -158,9 +158,9 @@ class DatasetWriter:
                 was = (read_json(marker) or {}).get("encoding", {"png_zlib_level": 6})
                 if was != ENCODING:
                     raise DatasetError(
-                        f"{root}: this unfinished dataset was started by a simworld that encodes "
-                        f"PNGs with {was}, this one uses {ENCODING}; finish it with that version "
-                        f"or generate into a new --out (the bytes would mix).")
+                        f"{root}: this unfinished dataset was started by a simworld that writes "
+                        f"samples with {was}, this one with {ENCODING}; finish it with that "
+                        f"version or generate into a new --out (the bytes would mix).")
 
     @staticmethod
     def _digest_on_disk(root: Path) -> str | None:

@@ -59,6 +59,28 @@ class RawView:
     cls: np.ndarray
 
 
+def _shared_lattice_window(cams: list[OrthoCamera], max_px: int):
+    """(bounding OrthoCamera, [(u0, v0): each camera's top-left pixel in it]) where `cams` share
+    size and mpp, lie a whole number of pixels apart and their bounding square fits `max_px`
+    pixels; None otherwise (fewer than two cameras included)."""
+    if len(cams) < 2:
+        return None
+    c0 = cams[0]
+    if any(c.size != c0.size or c.mpp != c0.mpp for c in cams):
+        return None
+    corners = np.array([c0.project(c.unproject(np.zeros(2))) for c in cams])   # (N, 2), c0 px
+    whole = np.round(corners)
+    if np.abs(corners - whole).max() > 1e-6:
+        return None
+    lo = whole.min(axis=0)
+    side = int((whole.max(axis=0) - lo).max()) + c0.size
+    if side > max_px:
+        return None
+    center = c0.unproject(lo + side / 2.0)
+    bounding = OrthoCamera(side, c0.mpp, (float(center[0]), float(center[1])))
+    return bounding, [(int(u), int(v)) for u, v in whole - lo]
+
+
 def check_square_centred(cam: PinholeCamera) -> float:
     """Vertical field of view (radians) of a square-pixel, centred-principal-point K.
 
@@ -186,6 +208,25 @@ class Renderer(ABC):
             raise ValueError("render_ortho_rgb needs RenderOptions.rgb")
         rgb, void = self._render_top_rgb(cam, self._top_z() + 10.0, appearance)
         return apply_color_shift(rgb, appearance, void)
+
+    def render_ortho_rgb_tiles(self, cams: list[OrthoCamera],
+                               appearance: Appearance) -> list[np.ndarray]:
+        """`render_ortho_rgb` of each camera, cropped from ONE render of their bounding tile
+        where that is exact geometry: the same size and mpp, centres a whole number of pixels
+        apart (VIGOR's semi-positives, half a tile from each other), and a bounding tile that
+        fits the framebuffer; one render each otherwise. A crop puts every surface on the same
+        pixels as a render of its own. Its shading agrees to 1 level with pyrender; MuJoCo's
+        specular follows the eye, which sits above the rendered tile's centre, so there it
+        differs by a few levels (mean |diff| 0.3-0.5 of 255 on vigor-like towns;
+        tests/test_render.py). Returns (S, S, 3) uint8 per camera."""
+        window = _shared_lattice_window(cams, min(self.options.max_width,
+                                                   self.options.max_height))
+        if window is None:
+            return [self.render_ortho_rgb(c, appearance) for c in cams]
+        bounding, offsets = window
+        rgb = self.render_ortho_rgb(bounding, appearance)
+        S = cams[0].size
+        return [np.ascontiguousarray(rgb[v:v + S, u:u + S]) for u, v in offsets]
 
     # --- helpers ------------------------------------------------------------------------------
     @abstractmethod
