@@ -467,6 +467,29 @@ def test_same_training_ignores_cache_and_test_settings_not_validation():
     assert same_training(base, base.model_copy(update={"optim": longer}))
 
 
+def test_reuse_runs_adopts_the_evaluation_where_it_is_the_same(rich, tmp_path):
+    """A donor evaluated exactly as the adopting experiment evaluates (search, max samples,
+    settings, dataset) hands over its test metrics and predictions: nothing is re-evaluated;
+    a split the donor lacks is evaluated."""
+    from cross.experiments.experiment import run_experiment
+    _, src_out, doc = rich
+    src = src_out / "runs" / "tiny" / "mono_probability=0.0-seed0"
+    doc3 = dict(doc, name="reuse-eval", analyses=[], variants=[doc["variants"][0]],
+                splits=["test_same", "test_cross"])
+    out = tmp_path / "out"
+    run_experiment(_write(tmp_path, doc3), out, progress=False,
+                   datasets_dir=src_out / "datasets", reuse_runs=[src_out])
+    row = json.loads((out / "results.json").read_text())["rows"][0]
+    run = out / row["run_rel"]
+    donor = json.loads((src / "done.json").read_text())
+    assert row["reused_from"] == str(src.resolve()) and row["time"]["train_s"] == 0
+    assert row["metrics"]["test_same"] == donor["metrics"]["test_same"]
+    mine, theirs = run / "predictions-test_same.jsonl", src / "predictions-test_same.jsonl"
+    assert mine.read_bytes() == theirs.read_bytes()
+    assert mine.stat().st_mtime_ns == theirs.stat().st_mtime_ns   # copied, not evaluated again
+    assert "test_cross" not in donor["metrics"] and row["metrics"]["test_cross"]["by_setting"]
+
+
 def test_summarize_builds_one_document(rich, tmp_path):
     from cross.experiments.summary import summarize
     _, out, doc = rich

@@ -40,7 +40,8 @@ its latest.pt) and evaluated on every split; then each analysis runs on each ana
 unless RUN/analysis/<name>-<split>.json is there (same max_samples and checkpoint). With
 `--reuse-runs OTHER_DIR...`, a run that would train exactly as a finished run there (same
 training config and dataset, cross/experiments/reuse.py) adopts that run's checkpoints instead of
-training; it is then evaluated and analysed here. Wall times (train_s summed over resumed
+training; it is then evaluated (unless the donor was evaluated exactly as here: its metrics are
+adopted too) and analysed here. Wall times (train_s summed over resumed
 sessions, eval_s, analysis_s) go to RUN/timing.json and done.json. Outputs: DIR/results.json
 (one row per run + the plan), DIR/results.md (cross/experiments/results.py) and DIR/plots/*.png.
 """
@@ -65,7 +66,7 @@ from cross.experiments.plan import (
 )
 from cross.experiments.record import RunRecord, RunTime
 from cross.experiments.results import write_knob_plots, write_plots, write_results_md
-from cross.experiments.reuse import adopt_run, index_finished_runs
+from cross.experiments.reuse import adopt_evaluation, adopt_run, index_finished_runs
 from cross.train.config import config_from_json, same_training
 from cross.train.run_folder import evaluate_run
 from cross.train.trainer import train
@@ -140,17 +141,19 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
     if not done.is_file():
         donor = donor_of(r, fp, finished)
         t0 = time.perf_counter()
+        adopted: dict = {}   # test metrics of a donor evaluated as this experiment evaluates
         if donor is not None:   # recorded first: a crash after the copy keeps the record
             timing["reused_from"] = str(donor.run_dir)
             _atomic_json(timing_path, timing)
             adopt_run(donor, r.config, r.run_dir, root)
+            adopted = adopt_evaluation(donor.run_dir, r.run_dir, spec, fp, list(exp.splits))
         else:
             train(r.config, root, r.run_dir, resume=r.run_dir.is_dir(),
                   progress=progress)
             timing["train_s"] = timing.get("train_s", 0.0) + time.perf_counter() - t0
         _atomic_json(timing_path, timing)
         t0 = time.perf_counter()
-        metrics = {sp: evaluate(sp) for sp in exp.splits}
+        metrics = {sp: adopted[sp] if sp in adopted else evaluate(sp) for sp in exp.splits}
         timing["eval_s"] = time.perf_counter() - t0
         _atomic_json(timing_path, timing)
         _atomic_json(done, {"name": r.name, "metrics": metrics, "time": timing, "eval": spec})

@@ -9,6 +9,8 @@ without where caches live and which test settings it is evaluated under) plus th
 optim.max_steps, and the donor must be finished (done.json, and its latest.pt at the step its
 schedule ends) on a dataset with the same fingerprint. The adopted run's run.json names its
 donor (`reused_from`). A donor folder whose config no longer validates is skipped (warned).
+Where the donor was evaluated exactly as this experiment evaluates (`adopt_evaluation`), its
+test metrics are adopted too; otherwise the adopted run is evaluated here.
 """
 
 from __future__ import annotations
@@ -89,3 +91,29 @@ def adopt_run(donor: FinishedRun, cfg: TrainConfig, run_dir: Path, data_root: Pa
     run.update(data=str(data_root.resolve()), reused_from=str(src.resolve()))
     (run_dir / "run.json").write_text(json.dumps(run, indent=2))
     ckpt.save_with_config(src / ckpt.LATEST, run_dir / ckpt.LATEST, text)
+
+
+def adopt_evaluation(src: Path, run_dir: Path, spec: dict, fingerprint: str | None,
+                     splits: list[str]) -> dict:
+    """The donor's test metrics of the splits it evaluated exactly as this experiment would: the
+    same evaluation record in its done.json (search, max samples, settings) on the same dataset.
+    The run trains identically (`find_same_training`: the config, its eval.search, noise seed
+    and batch size included) and evaluation is deterministic, so evaluating again would give
+    these figures; its predictions and metrics files are copied. {split: metrics}."""
+    done = Path(src) / "done.json"
+    if not done.is_file():
+        return {}
+    state = json.loads(done.read_text())
+    if state.get("eval") != spec:
+        return {}
+    out = {}
+    for sp in splits:
+        m = (state.get("metrics") or {}).get(sp)
+        files = [Path(src) / f"predictions-{sp}.jsonl", Path(src) / f"metrics-{sp}.json"]
+        if (m is None or fingerprint is None or m.get("dataset_fingerprint") != fingerprint
+                or not all(f.is_file() for f in files)):
+            continue
+        for f in files:
+            shutil.copy2(f, run_dir / f.name)
+        out[sp] = m
+    return out
