@@ -5,8 +5,8 @@
 # against the previous frame of their drive (rows ground_to_satellite / ground_to_ground:
 # SPEC metrics, e.g. loc_median_m, ori_median_deg).
 # Datasets: kitti-like, 600 samples (400 train / 40 val / 80 test_same / 80 test_cross).
-# Runs: 2 variants x 3 seeds = 6, 1000 steps each (scenarios/train/kitti-full.yaml).
-# Estimated CPU time on 2 idle cores: ~2 min generation + 6 x ~19 min = ~1.9 h.
+# Runs: 2 variants x 3 seeds = 6, 2000 steps each (scenarios/train/kitti-full.yaml).
+# Estimated CPU time on 2 idle cores: ~2 min generation + 6 x ~38 min = ~3.8 h.
 name: geometry
 datasets:
   - name: kitti-like

@@ -5,8 +5,8 @@
 # 600 test_cross): its 1500-sample cut has 17 training drives, on which the recipe overfits
 # (docs/recipe.md, "kitti-like: the levers and more drives"); the first 150 test samples of
 # each split.
-# Runs: 3, 1000 steps each (scenarios/train/kitti-full.yaml).
-# Estimated CPU time on 2 idle cores: ~7 min generation + 3 x ~40 min (two at a time: ~1.4 h).
+# Runs: 3, 2000 steps each (scenarios/train/kitti-full.yaml).
+# Estimated CPU time on 2 idle cores: ~7 min generation + 3 x ~65 min (two at a time: ~2.5 h).
 name: recipe-kitti
 datasets:
   - name: kitti-like

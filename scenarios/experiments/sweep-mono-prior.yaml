@@ -7,8 +7,8 @@
 # supervision, c2f evaluation, depth analysis (its mono_prior row measures the prior itself).
 # Plots: plots/loc_median_m-vs-corruption.png, plots/ori_median_deg-vs-corruption.png.
 # Datasets: kitti-like, 600 samples (400 train / 40 val / 80 test_same / 80 test_cross).
-# Runs: 4 values x 2 seeds = 8 (a sweep: 2 seeds), 1000 steps each (scenarios/train/kitti-full.yaml).
-# Estimated CPU time on 2 idle cores: ~2 min generation + 8 x ~17 min = ~2.3 h.
+# Runs: 4 values x 2 seeds = 8 (a sweep: 2 seeds), 2000 steps each (scenarios/train/kitti-full.yaml).
+# Estimated CPU time on 2 idle cores: ~2 min generation + 8 x ~34 min = ~4.5 h.
 name: sweep-mono-prior
 datasets:
   - name: kitti-like

@@ -1,5 +1,6 @@
-# kitti-like, full supervision: the CPU recipe (docs/recipe.md), ~15 minutes on 2 CPU cores
-# (scenarios/kitti-like.yaml, e.g. `simworld generate scenarios/kitti-like.yaml --limit 1500`).
+# kitti-like, full supervision: the CPU recipe (docs/recipe.md), ~1 hour per run at one thread
+# on 2 shared cores, trained on the whole scenario (`simworld generate scenarios/kitti-like.yaml`,
+# 3000 training samples: on a 1500-sample cut it overfits, docs/recipe.md).
 # Shrunk from the paper: 160x48 front images (paper 1024 wide) and 128 px tiles (paper 512), a
 # frozen ImageNet EfficientNet-Lite0 instead of the frozen DINOv2 (both frozen encoders under a
 # trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 9 training grid
@@ -46,7 +47,7 @@ optim:
   warmup_steps: 50
   grad_clip: 1.0
   batch_size: 8
-  max_steps: 1000
+  max_steps: 2000                # 1000 still improved at its end (docs/recipe.md, 2026-12-21)
   log_every: 1
 eval:
   settings:                          # KITTI: +-10 deg and +-180 deg orientation noise
