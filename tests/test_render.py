@@ -151,7 +151,7 @@ def test_semi_positive_tiles_are_crops_of_one_render(renderer):
     """render_ortho_rgb_tiles: VIGOR's semi-positive layout (three tiles half a tile apart)
     comes from one render of their bounding tile; each crop shows the scene on the pixels of a
     render of its own (the sky-coloured void: the same pixels), shading within a few levels
-    (pyrender: <= 1; MuJoCo's specular follows the eye, which sits above each tile's centre);
+    (pyrender: <= 1; MuJoCo's lighting depends on the camera position, above each tile centre);
     cameras off one pixel lattice fall back to separate renders, byte for byte."""
     from dataclasses import replace
     app = replace(sample_appearance(AppearanceConfig(), "satellite", np.random.default_rng(2)),
@@ -164,7 +164,7 @@ def test_semi_positive_tiles_are_crops_of_one_render(renderer):
         assert crop.shape == own.shape == (S, S, 3) and crop.flags["C_CONTIGUOUS"]
         void_crop, void_own = (crop == sky).all(-1), (own == sky).all(-1)
         assert void_own.any() and (void_crop == void_own).mean() > 0.998, renderer.backend
-        diff = np.abs(crop.astype(int) - own.astype(int))   # MuJoCo: eye-position specular
+        diff = np.abs(crop.astype(int) - own.astype(int))   # MuJoCo: camera-dependent light
         assert diff.mean() < 3.0 and (diff.max(-1) <= 10).mean() > 0.98, renderer.backend
     off = [cams[0], OrthoCamera(S, mpp, (40.0 + h + 0.1, 20.0))]   # 0.2 px off the lattice
     for tile, cam in zip(renderer.render_ortho_rgb_tiles(off, app), off):

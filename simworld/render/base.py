@@ -62,7 +62,7 @@ class RawView:
 def _shared_lattice_window(cams: list[OrthoCamera], max_px: int):
     """(bounding OrthoCamera, [(u0, v0): each camera's top-left pixel in it]) where `cams` share
     size and mpp, lie a whole number of pixels apart and their bounding square fits `max_px`
-    pixels; None otherwise (fewer than two cameras included)."""
+    pixels; None otherwise (also for fewer than two cameras)."""
     if len(cams) < 2:
         return None
     c0 = cams[0]
@@ -216,7 +216,7 @@ class Renderer(ABC):
         apart (VIGOR's semi-positives, half a tile from each other), and a bounding tile that
         fits the framebuffer; one render each otherwise. A crop puts every surface on the same
         pixels as a render of its own. Its shading agrees to 1 level with pyrender; MuJoCo's
-        specular follows the eye, which sits above the rendered tile's centre, so there it
+        lighting depends on where the camera is (above the rendered tile's centre), so there it
         differs by a few levels (mean |diff| 0.3-0.5 of 255 on vigor-like towns;
         tests/test_render.py). Returns (S, S, 3) uint8 per camera."""
         window = _shared_lattice_window(cams, min(self.options.max_width,
