@@ -21,7 +21,8 @@ from simworld.classes import VEHICLE
 from simworld.dataset.layout import SampleData, build_meta
 from simworld.geometry import GroundCamera, ground_camera_from_fov
 from simworld.render import RenderOptions, framebuffer_px, make_renderer, sample_appearance
-from simworld.sampling import SamplePlan, ortho_for, town_config, town_slots
+from simworld.sampling import (SamplePlan, ortho_for, satellite_tiles_px, town_config,
+                               town_slots)
 from simworld.scenario import SPLITS, Scenario
 from simworld.scene import Scene, SceneObject
 from simworld.town.build import build_town, differing_transients, draw_transients
@@ -124,11 +125,9 @@ class SampleRenderer:
     def _renderer(self, town_id: str):
         if town_id not in self._renderers:
             s = self.scenario
-            sat = s.satellite.size
-            # the semi-positive tiles come from one render of their 1.5 S bounding tile
-            tiles = sat + sat // 2 if s.satellite.semi_positives else sat
             self._renderers[town_id] = capture_renderer(
-                self.scenes[town_id], s.render.backend, max(framebuffer_px(self.camera), tiles))
+                self.scenes[town_id], s.render.backend,
+                max(framebuffer_px(self.camera), satellite_tiles_px(s)))
         return self._renderers[town_id]
 
     def close(self):

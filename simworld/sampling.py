@@ -157,6 +157,14 @@ def _uniform_in(region, rng: np.random.Generator, tries: int = 2000) -> tuple[fl
 # ------------------------------------------------------------------------------------ tiles
 
 
+def satellite_tiles_px(scenario: Scenario) -> int:
+    """Side in pixels of the square that holds every satellite tile of one sample: the tile
+    itself, or with semi-positives the 1.5 S square bounding the three tiles half a tile over
+    (`satellite_tiles`), which the renderer draws once and crops (Renderer.render_ortho_rgb_tiles)."""
+    S = scenario.satellite.size
+    return S + S // 2 if scenario.satellite.semi_positives else S
+
+
 def satellite_tiles(scenario: Scenario, xy, mpp: float, rng: np.random.Generator):
     """(tile centre, semi-positive centres) for a camera at world xy."""
     sat = scenario.satellite

@@ -50,7 +50,13 @@ def test_spec_layout_and_fingerprint(tiny_dataset):
 
 
 def test_true_position_in_central_quarter_and_semis_contain_it(tiny_dataset):
+    """... and the semi-positive tiles lie on the tile's pixel lattice inside the square of
+    `satellite_tiles_px`, the one render the generator crops them from."""
     from simworld.geometry import OrthoCamera, in_central_quarter
+    from simworld.render.base import _shared_lattice_window
+    from simworld.sampling import satellite_tiles_px
+    from simworld.scenario import load_scenario
+    side = satellite_tiles_px(load_scenario(ROOT / "scenarios" / "tiny.yaml"))
     doc = _doc(tiny_dataset)
     for sid in sum(doc["splits"].values(), []):
         m = json.loads((tiny_dataset / "samples" / sid / "meta.json").read_text())
@@ -59,9 +65,12 @@ def test_true_position_in_central_quarter_and_semis_contain_it(tiny_dataset):
         uv = OrthoCamera(s["size"], s["mpp"], tuple(s["center"])).project(xy)
         assert in_central_quarter(uv, s["size"]), (sid, uv)
         assert len(s["semi_centers"]) == 3
-        for c in s["semi_centers"]:
-            uv = OrthoCamera(s["size"], s["mpp"], tuple(c)).project(xy)
+        semis = [OrthoCamera(s["size"], s["mpp"], tuple(c)) for c in s["semi_centers"]]
+        for cam in semis:
+            uv = cam.project(xy)
             assert np.all((uv > 0) & (uv < s["size"])) and not in_central_quarter(uv, s["size"])
+        window = _shared_lattice_window(semis, side)
+        assert window is not None and window[0].size == side == s["size"] * 3 // 2, sid
 
 
 def test_poses_never_inside_objects(tiny_dataset):
