@@ -157,7 +157,8 @@ class HypothesisConfig(StrictModel):
     # translation (the truth and its turns in place) staying exact. A grid always centred on
     # the truth scores negatives only at fixed offsets (5 m apart for 9 steps over +-20 m), and
     # a score may peak between them at no cost to the loss (docs/recipe.md, 2026-12-21). Not
-    # the paper (its grid is fixed).
+    # the paper (its grid is fixed). 2-DoF weak: `jitter_xy` shifts the translation grid around
+    # the noisy translation (its yaw column is the label, so no `jitter_yaw`).
     jitter_xy: bool = False
     jitter_yaw: bool = False
 

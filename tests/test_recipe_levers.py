@@ -4,6 +4,7 @@ mono scale anchor, local negatives, the soft target and the trainer's health fig
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -258,8 +259,40 @@ def test_jittered_grid_shifts_each_sample_by_at_most_half_a_step_keeping_the_tru
     dyaw = torch.remainder(both[:, 0, 2] - plain[:, 0, 2] + math.pi, 2 * math.pi) - math.pi
     assert float(dyaw.abs().max()) <= math.radians(22.5) + 1e-6 and float(dyaw.abs().max()) > 0
     from cross.train.config import TrainConfig
-    with pytest.raises(ValidationError, match="jitter"):
-        TrainConfig(loss={"supervision": "weak_2dof", "hypotheses": {"jitter_xy": True}})
+    TrainConfig(loss={"supervision": "weak_2dof", "hypotheses": {"jitter_xy": True}})
+    for bad in ({"supervision": "weak_2dof", "hypotheses": {"jitter_yaw": True}},   # the label
+                {"supervision": "weak_3dof", "hypotheses": {"jitter_xy": True}},
+                {"hypotheses": {"mode": "random", "jitter_xy": True}}):
+        with pytest.raises(ValidationError, match="jitter"):
+            TrainConfig(loss=bad)
+
+
+def test_weak_2dof_translation_grid_jitters_around_the_noisy_translation():
+    """jitter_xy under 2-DoF weak supervision: every translation of a sample moves by one
+    shift within +-half a step, the yaw candidates (the label's column) stay, and the ranking
+    loss reads the shifted grid reproducibly."""
+    from cross.models.losses import translation_yaw_hypotheses
+    h = HypothesisConfig(n_xy=5, n_yaw=9, max_xy_m=10.0, max_yaw_deg=180.0)
+    centre = torch.tensor([[1.0, 2.0, 0.3], [5.0, -3.0, 3.0], [0.0, 0.0, -1.0]])
+    plain = translation_yaw_hypotheses(centre, h, None)                   # (3, 25, 9, 3)
+    jit = h.model_copy(update={"jitter_xy": True})
+    a = translation_yaw_hypotheses(centre, jit, torch.Generator().manual_seed(4))
+    torch.testing.assert_close(a, translation_yaw_hypotheses(centre, jit,
+                                                             torch.Generator().manual_seed(4)))
+    shift = (a - plain)[..., :2]
+    torch.testing.assert_close(shift, shift[:, :1, :1].expand_as(shift))   # one shift per sample
+    assert 0.1 < float(shift.abs().max()) <= 2.5 + 1e-5                      # half the 5 m step
+    torch.testing.assert_close(a[..., 2], plain[..., 2])                     # yaws untouched
+    with pytest.raises(ValueError, match="jittered grid needs a seeded"):
+        translation_yaw_hypotheses(centre, jit, None)
+    model, b = _tiny_model_and_batch()
+    b = dataclasses.replace(b, pose_init=b.pose_true + torch.tensor([[3.0, -2.0, 0.0]]))
+    base = HypothesisConfig(n_xy=3, n_yaw=3, max_xy_m=6.0)
+    loss = lambda hyp, g=None: float(training_loss(model, b, LossConfig(
+        supervision="weak_2dof", hypotheses=hyp, mono_weight=0), g)["rank"])
+    jl = base.model_copy(update={"jitter_xy": True})
+    one, again = loss(jl, torch.Generator().manual_seed(1)), loss(jl, torch.Generator().manual_seed(1))
+    assert one == again and one != pytest.approx(loss(base), rel=1e-5)
 
 
 def test_jittered_grid_enters_the_full_ranking_loss_reproducibly():

@@ -15,7 +15,8 @@ Logits are matching scores times the learnable 1 / tau (`CrossModel.logit_scale`
              it sets the width of the score's basin, docs/recipe.md).
 - weak_2dof: hypotheses around the NOISY translation with yaw candidates around the TRUE yaw
              (the centre (x~, y~, yaw*) - true x, y are never read); scores (B, Kxy, Kyaw) are
-             max-pooled over translation; label = the zero yaw offset.
+             max-pooled over translation; label = the zero yaw offset. `jitter_xy` shifts
+             each sample's translation grid by up to half a step (the truth is not on it).
 - weak_3dof: for every pair (ground i, satellite j) the hypotheses around satellite j's noisy
              pose are scored with ground i's nodes, max-pooled to m_ij; row-wise cross-entropy
              over j with label i. The true pose is never read.
@@ -164,12 +165,22 @@ def _check_centred(h: HypothesisConfig) -> None:
 
 def translation_yaw_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
                                generator: torch.Generator | None) -> torch.Tensor:
-    """(B, 3) -> (B, K_trans, K_yaw, 3): translations (grid or random) x the yaw grid."""
+    """(B, 3) -> (B, K_trans, K_yaw, 3): translations (grid or random) x the yaw grid.
+
+    With `h.jitter_xy` the translation grid of each sample moves by a uniform draw within
+    +-half a step in x and y (`generator` required): around the noisy translation the truth
+    lies anywhere, so a fixed grid's best cell is up to half a step off in each axis, and the
+    max-pool then trains the score at that offset."""
     B, dev, dt = centre.shape[0], centre.device, centre.dtype
     yaw = yaw_offsets(h.n_yaw, h.max_yaw_rad, dev, dt)
     if h.mode == "grid":
         xy = axis_offsets(h.n_xy, h.max_xy_m, dev, dt)
         t = torch.stack(torch.meshgrid(xy, xy, indexing="ij"), -1).reshape(1, -1, 2).expand(B, -1, -1)
+        if h.jitter_xy:
+            if generator is None:
+                raise ValueError("a jittered grid needs a seeded torch.Generator")
+            u = uniform_rows(generator, B, 2) - 0.5                      # (B, 2) in [-0.5, 0.5)
+            t = t + (u * grid_step(h.n_xy, h.max_xy_m)).to(dev, dt)[:, None]
     else:
         if generator is None:
             raise ValueError("random hypotheses need a seeded torch.Generator")

@@ -72,10 +72,15 @@ class TrainConfig(StrictModel):
             raise ValueError("loss.hypotheses.n_local / n_local_turns (negatives near the true "
                              "pose) need "
                              f"loss.supervision 'full', got '{self.loss.supervision}'")
-        if (h.jitter_xy or h.jitter_yaw) and (self.loss.supervision != "full" or h.mode != "grid"):
+        sup = self.loss.supervision
+        # 2-DoF weak: the translation grid around the noisy translation may move (no label sits
+        # on it); its yaw column is the label, so the yaw may not
+        jitter_ok = h.mode == "grid" and (sup == "full" or (sup == "weak_2dof" and not h.jitter_yaw))
+        if (h.jitter_xy or h.jitter_yaw) and not jitter_ok:
             raise ValueError("loss.hypotheses.jitter_xy / jitter_yaw (a jittered training grid) "
-                             "need loss.supervision 'full' and hypotheses mode 'grid', got "
-                             f"'{self.loss.supervision}' and '{h.mode}'")
+                             "need hypotheses mode 'grid' and loss.supervision 'full' (or "
+                             "'weak_2dof' for jitter_xy alone), got "
+                             f"'{sup}', '{h.mode}', jitter_yaw {h.jitter_yaw}")
         return self
 
     @model_validator(mode="after")
