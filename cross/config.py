@@ -158,7 +158,8 @@ class HypothesisConfig(StrictModel):
     # the truth scores negatives only at fixed offsets (5 m apart for 9 steps over +-20 m), and
     # a score may peak between them at no cost to the loss (docs/recipe.md, 2026-12-21). Not
     # the paper (its grid is fixed). 2-DoF weak: `jitter_xy` shifts the translation grid around
-    # the noisy translation (its yaw column is the label, so no `jitter_yaw`).
+    # the noisy translation (its yaw column is the label, so no `jitter_yaw`); measured, it
+    # keeps that ranking at chance (docs/recipe.md), so it is a probe, not the recipe.
     jitter_xy: bool = False
     jitter_yaw: bool = False
 

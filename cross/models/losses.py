@@ -168,9 +168,8 @@ def translation_yaw_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
     """(B, 3) -> (B, K_trans, K_yaw, 3): translations (grid or random) x the yaw grid.
 
     With `h.jitter_xy` the translation grid of each sample moves by a uniform draw within
-    +-half a step in x and y (`generator` required): around the noisy translation the truth
-    lies anywhere, so a fixed grid's best cell is up to half a step off in each axis, and the
-    max-pool then trains the score at that offset."""
+    +-half a step in x and y (`generator` required; a probe: measured, it keeps the ranking at
+    chance where the fixed grid learns, docs/recipe.md, so no shipped config uses it)."""
     B, dev, dt = centre.shape[0], centre.device, centre.dtype
     yaw = yaw_offsets(h.n_yaw, h.max_yaw_rad, dev, dt)
     if h.mode == "grid":
