@@ -163,6 +163,20 @@ def _check_centred(h: HypothesisConfig) -> None:
                          "holds the centre yaw")
 
 
+def grid_shift(h: HypothesisConfig, B: int, generator: "torch.Generator | RowSlice | None",
+               device, dtype) -> torch.Tensor:
+    """(B, 3) per-sample shift of h's grid: uniform within +-half a step in x and y with
+    `h.jitter_xy`, in yaw with `h.jitter_yaw` (0 on an axis that does not jitter)."""
+    if generator is None:
+        raise ValueError("a jittered grid needs a seeded torch.Generator")
+    u = uniform_rows(generator, B, 3) - 0.5                        # (B, 3) in [-0.5, 0.5)
+    step = torch.tensor([grid_step(h.n_xy, h.max_xy_m) * h.jitter_xy,
+                         grid_step(h.n_xy, h.max_xy_m) * h.jitter_xy,
+                         grid_step(h.n_yaw, h.max_yaw_rad, is_yaw=True) * h.jitter_yaw],
+                        dtype=torch.float64)
+    return (u * step).to(device=device, dtype=dtype)
+
+
 def translation_yaw_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
                                generator: torch.Generator | None) -> torch.Tensor:
     """(B, 3) -> (B, K_trans, K_yaw, 3): translations (grid or random) x the yaw grid.
@@ -175,11 +189,8 @@ def translation_yaw_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
     if h.mode == "grid":
         xy = axis_offsets(h.n_xy, h.max_xy_m, dev, dt)
         t = torch.stack(torch.meshgrid(xy, xy, indexing="ij"), -1).reshape(1, -1, 2).expand(B, -1, -1)
-        if h.jitter_xy:
-            if generator is None:
-                raise ValueError("a jittered grid needs a seeded torch.Generator")
-            u = uniform_rows(generator, B, 2) - 0.5                      # (B, 2) in [-0.5, 0.5)
-            t = t + (u * grid_step(h.n_xy, h.max_xy_m)).to(dev, dt)[:, None]
+        if h.jitter_xy:   # (jitter_yaw is refused here by TrainConfig: the yaw is the label)
+            t = t + grid_shift(h, B, generator, dev, dt)[:, None, :2]
     else:
         if generator is None:
             raise ValueError("random hypotheses need a seeded torch.Generator")
@@ -212,14 +223,7 @@ def jittered_grid(centre: torch.Tensor, h: HypothesisConfig,
     are negatives at the exact position, as in the fixed grid)."""
     if not (h.jitter_xy or h.jitter_yaw):
         return grid_hypotheses(centre, h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad)
-    if generator is None:
-        raise ValueError("a jittered grid needs a seeded torch.Generator")
-    u = uniform_rows(generator, centre.shape[0], 3) - 0.5          # (B, 3) in [-0.5, 0.5)
-    step = torch.tensor([grid_step(h.n_xy, h.max_xy_m) * h.jitter_xy,
-                         grid_step(h.n_xy, h.max_xy_m) * h.jitter_xy,
-                         grid_step(h.n_yaw, h.max_yaw_rad, is_yaw=True) * h.jitter_yaw],
-                        dtype=torch.float64)
-    shift = (u * step).to(device=centre.device, dtype=centre.dtype)
+    shift = grid_shift(h, centre.shape[0], generator, centre.device, centre.dtype)
     offsets = grid_offsets(h.n_xy, h.n_yaw, h.max_xy_m, h.max_yaw_rad, centre.device,
                            centre.dtype)
     poses = apply_offsets(centre + shift, offsets)
