@@ -133,6 +133,13 @@ class CubeRemap:
             for axis, idx, off in ((1, self.gx_idx, self.dx), (0, self.gy_idx, self.dy)):
                 g = self._gradients(q2, inst2, axis)
                 q = q + g[idx] * off
+            # One instance is not always one plane: through a gap the same terrain or road can
+            # lie at 80 m in one face row and 300 m in the next, and stepping from the far pixel
+            # away from the near one crossed 1/z = 0 (ranges of 2-600 km, or 0 on a labelled
+            # pixel; 21 of 4500 vigor-like samples). Within half a pixel a visible surface's
+            # depth neither doubles nor halves but at the horizon itself, so a step outside
+            # that keeps the nearest face pixel's value.
+            q = np.where((q >= np.float32(0.5) * q0) & (q <= np.float32(2.0) * q0), q, q0)
             rng = np.where((inst != 0) & (q > 0), self.inv_cos / q, np.float32(0.0))
         rgb = None
         if faces[0].rgb is not None:
