@@ -193,6 +193,12 @@ class LossConfig(StrictModel):
     # (25x the monocular gradient) slows depth learning (docs/recipe.md). 0 / True: the paper.
     rank_trains_depth: bool = True
     structure_warmup_steps: int = Field(0, ge=0)
+    # 2-DoF weak only: for the first N training steps the translation "grid" is the noisy
+    # translation alone (n_xy 1), so the yaw columns are ranked at one position each. Max-
+    # pooled over 9 x 9 translations from the first step, one training seed in three stayed at
+    # chance (rank ln 9): some translation scores as well at every yaw, so no yaw column ever
+    # wins (docs/recipe.md, 2026-12-22). Not the paper (its grid is fixed). 0: none.
+    weak_xy_warmup_steps: int = Field(0, ge=0)
     # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
     # Full supervision only: a Gaussian soft target over the candidates instead of the paper's
@@ -216,16 +222,30 @@ class LossConfig(StrictModel):
                              f"target is centred on the true pose), got {self.supervision!r}")
         return self
 
+    @model_validator(mode="after")
+    def _check_weak_xy_warmup(self) -> "LossConfig":
+        if self.weak_xy_warmup_steps > 0 and (self.supervision != "weak_2dof"
+                                              or self.hypotheses.mode != "grid"):
+            raise ValueError("weak_xy_warmup_steps needs supervision 'weak_2dof' with grid "
+                             f"hypotheses, got supervision {self.supervision!r}, hypotheses "
+                             f"mode {self.hypotheses.mode!r}")
+        return self
+
     @property
     def soft_target(self) -> bool:
         return self.soft_target_xy_m > 0
 
     def at_step(self, step: int) -> "LossConfig":
         """The objective of training step `step` (0-based): within the structure warm-up the
-        ranking does not train depth."""
+        ranking does not train depth; within the weak translation warm-up the 2-DoF ranking
+        scores the noisy translation alone."""
+        cfg = self
         if step < self.structure_warmup_steps and self.rank_trains_depth:
-            return self.model_copy(update={"rank_trains_depth": False})
-        return self
+            cfg = cfg.model_copy(update={"rank_trains_depth": False})
+        if step < self.weak_xy_warmup_steps and self.hypotheses.n_xy > 1:
+            cfg = cfg.model_copy(update={"hypotheses": self.hypotheses.model_copy(
+                update={"n_xy": 1, "jitter_xy": False})})
+        return cfg
 
 
 class SearchConfig(StrictModel):

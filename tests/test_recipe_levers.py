@@ -330,3 +330,34 @@ def test_turn_negatives_sit_near_the_quarter_turns_of_the_truth():
     from cross.train.config import TrainConfig
     with pytest.raises(ValidationError, match="n_local_turns"):
         TrainConfig(loss={"supervision": "weak_2dof", "hypotheses": {"n_local_turns": 8}})
+
+
+def test_weak_xy_warmup_ranks_the_yaw_columns_at_the_noisy_translation():
+    """weak_xy_warmup_steps: before step N the 2-DoF ranking scores the noisy translation alone,
+    i.e. -log softmax over the yaw columns of (x~, y~, yaw* + k step), computed here by hand
+    from model.score; from step N on the configured grid is back."""
+    from cross.models.losses import prepare_for_loss
+    from cross.models.hypotheses import yaw_offsets
+    from cross.data.batch import hide_unsupervised
+    base = HypothesisConfig(n_xy=3, n_yaw=4, max_xy_m=6.0)
+    cfg = LossConfig(supervision="weak_2dof", hypotheses=base, mono_weight=0,
+                     weak_xy_warmup_steps=2)
+    assert cfg.at_step(0).hypotheses.n_xy == 1 and cfg.at_step(1).hypotheses.n_xy == 1
+    assert cfg.at_step(2) == cfg and cfg.at_step(2).hypotheses.n_xy == 3
+    model, b = _tiny_model_and_batch()
+    b = dataclasses.replace(b, pose_init=b.pose_true + torch.tensor([[3.0, -2.0, 0.7]]))
+    got = float(training_loss(model, b, cfg.at_step(0))["rank"])
+    with torch.no_grad():
+        prep = prepare_for_loss(model, hide_unsupervised(b, "weak_2dof"), cfg)
+        yaw = b.pose_true[:, 2:] + yaw_offsets(4, math.pi)[None]              # (B, 4)
+        B = yaw.shape[0]
+        poses = torch.cat([b.pose_init[:, None, :2].expand(B, 4, 2), yaw[..., None]], -1)
+        poses[..., 2] = torch.atan2(torch.sin(poses[..., 2]), torch.cos(poses[..., 2]))
+        m, _ = model.score(prep, poses)
+        logits = m * model.logit_scale()
+        want = float((torch.logsumexp(logits, 1) - logits[:, 2]).mean())    # label: offset 0
+    assert got == pytest.approx(want, rel=1e-5)
+    assert got != pytest.approx(float(training_loss(model, b, cfg.at_step(2))["rank"]), rel=1e-4)
+    for bad in ({"supervision": "full"}, {"hypotheses": {"mode": "random"}}):
+        with pytest.raises(ValidationError, match="weak_xy_warmup_steps"):
+            LossConfig(**{"supervision": "weak_2dof", "weak_xy_warmup_steps": 5, **bad})
