@@ -194,10 +194,10 @@ class LossConfig(StrictModel):
     rank_trains_depth: bool = True
     structure_warmup_steps: int = Field(0, ge=0)
     # 2-DoF weak only: for the first N training steps the translation "grid" is the noisy
-    # translation alone (n_xy 1), so the yaw columns are ranked at one position each. Max-
-    # pooled over 9 x 9 translations from the first step, one training seed in three stayed at
-    # chance (rank ln 9): some translation scores as well at every yaw, so no yaw column ever
-    # wins (docs/recipe.md, 2026-12-22). Not the paper (its grid is fixed). 0: none.
+    # translation alone (n_xy 1), so the yaw columns are ranked at one position each. Not the
+    # paper (its grid is fixed). A probe: the training seed whose max-pooled ranking stays at
+    # chance (rank ln 9) stayed there with 200 warm-up steps too (docs/recipe.md, 2026-12-22),
+    # so no shipped config uses it. 0: none.
     weak_xy_warmup_steps: int = Field(0, ge=0)
     # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
