@@ -4,10 +4,10 @@ import numpy as np
 
 from simworld.geometry import EquirectCamera
 from simworld.render.base import RawView
-from simworld.render.cubemap import CubeRemap
+from simworld.render.cubemap import FACE_ROTATIONS, CubeRemap
 
 
-def _faces(G: int, zdepth_of_face) -> list[RawView]:
+def _faces(zdepth_of_face) -> list[RawView]:
     out = []
     for k in range(6):
         z, inst = zdepth_of_face(k)
@@ -20,7 +20,7 @@ def test_fronto_parallel_faces_give_exact_range():
     """Every face a plane at z = 10 m: range = 10 / (ray . axis) on every pixel."""
     cube = CubeRemap(EquirectCamera(64, 32))
     G = cube.gsize
-    faces = _faces(G, lambda k: (np.full((G, G), 10.0), np.ones((G, G))))
+    faces = _faces(lambda k: (np.full((G, G), 10.0), np.ones((G, G))))
     _, rng, inst, _ = cube.assemble(faces)
     assert (inst == 1).all()
     np.testing.assert_allclose(rng, 10.0 / cube.cos, rtol=1e-5)
@@ -44,7 +44,7 @@ def test_one_instance_at_two_depths_never_steps_through_infinity():
         inst[: r0 - 1] = 2
         return z, inst
 
-    _, rng, inst, _ = cube.assemble(_faces(G, face))
+    _, rng, inst, _ = cube.assemble(_faces(face))
     z_cam = rng * cube.cos                  # back to z-depth of the sampled face
     lab = inst != 0
     assert lab.all() and np.isfinite(rng).all()
@@ -53,3 +53,26 @@ def test_one_instance_at_two_depths_never_steps_through_infinity():
     assert z_cam.min() >= 0.5 * 10.0 * (1 - 1e-5)
     far = np.isclose(z_cam, 300.0, rtol=0.5)
     assert far.any()                        # the gap row is still seen, at its own depth
+
+
+def test_tilted_ground_plane_stays_exact_under_the_guard():
+    """A ground plane 2 m below the camera on every face (void above the horizon): the stepped
+    1/z is exact on a plane, and the guard leaves it so but for the rows at the horizon."""
+    cam = EquirectCamera(128, 64)
+    cube = CubeRemap(cam)
+    G, F, h = cube.gsize, cube.face, 2.0
+    c = np.arange(G) + 0.5 - G / 2.0
+    uu, vv = np.meshgrid(c / (F / 2.0), c / (F / 2.0))                  # face rays (x, y, 1)
+    rays_f = np.stack([uu, vv, np.ones_like(uu)], -1)
+
+    def face(k):
+        y_cam = rays_f @ FACE_ROTATIONS[k][1]                             # camera y (down) of the ray
+        hit = y_cam > 1e-9
+        z = np.where(hit, h / np.where(hit, y_cam, 1.0), 0.0)            # z-depth along the face axis
+        return z, hit.astype(np.int64)
+
+    _, rng, inst, _ = cube.assemble(_faces(face))
+    ray_y = cam.rays()[..., 1]
+    ok = (inst != 0) & (ray_y > 0.05)                                    # 3 deg below the horizon on
+    want = h / ray_y[ok]
+    np.testing.assert_allclose(rng[ok], want, rtol=1e-4)

@@ -500,7 +500,8 @@ def test_datasets_of_the_older_encoding_still_verify(tiny_dataset, tmp_path):
     ds = tmp_path / "old"
     shutil.copytree(tiny_dataset, ds)
     doc = json.loads((ds / "dataset.json").read_text())
-    assert doc["encoding"] == {"png_zlib_level": 2, "semi_tiles": "cropped"}
+    assert doc["encoding"] == {"png_zlib_level": 2, "semi_tiles": "cropped",
+                               "cube_depth": "guarded"}
     del doc["encoding"]                                   # dataset.json of an older version
     (ds / "dataset.json").write_text(json.dumps(doc))
     assert verify(ds) == []

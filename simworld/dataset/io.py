@@ -36,9 +36,11 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # and both verify. `ENCODING` goes into dataset.json and the in-progress marker, with how the
 # semi-positive tiles are rendered: since 2026-12-21 cropped from one render of their bounding
 # tile (Renderer.render_ortho_rgb_tiles; MuJoCo's shading there differs from a render of each
-# tile by a few levels), so an unfinished dataset of the earlier generator is not mixed.
+# tile by a few levels), and how panorama / fisheye depth steps from its cube faces: since
+# 2026-12-22 a step that would double or halve the depth is refused (simworld/render/cubemap.py),
+# so an unfinished dataset of an earlier generator is not mixed.
 PNG_ZLIB_LEVEL = 2
-ENCODING = {"png_zlib_level": PNG_ZLIB_LEVEL, "semi_tiles": "cropped"}
+ENCODING = {"png_zlib_level": PNG_ZLIB_LEVEL, "semi_tiles": "cropped", "cube_depth": "guarded"}
 TEMP_MARK = ".tmp-"
 
 # ---------------------------------------------------------------------------------------------

@@ -9,7 +9,9 @@ face-pixel position through `simworld.geometry` (pinhole_project), then
 - RGB: bilinear (cv2.remap on the face atlas);
 - labels: nearest face pixel;
 - depth: inverse z-depth (affine in image coordinates across a plane) stepped from the nearest
-  face pixel with one-sided differences to same-instance neighbours; range = z / (ray . axis).
+  face pixel with one-sided differences to same-instance neighbours, kept only where the step
+  neither doubles nor halves the depth (one instance can show at two depths); range =
+  z / (ray . axis).
 Pixels the camera's `valid_pixels()` excludes (a fisheye's corners) are void (depth 0, class
 and instance 0); the renderer paints them black, not sky, as a real fisheye records them.
 """
@@ -135,8 +137,8 @@ class CubeRemap:
                 q = q + g[idx] * off
             # One instance is not always one plane: through a gap the same terrain or road can
             # lie at 80 m in one face row and 300 m in the next, and stepping from the far pixel
-            # away from the near one crossed 1/z = 0 (ranges of 2-600 km, or 0 on a labelled
-            # pixel; 21 of 4500 vigor-like samples). Within half a pixel a visible surface's
+            # away from the near one crossed 1/z = 0 (ranges of 2-626 km, or 0 on a labelled
+            # pixel). Within half a pixel a visible surface's
             # depth neither doubles nor halves but at the horizon itself, so a step outside
             # that keeps the nearest face pixel's value.
             q = np.where((q >= np.float32(0.5) * q0) & (q <= np.float32(2.0) * q0), q, q0)
