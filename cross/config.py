@@ -243,7 +243,7 @@ class LossConfig(StrictModel):
         if step < self.structure_warmup_steps and self.rank_trains_depth:
             cfg = cfg.model_copy(update={"rank_trains_depth": False})
         if step < self.weak_xy_warmup_steps and self.hypotheses.n_xy > 1:
-            cfg = cfg.model_copy(update={"hypotheses": self.hypotheses.model_copy(
+            cfg = cfg.model_copy(update={"hypotheses": cfg.hypotheses.model_copy(
                 update={"n_xy": 1, "jitter_xy": False})})
         return cfg
 

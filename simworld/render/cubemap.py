@@ -138,9 +138,8 @@ class CubeRemap:
             # One instance is not always one plane: through a gap the same terrain or road can
             # lie at 80 m in one face row and 300 m in the next, and stepping from the far pixel
             # away from the near one crossed 1/z = 0 (ranges of 2-626 km, or 0 on a labelled
-            # pixel). Within half a pixel a visible surface's
-            # depth neither doubles nor halves but at the horizon itself, so a step outside
-            # that keeps the nearest face pixel's value.
+            # pixel). Within half a pixel a visible surface's depth neither doubles nor halves
+            # but at the horizon itself, so a step outside that keeps the nearest face pixel's.
             q = np.where((q >= np.float32(0.5) * q0) & (q <= np.float32(2.0) * q0), q, q0)
             rng = np.where((inst != 0) & (q > 0), self.inv_cos / q, np.float32(0.0))
         rgb = None
