@@ -26,11 +26,16 @@ the same fingerprint.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import multiprocessing as mp
 import os
+import pickle
+import queue
 import socket
 import sys
+import traceback
+from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -61,12 +66,16 @@ def check_executor(executor: str) -> None:
 
 def run_jobs(jobs: Sequence[SampleJob], scenario: Scenario, scenario_dict: dict, towns: list,
              writer: DatasetWriter, out: str, *, executor: str, workers: int,
-             on_done: Callable[[int], object], ray_address: str | None = None) -> None:
+             on_done: Callable[[int], object], ray_address: str | None = None,
+             pool: "ProcessPool | None" = None) -> None:
     """Render and write `jobs` of `towns`: in this process for one worker (or one job), else in
-    a spawn pool of `workers` processes or `workers` Ray actors. `on_done(1)` per sample."""
+    `pool` (or a `ProcessPool` of `workers` started here) or `workers` Ray actors.
+    `on_done(1)` per sample."""
     if executor == "ray":
         run_ray(jobs, scenario_dict, _scenes(towns, jobs), out, workers=workers,
                 on_done=on_done, address=ray_address)
+    elif pool is not None and jobs:
+        pool.render(jobs, scenario_dict, _scenes(towns, jobs), out, on_done)
     elif workers == 1 or len(jobs) <= 1:
         renderer = SampleRenderer(scenario, _scenes(towns, jobs))
         try:
@@ -76,13 +85,8 @@ def run_jobs(jobs: Sequence[SampleJob], scenario: Scenario, scenario_dict: dict,
         finally:
             renderer.close()
     else:
-        # spawn: GL contexts and EGL displays must never cross a fork
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_worker_init,
-                      initargs=(scenario_dict, _scenes(towns, jobs), out)) as pool:
-            for _, spent in pool.imap_unordered(_worker_run, jobs, chunksize=1):
-                stages.add(spent)
-                on_done(1)
+        with ProcessPool(workers) as own:
+            own.render(jobs, scenario_dict, _scenes(towns, jobs), out, on_done)
 
 
 def _scenes(towns: list, jobs: Sequence[SampleJob]) -> dict:
@@ -91,17 +95,205 @@ def _scenes(towns: list, jobs: Sequence[SampleJob]) -> dict:
     return {t.town_id: render_scene(t) for t in towns if t.town_id in needed}
 
 
-_WORKER: dict = {}   # one renderer and writer per pool process
+class TownAffineQueue:
+    """Jobs handed out one at a time, each worker kept on one town until that town's jobs run
+    out: a worker builds a renderer per town it renders (~0.5 s and a GL context for a
+    vigor-like town), so mixing towns costs builds. A worker whose town is done moves to the
+    town with most jobs left that no other worker holds, else to the one with most jobs left.
+    Plan order within a town. Which worker renders a job never changes its bytes."""
+
+    def __init__(self, jobs: Sequence[SampleJob]):
+        self._left: dict[str, collections.deque] = {}
+        for j in jobs:
+            self._left.setdefault(j.town_id, collections.deque()).append(j)
+        self._town: dict[object, str] = {}
+
+    def __len__(self) -> int:
+        return sum(len(q) for q in self._left.values())
+
+    def pop(self, worker) -> SampleJob | None:
+        """The next job for `worker` (any hashable key), None when every job is handed out."""
+        town = self._town.get(worker)
+        if not self._left.get(town):
+            held = {t for w, t in self._town.items() if w != worker and self._left.get(t)}
+            open_ = [t for t, q in self._left.items() if q]
+            if not open_:
+                return None
+            free = [t for t in open_ if t not in held] or open_
+            town = max(free, key=lambda t: len(self._left[t]))   # first such town on ties
+            self._town[worker] = town
+        return self._left[town].popleft()
 
 
-def _worker_init(scenario_dict: dict, scenes: dict, out: str):
-    _WORKER["renderer"] = SampleRenderer(Scenario.model_validate(scenario_dict), scenes)
-    _WORKER["writer"] = DatasetWriter(out)
+class ProcessPool:
+    """`workers` spawned processes for `simworld generate`: they build towns (`build_towns`)
+    and render + write samples (`render`). Started before the towns are built, so the workers'
+    start-up (imports, ~1.7 s) overlaps the driver's own work, and reused for both.
+
+    Each worker holds one SampleRenderer (a renderer per town, built on first use) and one
+    DatasetWriter, and writes a sample (encode, hash, fsync'd files) in a second thread while
+    it renders the next, so the disk waits overlap rendering; jobs go out through
+    `TownAffineQueue`, two in flight per worker (the one rendering, the one writing). A worker's
+    exception is re-raised here (its traceback as a note); a worker that dies (a crash in GL)
+    ends the run with its exit code. Writes are atomic, so `--resume` continues either way.
+    spawn, not fork: GL contexts and EGL displays must never cross a fork.
+    """
+
+    POLL_S = 1.0   # how often a wait for results checks that the workers are alive
+    IN_FLIGHT = 2  # jobs per worker: one rendering while the previous one is written
+
+    def __init__(self, workers: int):
+        ctx = mp.get_context("spawn")
+        self._results = ctx.Queue()
+        self._tasks = [ctx.Queue() for _ in range(workers)]
+        self._procs = [ctx.Process(target=_pool_worker, args=(q, self._results, i), daemon=True,
+                                   name=f"simworld-worker-{i}")
+                       for i, q in enumerate(self._tasks)]
+        for proc in self._procs:
+            proc.start()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    @property
+    def workers(self) -> int:
+        return len(self._procs)
+
+    def _send(self, wid: int, kind: str, payload) -> None:
+        self._tasks[wid].put((kind, payload))
+
+    def _receive(self):
+        """(worker id, value) of the next finished task; raises the worker's error."""
+        while True:
+            try:
+                wid, status, value = self._results.get(timeout=self.POLL_S)
+            except queue.Empty:
+                dead = [p for p in self._procs if not p.is_alive()]
+                if dead:
+                    raise RuntimeError(f"generation worker {dead[0].name} died (exit code "
+                                       f"{dead[0].exitcode}); the samples written so far are "
+                                       "complete: rerun with --resume to continue.") from None
+                continue
+            if status == "error":
+                raise value
+            return wid, value
+
+    def build_towns(self, items: Sequence[tuple], on_done: Callable[[int], object]) -> list:
+        """`build_town(config, seed)` of each (config, seed), in parallel, in `items` order."""
+        todo = list(enumerate(items))[::-1]   # pop() hands them out in order
+        busy: dict[int, int] = {}             # worker -> index of the town it builds
+        towns: list = [None] * len(items)
+        for wid in range(min(self.workers, len(todo))):
+            busy[wid] = todo[-1][0]
+            self._send(wid, "town", todo.pop()[1])
+        while busy:
+            wid, town = self._receive()
+            towns[busy.pop(wid)] = town
+            on_done(1)
+            if todo:
+                busy[wid] = todo[-1][0]
+                self._send(wid, "town", todo.pop()[1])
+        return towns
+
+    def render(self, jobs: Sequence[SampleJob], scenario_dict: dict, scenes: dict, out: str,
+               on_done: Callable[[int], object]) -> None:
+        """Render and write `jobs` (their towns' render scenes in `scenes`) into `out`."""
+        left = TownAffineQueue(jobs)
+        n = min(self.workers, len(left))
+        for wid in range(n):
+            self._send(wid, "setup", (scenario_dict, scenes, out))
+        running = 0
+        for _ in range(self.IN_FLIGHT):
+            for wid in range(n):
+                job = left.pop(wid)
+                if job is not None:
+                    self._send(wid, "job", job)
+                    running += 1
+        ready = 0
+        while running or ready < n:
+            wid, value = self._receive()
+            if value is None:   # a worker's setup is done
+                ready += 1
+                continue
+            running -= 1
+            stages.add(value[1])
+            on_done(1)
+            job = left.pop(wid)
+            if job is not None:
+                self._send(wid, "job", job)
+                running += 1
+
+    def close(self) -> None:
+        """Stop the workers (their renderers close); kill any that does not stop in 10 s."""
+        for q in self._tasks:
+            with contextlib.suppress(Exception):
+                q.put(None)
+        for proc in self._procs:
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join()
+        self._procs = []
 
 
-def _worker_run(job: SampleJob) -> tuple[str, dict]:
-    sample = _WORKER["renderer"].render(job)
-    return _WORKER["writer"].write_sample(sample), stages.take()
+def _pool_worker(tasks, results, wid: int) -> None:
+    """Body of a ProcessPool worker: towns, a renderer set-up, jobs; None stops it. A job's
+    sample is written by the `io` thread (its result reported from there) while the next job
+    renders; at most one write is in flight, so at most two samples are in memory."""
+    from simworld.town.build import build_town
+    renderer = writer = writing = None
+    io = ThreadPoolExecutor(1, thread_name_prefix="simworld-write")
+
+    def write(sample) -> None:
+        try:
+            results.put((wid, "ok", (writer.write_sample(sample), stages.take())))
+        except Exception as e:   # the driver re-raises it
+            results.put((wid, "error", _portable(e, wid)))
+
+    try:
+        while (task := tasks.get()) is not None:
+            kind, payload = task
+            try:
+                if kind == "job":
+                    sample = renderer.render(payload)
+                    if writing is not None:
+                        writing.result()
+                    writing = io.submit(write, sample)
+                    continue
+                if writing is not None:   # a new run's set-up: the last write lands first
+                    writing.result()
+                if kind == "town":
+                    value = build_town(*payload)
+                    stages.take()   # the driver times the towns stage itself
+                else:   # setup
+                    scenario_dict, scenes, out = payload
+                    if renderer is not None:
+                        renderer.close()
+                    renderer = SampleRenderer(Scenario.model_validate(scenario_dict), scenes)
+                    writer = DatasetWriter(out)
+                    value = None
+                results.put((wid, "ok", value))
+            except Exception as e:   # the driver re-raises it
+                results.put((wid, "error", _portable(e, wid)))
+    finally:
+        io.shutdown(wait=True)
+        if renderer is not None:
+            renderer.close()
+
+
+def _portable(e: Exception, wid: int) -> Exception:
+    """`e` with the worker's traceback as a note, or a RuntimeError carrying its text when `e`
+    does not pickle (a queue would drop it silently and the driver would wait forever)."""
+    text = "".join(traceback.format_exception(e))
+    try:
+        e.add_note(f"(in generation worker {wid})\n{text}")
+        pickle.loads(pickle.dumps(e))
+        return e
+    except Exception:
+        return RuntimeError(f"generation worker {wid} failed:\n{text}")
 
 
 def _ray():
@@ -185,14 +377,14 @@ def _run_actors(ray, jobs, scenario_dict, scenes, out, workers, on_done) -> list
             n = cpus
         actors = [worker_cls.remote(scenario_dict, scenes_ref, str(out)) for _ in range(n)]
         setting_up = {a.setup.remote(): a for a in actors}
-        pending = list(reversed(jobs))          # pop() hands them out in plan order
+        left = TownAffineQueue(jobs)
         running: dict = {}                      # ObjectRef -> actor
         free: list = []
         done: list[str] = []
-        while pending or running:
-            while free and pending:
+        while len(left) or running:
+            while free and len(left):
                 a = free.pop()
-                running[a.run.remote(pending.pop())] = a
+                running[a.run.remote(left.pop(actors.index(a)))] = a
             waiting = list(running) + list(setting_up)
             ready, _ = ray.wait(waiting, num_returns=1)
             ref = ready[0]

@@ -22,7 +22,7 @@ from simworld.config import ConfigError, check_out_dir
 from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.reader import read_dataset_json
 from simworld.dataset.writer import DatasetWriter, scenario_digest
-from simworld.executors import check_executor, run_jobs
+from simworld.executors import ProcessPool, check_executor, run_jobs
 from simworld.jobs import build_towns, make_jobs
 from simworld.sampling import check_tiles_fit, limit_plan, plan_scenario, town_slots
 from simworld.scenario import SPLITS, load_scenario
@@ -66,26 +66,32 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
 
     t0 = time.perf_counter()
     stages.take()   # this call's stage totals start here
-    with stages.stage("towns"):
-        towns = build_towns(scenario, progress)
-    with stages.stage("town_files"):   # USD and town.json
-        for town in towns:
-            files = town_files(town)
-            if not (resume and writer.has_town_files(town.town_id, files)):
-                writer.write_town_files(town.town_id, files)
-    with stages.stage("plan"):
-        plans = limit_plan(plan_scenario(scenario, towns), limit)
-        jobs = make_jobs(scenario, towns, plans)
-        todo = [j for j in jobs if not (resume and writer.is_complete(j.plan.sample_id))]
-    t_towns = time.perf_counter() - t0
+    # one process pool for the towns and the samples; its start-up overlaps the driver's work
+    pool = ProcessPool(workers) if executor == "process" and workers > 1 else None
+    try:
+        with stages.stage("towns"):
+            towns = build_towns(scenario, progress, pool)
+        with stages.stage("town_files"):   # USD and town.json
+            for town in towns:
+                files = town_files(town)
+                if not (resume and writer.has_town_files(town.town_id, files)):
+                    writer.write_town_files(town.town_id, files)
+        with stages.stage("plan"):
+            plans = limit_plan(plan_scenario(scenario, towns), limit)
+            jobs = make_jobs(scenario, towns, plans)
+            todo = [j for j in jobs if not (resume and writer.is_complete(j.plan.sample_id))]
+        t_towns = time.perf_counter() - t0
 
-    bar = tqdm(total=len(todo), desc="samples", unit="sample", disable=not progress,
-               dynamic_ncols=True)
-    t1 = time.perf_counter()
-    run_jobs(todo, scenario, resolved, towns, writer, str(out), executor=executor,
-             workers=workers, on_done=bar.update, ray_address=ray_address)
-    bar.close()
-    t_render = time.perf_counter() - t1
+        bar = tqdm(total=len(todo), desc="samples", unit="sample", disable=not progress,
+                   dynamic_ncols=True)
+        t1 = time.perf_counter()
+        run_jobs(todo, scenario, resolved, towns, writer, str(out), executor=executor,
+                 workers=workers, on_done=bar.update, ray_address=ray_address, pool=pool)
+        bar.close()
+        t_render = time.perf_counter() - t1
+    finally:
+        if pool is not None:
+            pool.close()
 
     splits = {s: [p.sample_id for p in plans.get(s, [])] for s in SPLITS}
     towns_doc = {t.town_id: {"style": t.config.style, "seed": t.seed,

@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from shapely import contains_xy
 from tqdm import tqdm
 
 from simworld import stages
@@ -47,23 +46,28 @@ def ground_camera(scenario: Scenario) -> GroundCamera:
     return ground_camera_from_fov(g.model, g.width, g.height, g.hfov_deg)
 
 
-def build_towns(scenario: Scenario, progress: bool = True) -> list:
-    slots = town_slots(scenario)
-    towns = []
-    for slot in tqdm(slots, desc="towns", unit="town", disable=not progress, leave=False):
-        towns.append(build_town(town_config(scenario, slot.index), slot.seed))
-    return towns
+def build_towns(scenario: Scenario, progress: bool = True, pool=None) -> list:
+    """The scenario's towns in slot order; built in `pool` (simworld.executors.ProcessPool),
+    one town per worker at a time, when given (the same towns: a town depends only on its
+    config and seed)."""
+    items = [(town_config(scenario, slot.index), slot.seed) for slot in town_slots(scenario)]
+    with tqdm(total=len(items), desc="towns", unit="town", disable=not progress,
+              leave=False) as bar:
+        if pool is not None:
+            return pool.build_towns(items, bar.update)
+        towns = []
+        for config, seed in items:
+            towns.append(build_town(config, seed))
+            bar.update(1)
+        return towns
 
 
 def _ground_vehicles(town, plan: SamplePlan, probability: float):
     """The ground capture's vehicles and how they differ from the satellite capture's."""
     drawn = draw_transients(town, plan.rng("transients"), probability)
     x, y = plan.pose[0], plan.pose[1]
-    kept = []
-    for o in drawn:
-        fp = town.vehicle_footprints([o], margin=_CAMERA_VEHICLE_MARGIN_M)
-        if not contains_xy(fp, x, y):
-            kept.append(o)
+    covering = town.vehicles_covering(drawn, x, y, margin=_CAMERA_VEHICLE_MARGIN_M)
+    kept = [o for o, c in zip(drawn, covering) if not c]
     transients = [{"instance": o.instance_id, "class": VEHICLE, "T_world_obj": o.T_world_obj}
                   for o in differing_transients(town, kept)]
     present = {o.instance_id for o in kept}
@@ -145,9 +149,15 @@ class SampleRenderer:
             g = r.render_ground(self.camera, p.T_world_cam, app_g)
             r.set_transients(self.scenes[job.town_id].satellite_vehicles)
             sat_cam = ortho_for(p, s.satellite.size)
-            sv = r.render_ortho(sat_cam, app_s)
-            semis = r.render_ortho_rgb_tiles(   # their labels are not kept: RGB pass only
-                [ortho_for(p, s.satellite.size, c) for c in p.semi_centers], app_s)
+            semis = []
+            if p.semi_centers:
+                # one lit pass for the four tiles (the three semi-positives' bounding square
+                # holds the positive), then the positive's labels and height alone
+                sv = r.render_ortho(sat_cam, None)
+                sv.rgb, *semis = r.render_ortho_rgb_tiles(
+                    [sat_cam] + [ortho_for(p, s.satellite.size, c) for c in p.semi_centers], app_s)
+            else:
+                sv = r.render_ortho(sat_cam, app_s)
         x, y, z, yaw = p.pose
         meta = build_meta(
             p.sample_id, job.town_id, p.split, self.camera, x, y, z, float(np.degrees(yaw)),

@@ -13,11 +13,13 @@ per sample, which shows the next bottleneck.
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from collections import defaultdict
 
 STAGES = ("towns", "town_files", "plan", "render", "encode", "hash", "write")
 _TOTALS: defaultdict[str, float] = defaultdict(float)
+_LOCK = threading.Lock()   # a generation worker writes samples in a second thread
 
 
 @contextlib.contextmanager
@@ -26,17 +28,21 @@ def stage(name: str):
     try:
         yield
     finally:
-        _TOTALS[name] += time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        with _LOCK:
+            _TOTALS[name] += dt
 
 
 def take() -> dict[str, float]:
     """This process's totals since the last take (then reset)."""
-    out = dict(_TOTALS)
-    _TOTALS.clear()
+    with _LOCK:
+        out = dict(_TOTALS)
+        _TOTALS.clear()
     return out
 
 
 def add(totals: dict[str, float]) -> None:
     """Fold another process's `take()` into this one's totals."""
-    for k, v in totals.items():
-        _TOTALS[k] += v
+    with _LOCK:
+        for k, v in totals.items():
+            _TOTALS[k] += v

@@ -96,12 +96,14 @@ def test_full_oracle_ranks_the_true_pose_on_top_and_localizes(tiny_dataset, load
     above = (scores > at_true[:, None] + 1e-6).double().mean(1)   # share of the grid above it
     assert (above < 0.02).double().mean() >= 2 / 3, above
 
-    scfg = SearchConfig(search="exhaustive", n_xy=11, n_yaw=16, max_xy_m=10.0, max_yaw_deg=180)
+    # a 1 m x 11.25 deg grid: on this 12-step model the score's peaks are narrow, and a 2 m x
+    # 22.5 deg grid's median swung between 2.6 and 4.1 m with sub-level changes of the rendered
+    # tiles (2026-12-22); the fine grid gives 2.9 / 3.1 m on the same two datasets
+    scfg = SearchConfig(search="exhaustive", n_xy=21, n_yaw=32, max_xy_m=10.0, max_yaw_deg=180)
     res = localize(model, batch, scfg, prep=prep)
     err = pose_errors(res.pose.double().numpy(), true.double().numpy())["loc_err_m"]
     init = pose_errors(batch.pose_init.double().numpy(), true.double().numpy())["loc_err_m"]
-    step = 2 * scfg.max_xy_m / (scfg.n_xy - 1)
-    assert np.median(err) < 2 * step, err
+    assert np.median(err) < 4.0, err
     assert np.median(err) < 0.5 * np.median(init), (err, init)
 
 

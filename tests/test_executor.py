@@ -39,3 +39,87 @@ def test_ray_actor_refuses_an_out_folder_it_cannot_see(tmp_path):
     problem = _RenderWorker({}, {}, str(tmp_path / "not-shared")).setup()
     assert problem and "shared filesystem" in problem and str(tmp_path / "not-shared") in problem
     assert not (tmp_path / "not-shared").exists()
+
+
+# -- the process pool -------------------------------------------------------------------------
+
+def _job(town_id: str, k: int):
+    from types import SimpleNamespace
+    return SimpleNamespace(town_id=town_id, k=k)
+
+
+def test_town_affine_queue_keeps_each_worker_on_one_town():
+    """Every job once, plan order within a town, and a worker changes town only when its town
+    is done, to the biggest town nobody holds."""
+    from simworld.executors import TownAffineQueue
+    jobs = [_job(t, k) for k in range(6) for t in "AB"] + [_job("C", 0), _job("D", 0)]
+    q = TownAffineQueue(jobs)
+    seen: dict[int, list] = {0: [], 1: []}
+    while len(q):
+        for w in (0, 1):
+            j = q.pop(w)
+            if j is not None:
+                seen[w].append(j)
+    assert q.pop(0) is None
+    got = seen[0] + seen[1]
+    assert sorted((j.town_id, j.k) for j in got) == sorted((j.town_id, j.k) for j in jobs)
+    towns = [[j.town_id for j in seen[w]] for w in (0, 1)]
+    assert towns[0][:6] == ["A"] * 6 and towns[1][:6] == ["B"] * 6
+    assert {towns[0][6], towns[1][6]} == {"C", "D"}
+    for w in (0, 1):
+        ks = [j.k for j in seen[w] if j.town_id == towns[w][0]]
+        assert ks == sorted(ks)
+
+
+def test_pool_builds_the_towns_the_driver_would(tiny_scenario_path):
+    from simworld.executors import ProcessPool
+    from simworld.jobs import build_towns
+    from simworld.scenario import load_scenario
+    from simworld.town.io import town_files
+    s = load_scenario(tiny_scenario_path)
+    with ProcessPool(2) as pool:
+        pooled = build_towns(s, False, pool)
+    here = build_towns(s, False)
+    assert [t.town_id for t in pooled] == [t.town_id for t in here]
+    for a, b in zip(pooled, here):
+        assert town_files(a) == town_files(b)
+
+
+def test_pool_worker_error_is_raised_in_the_driver(tiny_scenario_path, tmp_path):
+    """A worker's exception comes back as itself, with the worker's traceback as a note."""
+    from simworld.dataset.writer import DatasetWriter
+    from simworld.executors import ProcessPool
+    from simworld.jobs import build_towns, make_jobs
+    from simworld.sampling import limit_plan, plan_scenario
+    from simworld.scenario import load_scenario
+    s = load_scenario(tiny_scenario_path)
+    towns = build_towns(s, False)
+    jobs = make_jobs(s, towns, limit_plan(plan_scenario(s, towns), 2))
+    DatasetWriter.create(tmp_path / "ds", s.resolved())
+    with ProcessPool(2) as pool, pytest.raises(KeyError) as err:
+        pool.render(jobs, s.resolved(), {}, str(tmp_path / "ds"), lambda n: None)  # no scenes
+    assert any("generation worker" in n and "Traceback" in n for n in err.value.__notes__)
+
+
+def test_pool_worker_that_dies_ends_the_run_with_its_exit_code(tiny_scenario_path):
+    from simworld.executors import ProcessPool
+    from simworld.jobs import build_towns
+    from simworld.scenario import load_scenario
+    s = load_scenario(tiny_scenario_path)
+    with ProcessPool(2) as pool:
+        pool._procs[0].kill()
+        pool._procs[0].join()
+        with pytest.raises(RuntimeError, match=r"simworld-worker-0 died \(exit code -9\).*--resume"):
+            build_towns(s, False, pool)
+
+
+def test_another_libdeflate_is_refused_before_any_write(tmp_path, monkeypatch):
+    """PNG bytes depend on the libdeflate release: a different one is refused up front."""
+    import imagecodecs
+
+    from simworld.dataset.errors import DatasetError
+    from simworld.dataset.writer import DatasetWriter
+    monkeypatch.setattr(imagecodecs, "deflate_version", lambda: "libdeflate 9.9")
+    with pytest.raises(DatasetError, match="libdeflate 1.25.*libdeflate 9.9"):
+        DatasetWriter.create(tmp_path / "ds", {"name": "x"})
+    assert not (tmp_path / "ds").exists()

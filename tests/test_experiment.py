@@ -637,7 +637,9 @@ def test_analyze_cli(tiny_run, tiny_dataset, tmp_path, capsys):
                  "--no-progress"]) == 0
     doc = json.loads((out / "depth-test_same.json").read_text())
     assert doc["analysis"] == "depth" and doc["split"] == "test_same" and doc["max_samples"] == 1
-    assert doc["checkpoint_step"] == 12 and doc["time_s"] > 0
+    from cross.train.run_folder import load_run
+    best_step = int(load_run(tiny_run, "best")[2]["step"])   # best.pt: the best validation
+    assert doc["checkpoint_step"] == best_step and 1 <= best_step <= 12 and doc["time_s"] > 0
     assert all((out / "depth-test_same" / f).is_file() for f in doc["figures"])
     assert f"depth model: abs_rel {doc['rows']['model']['abs_rel']:.3f}" in capsys.readouterr().out
 

@@ -499,9 +499,37 @@ def test_datasets_of_the_older_encoding_still_verify(tiny_dataset, tmp_path):
     from simworld.dataset.verify import verify
     ds = tmp_path / "old"
     shutil.copytree(tiny_dataset, ds)
+    from simworld.dataset.io import ENCODING
     doc = json.loads((ds / "dataset.json").read_text())
-    assert doc["encoding"] == {"png_zlib_level": 2, "semi_tiles": "cropped",
-                               "cube_depth": "guarded"}
+    assert doc["encoding"] == ENCODING
     del doc["encoding"]                                   # dataset.json of an older version
     (ds / "dataset.json").write_text(json.dumps(doc))
     assert verify(ds) == []
+
+
+def test_png_written_with_zlib_as_older_versions_did_reads_back_equal(tiny_dataset):
+    """Datasets before 2026-12-22 hold PNGs deflated by Python's zlib (level 6, then 2); today
+    libdeflate writes them. The same filtered rows under either stream decode to one array,
+    and libdeflate's stream inflates with zlib (what every PNG reader uses)."""
+    import struct
+    import zlib
+
+    import numpy as np
+
+    from simworld.dataset.io import decode_png, encode_png
+    from simworld.dataset.reader import read_array, read_meta
+    sid = sorted(p.name for p in (tiny_dataset / "samples").iterdir())[0]
+    meta = read_meta(tiny_dataset, sid)
+    for name in ("ground_rgb", "ground_instance", "satellite_semantic"):
+        a = read_array(tiny_dataset, meta, name)
+        new = encode_png(a)
+        # rebuild the IDAT with zlib over the same filtered rows, as the older encoder wrote it
+        n = struct.unpack(">I", new[33:37])[0]
+        assert new[37:41] == b"IDAT"
+        rows = zlib.decompress(new[41:41 + n])
+        for level in (6, 2):
+            body = b"IDAT" + zlib.compress(rows, level)
+            old = (new[:33] + struct.pack(">I", len(body) - 4) + body
+                   + struct.pack(">I", zlib.crc32(body)) + new[45 + n:])
+            assert old != new
+            assert np.array_equal(decode_png(old), a) and np.array_equal(decode_png(new), a)

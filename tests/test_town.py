@@ -223,3 +223,22 @@ def test_small_town_triangle_budget():
     # build time is measured by benchmarks/render.py and benchmarks/generate.py, not here
     town = build_town(TownConfig(style="suburb", size_m=150), 1)
     assert 3000 < town.scene.triangle_count() < 60000
+
+
+def test_vehicles_covering_matches_each_footprint(towns):
+    """`Town.vehicles_covering` (the distance pre-test, then the polygon) answers as the
+    footprint polygon itself, also at points just inside and outside a grown footprint."""
+    from simworld.town.build import draw_transients
+    rng = np.random.default_rng(4)
+    checked = 0
+    for town in towns.values():
+        drawn = draw_transients(town, rng, 0.5)
+        for o in drawn[:15]:
+            for _ in range(15):
+                x, y = o.T_world_obj[:2, 3] + rng.uniform(-3.5, 3.5, 2)
+                got = town.vehicles_covering(drawn, x, y, margin=0.5)
+                want = [bool(shapely.contains_xy(town.vehicle_footprint(d, 0.5), x, y))
+                        for d in drawn]
+                assert got == want
+                checked += sum(want)
+    assert checked > 20   # the points do fall inside footprints

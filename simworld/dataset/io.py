@@ -25,22 +25,30 @@ import zlib
 from pathlib import Path
 
 import cv2
+import imagecodecs
 import numpy as np
 
 from simworld.dataset.errors import DatasetError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-# zlib level of every PNG (lossless at any level). 2, not 6: ~4x faster to encode for ~11 %
-# more bytes (a vigor-like sample's 9 PNGs on 2 busy cores: 110 ms at 2, 481 ms at 6). Datasets
-# written before 2026-12-15 used 6: their bytes, and so fingerprints, differ from a fresh run's,
-# and both verify. `ENCODING` goes into dataset.json and the in-progress marker, with how the
-# semi-positive tiles are rendered: since 2026-12-21 cropped from one render of their bounding
-# tile (Renderer.render_ortho_rgb_tiles; MuJoCo's shading there differs from a render of each
-# tile by a few levels), and how panorama / fisheye depth steps from its cube faces: since
-# 2026-12-22 a step that would double or halve the depth is refused (simworld/render/cubemap.py),
-# so an unfinished dataset of an earlier generator is not mixed.
-PNG_ZLIB_LEVEL = 2
-ENCODING = {"png_zlib_level": PNG_ZLIB_LEVEL, "semi_tiles": "cropped", "cube_depth": "guarded"}
+# Every PNG's IDAT is compressed by libdeflate (imagecodecs.deflate_encode, zlib format) at
+# level 1: lossless at any level, and on a vigor-like sample's 9 PNGs 40 ms and 1.44 MB against
+# Python's zlib at level 2 (the choice until 2026-12-22) 72 ms and 1.54 MB. The bytes depend on
+# the libdeflate release, which is why pyproject pins imagecodecs; any zlib inflater reads them.
+# Datasets written with zlib (level 6 before 2026-12-15, 2 after) have other bytes and
+# fingerprints, and still verify and load.
+# `ENCODING` goes into dataset.json and the in-progress marker, so an unfinished dataset is
+# never resumed by a generator that writes other bytes; it also records how the renders are
+# made: the semi-positive tiles (since 2026-12-21) and the positive tile's RGB (since
+# 2026-12-22) cropped from one lit render of their bounding tile (Renderer.render_ortho_rgb_tiles;
+# MuJoCo's shading there differs from a render of each tile by a few levels), panorama /
+# fisheye depth whose step from the cube faces may neither double nor halve it (2026-12-22,
+# simworld/render/cubemap.py), and large static meshes split into 48 m cells for view culling
+# (2026-12-22, simworld/render/mujoco_backend.py: labels unchanged, depth within 3 mm, RGB
+# within a level or two on a few hundred edge pixels).
+PNG_DEFLATE = {"library": "libdeflate", "version": "1.25", "level": 1}
+ENCODING = {"png_deflate": PNG_DEFLATE, "semi_tiles": "cropped", "satellite_rgb": "cropped",
+            "cube_depth": "guarded", "mesh_chunks_m": 48}
 TEMP_MARK = ".tmp-"
 
 # ---------------------------------------------------------------------------------------------
@@ -93,6 +101,22 @@ def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
 # encoders
 
 
+def _deflate(data: np.ndarray) -> bytes:
+    """zlib-format DEFLATE stream of `data` (PNG_DEFLATE: libdeflate at its level)."""
+    return imagecodecs.deflate_encode(data, level=PNG_DEFLATE["level"])
+
+
+def check_deflate_version() -> None:
+    """Refuse to write with another libdeflate than PNG_DEFLATE names: its bytes would differ
+    from every other machine's for the same scenario and seed."""
+    have = imagecodecs.deflate_version().split()[-1]
+    if have != PNG_DEFLATE["version"]:
+        raise DatasetError(f"simworld writes PNGs with libdeflate {PNG_DEFLATE['version']} "
+                           f"(imagecodecs==2026.3.6); this environment has libdeflate {have} "
+                           "(imagecodecs " + imagecodecs.__version__ + "), whose bytes differ: "
+                           "install the pinned version (pip install -e .).")
+
+
 def _png_chunk(kind: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
@@ -127,7 +151,7 @@ def encode_png(array: np.ndarray) -> bytes:
     filtered[:, bpp + 1:] = raw[:, bpp:] - raw[:, :-bpp]  # uint8 arithmetic wraps mod 256
     ihdr = struct.pack(">IIBBBBB", w, h, depth, color, 0, 0, 0)
     return (PNG_SIGNATURE + _png_chunk(b"IHDR", ihdr)
-            + _png_chunk(b"IDAT", zlib.compress(filtered.tobytes(), PNG_ZLIB_LEVEL))
+            + _png_chunk(b"IDAT", _deflate(filtered))
             + _png_chunk(b"IEND", b""))
 
 

@@ -31,8 +31,8 @@ from pathlib import Path
 from simworld.classes import CLASSES
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.io import (
-    ENCODING, atomic_write_bytes, atomic_write_json, encode_json, encode_npy, encode_png, fsync_dir,
-    is_temp_name, read_json, sha256_bytes, sha256_file,
+    ENCODING, atomic_write_bytes, atomic_write_json, check_deflate_version, encode_json,
+    encode_npy, encode_png, fsync_dir, is_temp_name, read_json, sha256_bytes, sha256_file,
 )
 from simworld.dataset.layout import (
     DATASET_JSON, FORMAT_VERSION, META_JSON, SAMPLES_DIR, SPLITS, TOWN_FILES, SampleData, check_id,
@@ -122,6 +122,7 @@ class DatasetWriter:
         resolved scenario; otherwise DatasetError, and nothing in the folder is touched.
         """
         root = Path(root)
+        check_deflate_version()
         digest = scenario_digest(scenario)
         if root.exists() and not root.is_dir():
             raise DatasetError(f"{root}: exists and is not a folder; choose a folder for --out.")

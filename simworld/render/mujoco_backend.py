@@ -9,6 +9,9 @@
   mat_rgba, geom_matid in place, never recompiles.
 - Labels and depth come from one segmentation pass (no MSAA: offsamples = 0) that reads the
   id colours and the depth buffer together; RGB is a second pass.
+- View culling (RenderOptions.cull): a geom whose bounding sphere lies wholly outside the
+  view is hidden for that render (geom group 3), so a cube face or a satellite tile does not
+  transform the whole town's vertices; without shadows this leaves every pixel unchanged.
 """
 
 from __future__ import annotations
@@ -35,6 +38,28 @@ def _quat(R: np.ndarray) -> np.ndarray:
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, float).reshape(-1))
     return q
+
+
+CHUNK_M = 48.0          # cell of the spatial split of large static meshes (metres)
+CHUNK_MIN_FACES = 2000  # meshes with fewer faces stay whole
+
+
+def _spatial_chunks(verts: np.ndarray, faces: np.ndarray, uv: np.ndarray | None):
+    """A large static mesh (terrain, roads, developed ground) split by face centroid into
+    CHUNK_M cells, so view culling can skip the cells out of view: [(verts, faces, uv)] with
+    each piece's vertices re-indexed; the same triangles, in their order within a cell."""
+    if len(faces) < CHUNK_MIN_FACES:
+        return [(verts, faces, uv)]
+    cent = verts[faces].mean(axis=1)[:, :2]
+    cell = np.floor((cent - cent.min(axis=0)) / CHUNK_M).astype(np.int64)
+    key = cell[:, 0] * (cell[:, 1].max() + 1) + cell[:, 1]
+    out = []
+    for c in np.unique(key):
+        f = faces[key == c]
+        used, inv = np.unique(f, return_inverse=True)
+        out.append((verts[used], inv.reshape(-1, 3).astype(np.int32),
+                    None if uv is None else uv[used]))
+    return out
 
 
 class MujocoRenderer(Renderer):
@@ -84,13 +109,10 @@ class MujocoRenderer(Renderer):
                     zmax = max(zmax, float(verts[:, 2].max()))
             if len(ob.faces) == 0:
                 continue
-            mesh = spec.add_mesh(name=mname)
-            mesh.uservert = np.asarray(verts, np.float64).reshape(-1).tolist()
-            mesh.userface = ob.faces.reshape(-1).tolist()
-            mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+            pieces = (_spatial_chunks(verts, ob.faces, ob.texcoords) if not ob.transient
+                      else [(verts, ob.faces, ob.texcoords)])
             matname = ""
             if ob.texture is not None:
-                mesh.usertexcoord = np.asarray(ob.texcoords, np.float64).reshape(-1).tolist()
                 if ob.texture not in tex_done:
                     img = np.ascontiguousarray(self.scene.textures[ob.texture][..., :3], np.uint8)
                     # MuJoCo's texture row 0 is the image bottom (GL convention): flip so that
@@ -115,14 +137,21 @@ class MujocoRenderer(Renderer):
                 self._transient_ids.append(ob.instance_id)
             else:
                 parent = spec.worldbody
-            g = parent.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mname,
-                                contype=0, conaffinity=0, group=0)
-            g.rgba = [*ob.rgb, 1.0]
-            if matname:
-                g.material = matname
-            self._geom_inst.append(ob.instance_id)
-            self._geom_cls.append(ob.semantic_class)
-            self._geom_rgb.append(ob.rgb)
+            for k, (pv, pf, puv) in enumerate(pieces):
+                mesh = spec.add_mesh(name=f"{mname}_{k}")
+                mesh.uservert = np.asarray(pv, np.float64).reshape(-1).tolist()
+                mesh.userface = pf.reshape(-1).tolist()
+                mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+                if ob.texture is not None:
+                    mesh.usertexcoord = np.asarray(puv, np.float64).reshape(-1).tolist()
+                g = parent.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{mname}_{k}",
+                                    contype=0, conaffinity=0, group=0)
+                g.rgba = [*ob.rgb, 1.0]
+                if matname:
+                    g.material = matname
+                self._geom_inst.append(ob.instance_id)
+                self._geom_cls.append(ob.semantic_class)
+                self._geom_rgb.append(ob.rgb)
         self._zmax = zmax
         light = spec.worldbody.add_light(name="sun")
         light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
@@ -158,6 +187,8 @@ class MujocoRenderer(Renderer):
         self._vcam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._vcam.fixedcamid = 0
         self._seg_cache = None
+        self._groups = m.geom_group[mesh_geoms].copy()   # shown / hidden before view culling
+        self._geom_index = {iid: k for k, iid in enumerate(self._geom_inst)}
         self._make_gl()
 
     def _make_gl(self) -> None:
@@ -209,9 +240,9 @@ class MujocoRenderer(Renderer):
             self._extra.extend(new)
             self._build()
         show = {ob.instance_id for ob in objects}
-        for iid, gid in self._inst_to_geom.items():
-            if iid in self._inst_to_body:
-                self.model.geom_group[gid] = 0 if iid in show else _HIDDEN_GROUP
+        for iid in self._inst_to_body:   # self._groups: mesh geoms in model order
+            self._groups[self._geom_index[iid]] = 0 if iid in show else _HIDDEN_GROUP
+        self.model.geom_group[self._mesh_geoms] = self._groups
         self._seg_cache = None
         self.move_objects({ob.instance_id: ob.T_world_obj for ob in objects})
 
@@ -251,7 +282,8 @@ class MujocoRenderer(Renderer):
     def _seg_lut(self):
         sc = self._vscene
         n = sc.ngeom
-        if self._seg_cache is None or self._seg_cache[0] != n:
+        key = (n, self.model.geom_group[self._mesh_geoms].tobytes())   # culling changes the set
+        if self._seg_cache is None or self._seg_cache[0] != key:
             objid = np.array([sc.geoms[i].objid for i in range(n)], np.int64)
             segid = np.array([sc.geoms[i].segid for i in range(n)], np.int64)
             lut_i = np.zeros(n + 2, np.uint16)
@@ -259,7 +291,7 @@ class MujocoRenderer(Renderer):
             ok = (segid >= 0) & (objid >= 0)
             lut_i[segid[ok] + 1] = self._lut_inst[objid[ok] + 1]
             lut_c[segid[ok] + 1] = self._lut_cls[objid[ok] + 1]
-            self._seg_cache = (n, lut_i, lut_c)
+            self._seg_cache = (key, lut_i, lut_c)
         return self._seg_cache[1], self._seg_cache[2]
 
     def _update_scene(self, width: int, height: int, app: Appearance | None):
@@ -272,6 +304,10 @@ class MujocoRenderer(Renderer):
         self._gl.make_current()
         if app is not None:
             self._apply(app)   # before mjv_updateScene, which copies the lights into the scene
+        cull = self.options.cull and not (app is not None and app.shadows)
+        self.model.geom_group[self._mesh_geoms] = (
+            np.where(self._outside_view(width, height), _HIDDEN_GROUP, self._groups) if cull
+            else self._groups)
         mujoco.mjv_updateScene(self.model, self.data, self._opt, None, self._vcam,
                                mujoco.mjtCatBit.mjCAT_ALL.value, self._vscene)
         return mujoco.MjrRect(0, 0, width, height)
@@ -322,6 +358,27 @@ class MujocoRenderer(Renderer):
             with np.errstate(divide="ignore"):
                 z = dd / (d32 + c)
         return RawView(rgb, z, inst, cls)
+
+    def _outside_view(self, width: int, height: int) -> np.ndarray:
+        """(G,) bool per mesh geom: its bounding sphere (geom_xpos, geom_rbound) lies wholly
+        outside the current camera's view volume (a conservative test: such a geom draws no
+        pixel; the far plane is not tested)."""
+        m, d = self.model, self.data
+        g = self._mesh_geoms
+        rad = m.geom_rbound[g]
+        R = d.cam_xmat[0].reshape(3, 3)            # MuJoCo camera: x right, y up, looks along -z
+        p = (d.geom_xpos[g] - d.cam_xpos[0]) @ R   # (G, 3) centres in the camera frame
+        aspect = width / height
+        if m.cam_projection[0] == mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC:
+            hy = 0.5 * m.cam_fovy[0]               # orthographic fovy: the view's height (m)
+            return (np.abs(p[:, 0]) > hy * aspect + rad) | (np.abs(p[:, 1]) > hy + rad)
+        ty = np.tan(0.5 * np.deg2rad(m.cam_fovy[0]))
+        tx = ty * aspect
+        z = -p[:, 2]                                # distance in front of the camera
+        # signed distance to each side plane through the eye (outward normals)
+        return ((z < -rad)
+                | (np.abs(p[:, 0]) - z * tx > rad * np.sqrt(1 + tx * tx))
+                | (np.abs(p[:, 1]) - z * ty > rad * np.sqrt(1 + ty * ty)))
 
     def _render_rgb(self, width: int, height: int, app: Appearance) -> tuple[np.ndarray, np.ndarray]:
         """The lit RGB pass alone, (rgb (H, W, 3) uint8, void (H, W) bool): void where no geometry

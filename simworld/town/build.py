@@ -12,6 +12,7 @@ nothing is coplanar with anything else.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import time
@@ -126,16 +127,42 @@ class Town:
 
     def vehicle_footprints(self, objects: list[SceneObject], margin: float = 0.0):
         """Union of the ground footprints of vehicle objects (e.g. a capture's transients)."""
-        by_name = {s.name: s for s in self.vehicle_pool}
-        polys = []
-        for o in objects:
-            s = by_name.get(o.name)
-            if s is None:
-                continue
-            T = o.T_world_obj
-            yaw = float(np.arctan2(T[1, 0], T[0, 0]))
-            polys.append(footprint(T[0, 3], T[1, 3], yaw, s.car_model, margin))
+        polys = [p for p in (self.vehicle_footprint(o, margin) for o in objects) if p is not None]
         return shapely.union_all(polys) if polys else shapely.Polygon()
+
+    def vehicle_footprint(self, o: SceneObject, margin: float = 0.0):
+        """The ground footprint (Polygon) of one vehicle object; None for an object that is
+        none of this town's vehicles."""
+        s = self._slots_by_name.get(o.name)
+        if s is None:
+            return None
+        T = o.T_world_obj
+        yaw = float(np.arctan2(T[1, 0], T[0, 0]))
+        return footprint(T[0, 3], T[1, 3], yaw, s.car_model, margin)
+
+    def vehicles_covering(self, objects: list[SceneObject], x: float, y: float,
+                          margin: float = 0.0) -> list[bool]:
+        """Per object: does its footprint grown by `margin` contain the point (x, y)? Objects
+        farther than their half-diagonal are out without building a polygon (a capture has
+        ~100 vehicles and every sample asks)."""
+        out = []
+        for o in objects:
+            s = self._slots_by_name.get(o.name)
+            if s is None:
+                out.append(False)
+                continue
+            m = s.car_model
+            reach = 0.5 * np.hypot(m.length + 2 * margin, m.width + 2 * margin)
+            T = o.T_world_obj
+            if (T[0, 3] - x) ** 2 + (T[1, 3] - y) ** 2 > (reach + 1e-6) ** 2:
+                out.append(False)
+            else:
+                out.append(bool(shapely.contains_xy(self.vehicle_footprint(o, margin), x, y)))
+        return out
+
+    @functools.cached_property
+    def _slots_by_name(self) -> dict[str, VehicleSlot]:
+        return {s.name: s for s in self.vehicle_pool}
 
     def random_route(self, rng: np.random.Generator, length_m: float, step_m: float = 1.0):
         """A drive along lane centres through the graph: (points (N, 2), yaw (N,) radians),
