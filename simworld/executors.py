@@ -34,6 +34,7 @@ import pickle
 import queue
 import socket
 import sys
+import threading
 import traceback
 from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Callable, Sequence
@@ -244,6 +245,7 @@ def _pool_worker(tasks, results, wid: int) -> None:
     sample is written by the `io` thread (its result reported from there) while the next job
     renders; at most one write is in flight, so at most two samples are in memory."""
     from simworld.town.build import build_town
+    _exit_with_driver()
     renderer = writer = writing = None
     io = ThreadPoolExecutor(1, thread_name_prefix="simworld-write")
 
@@ -282,6 +284,16 @@ def _pool_worker(tasks, results, wid: int) -> None:
         io.shutdown(wait=True)
         if renderer is not None:
             renderer.close()
+
+
+def _exit_with_driver() -> None:
+    """Exit this worker the moment its driver dies (killed): it must not outlive it, blocked on
+    a half-sent task or still writing into a folder that a resumed run now owns. Writes are
+    atomic (a killed write leaves only a temporary file, which --resume removes)."""
+    parent = mp.parent_process()
+    if parent is not None:
+        threading.Thread(target=lambda: (parent.join(), os._exit(1)), daemon=True,
+                         name="simworld-driver-watch").start()
 
 
 def _portable(e: Exception, wid: int) -> Exception:

@@ -123,3 +123,35 @@ def test_another_libdeflate_is_refused_before_any_write(tmp_path, monkeypatch):
     with pytest.raises(DatasetError, match="libdeflate 1.25.*libdeflate 9.9"):
         DatasetWriter.create(tmp_path / "ds", {"name": "x"})
     assert not (tmp_path / "ds").exists()
+
+
+def test_pool_workers_exit_when_the_driver_is_killed(tmp_path):
+    """kill -9 of `simworld generate` must not leave workers behind (still rendering, or
+    blocked on a half-sent task) to write into a folder a resumed run now owns."""
+    import os
+    import signal
+    import subprocess
+    import time
+    code = ("import time, sys\n"
+            "from simworld.executors import ProcessPool\n"
+            "p = ProcessPool(2)\n"
+            "print(' '.join(str(q.pid) for q in p._procs), flush=True)\n"
+            "time.sleep(600)\n")
+    driver = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    pids = [int(x) for x in driver.stdout.readline().split()]
+    time.sleep(1.0)
+    driver.send_signal(signal.SIGKILL)
+    driver.wait()
+
+    def alive(pid):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        with open(f"/proc/{pid}/stat") as f:   # a zombie is gone for our purpose
+            return f.read().split(")")[-1].split()[0] != "Z"
+
+    deadline = time.monotonic() + 20
+    while any(alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(alive(p) for p in pids)
