@@ -1,5 +1,6 @@
-"""Where `simworld generate` renders its samples: in this process (`--workers 1`), a local spawn
-pool (`--executor process`, the default) or Ray actors (`--executor ray`).
+"""Where `simworld generate` renders its samples: in this process (`--workers 1`), a local
+`ProcessPool` of spawned workers (`--executor process`, the default; it builds the towns too)
+or Ray actors (`--executor ray`). Both hand jobs out through `TownAffineQueue`.
 
 Every executor runs the same deterministic `SampleJob`s with the same `SampleRenderer`
 (simworld/jobs.py) and writes each sample through `DatasetWriter`, so a dataset has
