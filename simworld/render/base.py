@@ -46,8 +46,8 @@ class RenderOptions:
     zfar: float = 5000.0         # metres
     shadow_size: int = 1024      # shadow map texels (only with Appearance.shadows; 2048 costs ~1.7x)
     rgb: bool = True             # render RGB at all (labels/depth are always rendered)
-    cull: bool = True            # skip objects wholly outside a view (same pixels; never with
-                                 # shadows, whose casters may lie outside it)
+    cull: bool = True            # MuJoCo: skip objects wholly outside a view (same pixels;
+                                 # never with shadows, whose casters may lie outside it)
 
 
 @dataclass
