@@ -188,16 +188,19 @@ class ProcessPool:
         todo = list(enumerate(items))[::-1]   # pop() hands them out in order
         busy: dict[int, int] = {}             # worker -> index of the town it builds
         towns: list = [None] * len(items)
+
+        def give(wid: int) -> None:
+            busy[wid], item = todo.pop()
+            self._send(wid, "town", item)
+
         for wid in range(min(self.workers, len(todo))):
-            busy[wid] = todo[-1][0]
-            self._send(wid, "town", todo.pop()[1])
+            give(wid)
         while busy:
             wid, town = self._receive()
             towns[busy.pop(wid)] = town
             on_done(1)
             if todo:
-                busy[wid] = todo[-1][0]
-                self._send(wid, "town", todo.pop()[1])
+                give(wid)
         return towns
 
     def render(self, jobs: Sequence[SampleJob], scenario_dict: dict, scenes: dict, out: str,

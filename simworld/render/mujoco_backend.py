@@ -187,8 +187,7 @@ class MujocoRenderer(Renderer):
         self._vcam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._vcam.fixedcamid = 0
         self._seg_cache = None
-        self._groups = m.geom_group[mesh_geoms].copy()   # shown / hidden before view culling
-        self._geom_index = {iid: k for k, iid in enumerate(self._geom_inst)}
+        self._groups = m.geom_group.copy()   # per geom: shown / hidden before view culling
         self._make_gl()
 
     def _make_gl(self) -> None:
@@ -240,9 +239,9 @@ class MujocoRenderer(Renderer):
             self._extra.extend(new)
             self._build()
         show = {ob.instance_id for ob in objects}
-        for iid in self._inst_to_body:   # self._groups: mesh geoms in model order
-            self._groups[self._geom_index[iid]] = 0 if iid in show else _HIDDEN_GROUP
-        self.model.geom_group[self._mesh_geoms] = self._groups
+        for iid in self._inst_to_body:
+            self._groups[self._inst_to_geom[iid]] = 0 if iid in show else _HIDDEN_GROUP
+        self.model.geom_group[:] = self._groups
         self._seg_cache = None
         self.move_objects({ob.instance_id: ob.T_world_obj for ob in objects})
 
@@ -305,9 +304,10 @@ class MujocoRenderer(Renderer):
         if app is not None:
             self._apply(app)   # before mjv_updateScene, which copies the lights into the scene
         cull = self.options.cull and not (app is not None and app.shadows)
-        self.model.geom_group[self._mesh_geoms] = (
-            np.where(self._outside_view(width, height), _HIDDEN_GROUP, self._groups) if cull
-            else self._groups)
+        self.model.geom_group[:] = self._groups
+        if cull:
+            self.model.geom_group[self._mesh_geoms[self._outside_view(width, height)]] = \
+                _HIDDEN_GROUP
         mujoco.mjv_updateScene(self.model, self.data, self._opt, None, self._vcam,
                                mujoco.mjtCatBit.mjCAT_ALL.value, self._vscene)
         return mujoco.MjrRect(0, 0, width, height)
