@@ -99,6 +99,8 @@ def test_spatial_chunks_keep_every_face_once():
         c = pv[pf].mean(axis=1)[:, :2]
         cell = np.floor((c - verts[faces].mean(axis=1)[:, :2].min(axis=0)) / MB.CHUNK_M)
         assert (cell == cell[0]).all()
+    from simworld.dataset.io import ENCODING   # dataset.json names the cell the renders used
+    assert ENCODING["mesh_chunks_m"] == MB.CHUNK_M
     small = MB._spatial_chunks(verts, faces[:10], uv)   # a small mesh stays whole
     assert len(small) == 1 and np.array_equal(small[0][1], faces[:10])
 
