@@ -199,6 +199,26 @@ class LossConfig(StrictModel):
     # chance (rank ln 9) stayed there with 200 warm-up steps too (docs/recipe.md, 2026-12-22),
     # so no shipped config uses it. 0: none.
     weak_xy_warmup_steps: int = Field(0, ge=0)
+    # Weak supervision, grid hypotheses: the max-pool over a pair's hypotheses (3-DoF) or over
+    # a yaw column's translations (2-DoF) is taken over a coarse-to-fine search whose coarse
+    # level is the training grid: `weak_refine_levels` finer levels of 5 steps per axis, each
+    # spanning +-1 step of the level before, around the `weak_refine_topk` best local maxima
+    # (cross.models.inference.search_c2f, without gradient); the pose it finds is scored again
+    # with gradient. That is the max of eqs. 16 / 17 over the search region rather than over
+    # the grid's points only (a 7-step grid over +-20 m leaves the truth up to 3.3 m / 15 deg
+    # from every hypothesis), with the gradient of a max-pool over every hypothesis searched.
+    # Not in the paper. 0: the grid alone (the paper).
+    weak_refine_levels: int = Field(0, ge=0, le=6)
+    weak_refine_topk: int = Field(2, ge=1, le=64)
+    # ... from this training step on (before it: the grid's own max-pool). Measured, 2-DoF weak
+    # ranking refined from step 0 never left chance, as with a jittered grid (docs/recipe.md).
+    weak_refine_from_step: int = Field(0, ge=0)
+    # 3-DoF weak only: each ground image also ranks its own tile mirrored east-west (searched
+    # around the mirrored noisy pose) as one more misaligned pair. It holds the same features
+    # as the aligned tile, so a score that ignores the pose (a bag of features, which ranks
+    # the batch's pairs as well as geometry does) cannot tell them apart (docs/recipe.md,
+    # 2026-12-22). Not in the paper (its misaligned pairs are the batch's other tiles only).
+    weak_mirror_negatives: bool = False
     # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
     # Full supervision only: a Gaussian soft target over the candidates instead of the paper's
@@ -223,6 +243,42 @@ class LossConfig(StrictModel):
         return self
 
     @model_validator(mode="after")
+    def _check_hypotheses(self) -> "LossConfig":
+        h, sup = self.hypotheses, self.supervision
+        if (h.n_local or h.n_local_turns) and sup != "full":
+            raise ValueError("loss.hypotheses.n_local / n_local_turns (negatives near the true "
+                             f"pose) need loss.supervision 'full', got '{sup}'")
+        # 2-DoF weak: the translation grid around the noisy translation may move (no label sits
+        # on it); its yaw column is the label, so the yaw may not
+        jitter_ok = h.mode == "grid" and (sup == "full" or (sup == "weak_2dof" and not h.jitter_yaw))
+        if (h.jitter_xy or h.jitter_yaw) and not jitter_ok:
+            raise ValueError("loss.hypotheses.jitter_xy / jitter_yaw (a jittered training grid) "
+                             "need hypotheses mode 'grid' and loss.supervision 'full' (or "
+                             "'weak_2dof' for jitter_xy alone), got "
+                             f"'{sup}', '{h.mode}', jitter_yaw {h.jitter_yaw}")
+        return self
+
+    @model_validator(mode="after")
+    def _check_weak_refine(self) -> "LossConfig":
+        h = self.hypotheses
+        if self.weak_refine_from_step > 0 and self.weak_refine_levels == 0:
+            raise ValueError("weak_refine_from_step needs weak_refine_levels > 0")
+        if self.weak_refine_levels > 0 and (self.supervision == "full" or h.mode != "grid"
+                                            or h.jitter_xy):
+            raise ValueError("weak_refine_levels needs supervision 'weak_2dof' or 'weak_3dof' "
+                             "with grid hypotheses that do not jitter, got supervision "
+                             f"{self.supervision!r}, hypotheses mode {h.mode!r}, "
+                             f"jitter_xy {h.jitter_xy}")
+        return self
+
+    @model_validator(mode="after")
+    def _check_weak_mirror(self) -> "LossConfig":
+        if self.weak_mirror_negatives and self.supervision != "weak_3dof":
+            raise ValueError("weak_mirror_negatives needs supervision 'weak_3dof', got "
+                             f"{self.supervision!r}")
+        return self
+
+    @model_validator(mode="after")
     def _check_weak_xy_warmup(self) -> "LossConfig":
         if self.weak_xy_warmup_steps > 0 and (self.supervision != "weak_2dof"
                                               or self.hypotheses.mode != "grid"):
@@ -238,10 +294,13 @@ class LossConfig(StrictModel):
     def at_step(self, step: int) -> "LossConfig":
         """The objective of training step `step` (0-based): within the structure warm-up the
         ranking does not train depth; within the weak translation warm-up the 2-DoF ranking
-        scores the noisy translation alone."""
+        scores the noisy translation alone; before `weak_refine_from_step` the weak max-pool
+        is the grid's own."""
         cfg = self
         if step < self.structure_warmup_steps and self.rank_trains_depth:
             cfg = cfg.model_copy(update={"rank_trains_depth": False})
+        if step < self.weak_refine_from_step:
+            cfg = cfg.model_copy(update={"weak_refine_levels": 0})
         if step < self.weak_xy_warmup_steps and self.hypotheses.n_xy > 1:
             cfg = cfg.model_copy(update={"hypotheses": cfg.hypotheses.model_copy(
                 update={"n_xy": 1, "jitter_xy": False})})

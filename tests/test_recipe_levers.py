@@ -361,3 +361,126 @@ def test_weak_xy_warmup_ranks_the_yaw_columns_at_the_noisy_translation():
     for bad in ({"supervision": "full"}, {"hypotheses": {"mode": "random"}}):
         with pytest.raises(ValidationError, match="weak_xy_warmup_steps"):
             LossConfig(**{"supervision": "weak_2dof", "weak_xy_warmup_steps": 5, **bad})
+
+
+def test_weak_refine_max_pools_over_a_coarse_to_fine_search_of_each_pair():
+    """weak_refine_levels: m_ij of the 3-DoF loss is the max of model.score over every
+    hypothesis a coarse-to-fine search (coarse level = the training grid) visits, by hand from
+    search_c2f; that max is >= the grid's own max-pool; the 2-DoF column maxima likewise (the
+    yaw of each column fixed); and the gradient reaches the model."""
+    from cross.models.inference import search_c2f
+    from cross.models.losses import prepare_for_loss
+    from cross.models.hypotheses import grid_hypotheses, yaw_offsets
+    from cross.data.batch import hide_unsupervised
+    base = HypothesisConfig(n_xy=3, n_yaw=4, max_xy_m=6.0)
+    model, b = _tiny_model_and_batch()
+    b = dataclasses.replace(b, pose_init=b.pose_true + torch.tensor([[3.0, -2.0, 0.7]]))
+    B = b.pose_init.shape[0]
+    scale = model.logit_scale().detach()
+
+    cfg3 = LossConfig(supervision="weak_3dof", hypotheses=base, mono_weight=0,
+                      weak_refine_levels=2, weak_refine_topk=2)
+    got = training_loss(model, b, cfg3)
+    got["loss"].backward()
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in model.parameters())
+    with torch.no_grad():
+        prep = prepare_for_loss(model, hide_unsupervised(b, "weak_3dof"), cfg3)
+        gi = torch.arange(B).repeat_interleave(B)
+        tj = torch.arange(B).repeat(B)
+        pairs = prep.pair(gi, tj)
+        fn = lambda p: model.score(pairs, p)[0]
+        res = search_c2f(fn, b.pose_init[tj], 6.0, math.pi, 3, 4, 5, 5, 2, 2, peaks=True)
+        refined = res.scores.max(1).values.view(B, B)
+        grid = fn(grid_hypotheses(b.pose_init[tj], 3, 4, 6.0, math.pi)).max(1).values.view(B, B)
+        assert res.scores.shape[1] == 36 + 2 * 2 * 125        # coarse + 2 levels x top-2 x 5^3
+        assert (refined >= grid - 1e-6).all() and (refined > grid + 1e-6).any()
+        logits = refined * scale
+        want = float((torch.logsumexp(logits, 1) - logits.diagonal()).mean())
+    assert float(got["rank"]) == pytest.approx(want, rel=1e-5)
+
+    cfg2 = LossConfig(supervision="weak_2dof", hypotheses=base, mono_weight=0,
+                      weak_refine_levels=1)
+    got = float(training_loss(model, b, cfg2)["rank"])
+    with torch.no_grad():
+        prep = prepare_for_loss(model, hide_unsupervised(b, "weak_2dof"), cfg2)
+        yaw = b.pose_true[:, 2:] + yaw_offsets(4, math.pi)[None]              # (B, 4)
+        cols = torch.cat([b.pose_init[:, None, :2].expand(B, 4, 2), yaw[..., None]], -1)
+        cols[..., 2] = torch.atan2(torch.sin(cols[..., 2]), torch.cos(cols[..., 2]))
+        rows = torch.arange(B).repeat_interleave(4)
+        pairs = prep.pair(rows, rows)
+        res = search_c2f(lambda p: model.score(pairs, p)[0], cols.reshape(-1, 3), 6.0, 0.0,
+                         3, 1, 5, 5, 1, 2, peaks=True)
+        assert torch.allclose(res.hypotheses[..., 2], cols.reshape(-1, 1, 3)[..., 2])
+        logits = res.scores.max(1).values.view(B, 4) * scale
+        want = float((torch.logsumexp(logits, 1) - logits[:, 2]).mean())    # label: offset 0
+    assert got == pytest.approx(want, rel=1e-5)
+    for bad in ({"supervision": "full"}, {"hypotheses": {"mode": "random"}},
+                {"supervision": "weak_2dof", "hypotheses": {"jitter_xy": True}}):
+        with pytest.raises(ValidationError, match="weak_refine_levels"):
+            LossConfig(**{"supervision": "weak_3dof", "weak_refine_levels": 1, **bad})
+
+
+def test_mirrored_tile_reads_at_the_mirrored_world_point_what_the_tile_reads():
+    """SatelliteTarget.mirrored + mirror_pose: a world point x mirrored to 2 cx - x lands at
+    pixel S - u of the mirrored tile, whose (bilinearly sampled) maps there equal the tile's
+    at the point itself, on every scale; the mirror of the mirror is the pose again."""
+    from cross.models.alignment import SatelliteTarget, sample_maps
+    from cross.models.losses import mirror_pose
+    g = torch.Generator().manual_seed(3)
+    B, S = 2, 64
+    emb = [torch.rand(B, 4, S // l, S // l, generator=g) for l in (1, 2, 4, 8)]
+    rel = [torch.rand(B, 1, S // l, S // l, generator=g) for l in (1, 2, 4, 8)]
+    t = SatelliteTarget(emb, rel, torch.tensor([[10.0, -5.0], [0.0, 3.0]]), torch.tensor([0.5, 0.4]), S)
+    mt = t.mirrored()
+    pts = torch.cat([(torch.rand(B, 1, 7, 2, generator=g) - 0.5) * 20 + t.center[:, None, None],
+                     torch.zeros(B, 1, 7, 1)], -1)                                 # (B, 1, N, 3)
+    mpts = pts.clone()
+    mpts[..., 0] = 2 * t.center[:, None, None, 0] - pts[..., 0]
+    uv, inside = t.project(pts)
+    muv, minside = mt.project(mpts)
+    assert inside.all() and minside.all()
+    assert torch.allclose(muv[..., 0], S - uv[..., 0], atol=1e-4)
+    assert torch.allclose(muv[..., 1], uv[..., 1], atol=1e-4)
+    for a, b in zip(sample_maps(t.emb + t.rel, uv[:, 0], S, S), sample_maps(mt.emb + mt.rel, muv[:, 0], S, S)):
+        assert torch.allclose(a, b, atol=1e-5)
+    pose = torch.tensor([[12.0, -4.0, 0.3], [-2.0, 1.0, -2.5]])
+    m = mirror_pose(pose, t.center)
+    assert torch.allclose(m[:, 0], 2 * t.center[:, 0] - pose[:, 0])
+    fwd, mfwd = torch.stack([pose[:, 2].cos(), pose[:, 2].sin()], -1), torch.stack([m[:, 2].cos(), m[:, 2].sin()], -1)
+    assert torch.allclose(mfwd, fwd * torch.tensor([-1.0, 1.0]), atol=1e-6)   # heading mirrored
+    assert torch.allclose(mirror_pose(m, t.center), pose, atol=1e-6)
+
+
+def test_weak_mirror_negatives_add_the_mirrored_own_tile_to_each_row():
+    """weak_mirror_negatives: row i of the 3-DoF loss ranks B tiles plus its own tile mirrored,
+    each max-pooled over its grid (the mirrored one around the mirrored noisy pose), by hand."""
+    from cross.models.losses import mirror_pose, prepare_for_loss
+    from cross.models.hypotheses import grid_hypotheses
+    from cross.data.batch import hide_unsupervised
+    base = HypothesisConfig(n_xy=3, n_yaw=4, max_xy_m=6.0)
+    model, b = _tiny_model_and_batch()
+    b = dataclasses.replace(b, pose_init=b.pose_true + torch.tensor([[3.0, -2.0, 0.7]]))
+    B = b.pose_init.shape[0]
+    cfg = LossConfig(supervision="weak_3dof", hypotheses=base, mono_weight=0,
+                     weak_mirror_negatives=True)
+    got = float(training_loss(model, b, cfg)["rank"])
+    plain = float(training_loss(model, b, cfg.model_copy(update={"weak_mirror_negatives": False}))["rank"])
+    with torch.no_grad():
+        prep = prepare_for_loss(model, hide_unsupervised(b, "weak_3dof"), cfg)
+        gi, tj = torch.arange(B).repeat_interleave(B), torch.arange(B).repeat(B)
+        grid = lambda c: grid_hypotheses(c, 3, 4, 6.0, math.pi)
+        m = model.score(prep.pair(gi, tj), grid(b.pose_init)[tj])[0].max(1).values.view(B, B)
+        mirrored = dataclasses.replace(prep, target=prep.target.mirrored())
+        mm = model.score(mirrored, grid(mirror_pose(b.pose_init, prep.target.center)))[0].max(1).values
+        logits = torch.cat([m, mm[:, None]], 1) * model.logit_scale()
+        want = float((torch.logsumexp(logits, 1) - logits.diagonal()).mean())
+    assert got == pytest.approx(want, rel=1e-5) and got > plain
+    with pytest.raises(ValidationError, match="weak_mirror_negatives"):
+        LossConfig(supervision="weak_2dof", weak_mirror_negatives=True)
+
+
+def test_weak_refine_from_step_keeps_the_grid_max_pool_before_it():
+    cfg = LossConfig(supervision="weak_2dof", weak_refine_levels=2, weak_refine_from_step=300)
+    assert cfg.at_step(299).weak_refine_levels == 0 and cfg.at_step(300) == cfg
+    with pytest.raises(ValidationError, match="weak_refine_from_step"):
+        LossConfig(supervision="weak_2dof", weak_refine_from_step=5)

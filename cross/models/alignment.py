@@ -100,6 +100,13 @@ class SatelliteTarget:
         return SatelliteTarget([e[idx] for e in self.emb], [r[idx] for r in self.rel],
                                self.center[idx], self.mpp[idx], self.size, self.outside_logit)
 
+    def mirrored(self) -> "SatelliteTarget":
+        """The tiles mirrored east-west about their centres (maps flipped along u): pixel u
+        -> S - u, world x -> 2 cx - x. The same features in mirrored geometry: a misaligned
+        tile that no pose-independent (bag-of-features) score tells from the real one."""
+        return SatelliteTarget([e.flip(-1) for e in self.emb], [r.flip(-1) for r in self.rel],
+                               self.center, self.mpp, self.size, self.outside_logit)
+
 
 @dataclass
 class GroundTarget:

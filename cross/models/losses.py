@@ -46,6 +46,7 @@ from cross.models.hypotheses import (
     FULL_CIRCLE, RowSlice, apply_offsets, axis_offsets, centre_index, grid_hypotheses,
     grid_offsets, grid_step, random_hypotheses, uniform_rows, yaw_offsets,
 )
+from cross.models.inference import search_c2f
 from simworld.geometry import wrap_rad
 
 
@@ -81,9 +82,12 @@ def rank_2dof(m: torch.Tensor, label: int, scale, reduction: str = "mean"):
     return nll_rank(pooled * scale, target, reduction)
 
 
-def rank_3dof(m: torch.Tensor, scale, reduction: str = "mean"):
-    """3-DoF weak: m (B_ground, B_sat, K); m_ij = max_k; row i's label is the aligned pair i."""
+def rank_3dof(m: torch.Tensor, scale, reduction: str = "mean", extra: torch.Tensor | None = None):
+    """3-DoF weak: m (B_ground, B_sat, K); m_ij = max_k; row i's label is the aligned pair i.
+    extra (B_ground, M, K'), optional: M more misaligned candidates per row (max-pooled too)."""
     pooled = m.max(dim=-1).values
+    if extra is not None:
+        pooled = torch.cat([pooled, extra.max(dim=-1).values], 1)
     target = torch.arange(m.shape[0], device=m.device)
     return nll_rank(pooled * scale, target, reduction)
 
@@ -248,6 +252,25 @@ def local_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
     return torch.cat(out, 1)
 
 
+def refined_best(score_fn, centre: torch.Tensor, h: HypothesisConfig, cfg: LossConfig,
+                 translation_only: bool = False) -> torch.Tensor:
+    """The best pose (N, 3) of a coarse-to-fine search around centre (N, 3) whose coarse
+    level is h's grid (`LossConfig.weak_refine_levels`), found without gradient.
+    translation_only: the yaw stays the centre's (a 2-DoF yaw column)."""
+    with torch.no_grad():
+        return search_c2f(score_fn, centre, h.max_xy_m, 0.0 if translation_only else h.max_yaw_rad,
+                          h.n_xy, 1 if translation_only else h.n_yaw, 5, 5,
+                          cfg.weak_refine_levels, cfg.weak_refine_topk, peaks=True).pose
+
+
+def mirror_pose(pose: torch.Tensor, center: torch.Tensor) -> torch.Tensor:
+    """(B, 3) poses -> their mirror images about the north-south line through `center` (B, 2),
+    the frame of `SatelliteTarget.mirrored`: x -> 2 cx - x, yaw -> pi - yaw (SPEC: yaw
+    counter-clockwise from east)."""
+    return torch.stack([2 * center[:, 0] - pose[:, 0], pose[:, 1],
+                        wrap_rad(math.pi - pose[:, 2])], -1)
+
+
 def training_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,
                   prep=None) -> dict[str, torch.Tensor]:
     """The training objective of `model` for one batch: its `model.objective`
@@ -314,9 +337,21 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
         centre = torch.stack([init[:, 0], init[:, 1], true[:, 2]], -1)  # never the true x, y
         if not torch.isfinite(centre).all():
             raise ValueError("2-DoF weak supervision needs pose_init and the true yaw")
-        poses = translation_yaw_hypotheses(centre, h, generator)      # (B, Kt, Ky, 3)
-        B, Kt, Ky, _ = poses.shape
-        m, ml = score(prep, poses.reshape(B, Kt * Ky, 3))
+        if cfg.weak_refine_levels:   # each yaw column's best translation, searched
+            yaw = yaw_offsets(h.n_yaw, h.max_yaw_rad, centre.device, centre.dtype)
+            B, Kt, Ky = centre.shape[0], 1, yaw.shape[0]
+            columns = apply_offsets(centre, torch.stack(
+                [torch.zeros_like(yaw), torch.zeros_like(yaw), yaw], -1)).reshape(B * Ky, 3)
+            rows = torch.arange(B, device=centre.device).repeat_interleave(Ky)
+            pairs = prep.pair(rows, rows)
+            best = refined_best(lambda p: model.score(pairs, p, cfg.chunk_size)[0], columns,
+                                h, cfg, translation_only=True)
+            m, ml = score(pairs, best[:, None])                         # (B Ky, 1)
+            m, ml = m.view(B, Ky), ml.reshape(B, Ky, -1)                # Kt = 1 searched
+        else:
+            poses = translation_yaw_hypotheses(centre, h, generator)  # (B, Kt, Ky, 3)
+            B, Kt, Ky, _ = poses.shape
+            m, ml = score(prep, poses.reshape(B, Kt * Ky, 3))
         label = Ky // 2
         terms = [rank_2dof(m.view(B, Kt, Ky), label, scale, red)]
         if cfg.per_scale_terms:
@@ -325,14 +360,30 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
 
     elif cfg.supervision == "weak_3dof":
         init = batch.pose_init
-        poses = hypotheses_around(init, h, generator)
-        B, K = poses.shape[:2]
+        B = init.shape[0]
         gi = torch.arange(B, device=init.device).repeat_interleave(B)   # ground i
         tj = torch.arange(B, device=init.device).repeat(B)              # satellite j
-        m, ml = score(prep.pair(gi, tj), poses[tj])
-        terms = [rank_3dof(m.view(B, B, K), scale, red)]
+
+        def pair_scores(pairs, centres, poses):
+            """(P, K) and (P, K, L) scores of P pairs: the grid `poses` (P, K, 3), or with
+            weak_refine_levels the one pose a search around `centres` (P, 3) found."""
+            if cfg.weak_refine_levels:
+                poses = refined_best(lambda p: model.score(pairs, p, cfg.chunk_size)[0],
+                                     centres, h, cfg)[:, None]
+            return score(pairs, poses)
+
+        poses = hypotheses_around(init, h, generator)
+        m, ml = pair_scores(prep.pair(gi, tj), init[tj], poses[tj])   # (B B, K), (B B, K, L)
+        m, ml = m.view(B, B, *m.shape[1:]), ml.view(B, B, *ml.shape[1:])
+        mm = mml = None
+        if cfg.weak_mirror_negatives:   # ground i against its own tile mirrored east-west
+            mirrored = dataclasses.replace(prep, target=prep.target.mirrored())
+            mirror_init = mirror_pose(init, prep.target.center)
+            mm, mml = pair_scores(mirrored, mirror_init, hypotheses_around(mirror_init, h, generator))
+            mm, mml = mm[:, None], mml[:, None]
+        terms = [rank_3dof(m, scale, red, mm)]
         if cfg.per_scale_terms:
-            terms += [rank_3dof(ml[..., l].reshape(B, B, K), scale, red)
+            terms += [rank_3dof(ml[..., l], scale, red, None if mml is None else mml[..., l])
                       for l in range(ml.shape[-1])]
     else:  # pragma: no cover - the config validates the choice
         raise ValueError(f"unknown supervision {cfg.supervision!r}")

@@ -66,24 +66,6 @@ class TrainConfig(StrictModel):
         return self
 
     @model_validator(mode="after")
-    def _local_needs_full(self) -> "TrainConfig":
-        h = self.loss.hypotheses
-        if (h.n_local or h.n_local_turns) and self.loss.supervision != "full":
-            raise ValueError("loss.hypotheses.n_local / n_local_turns (negatives near the true "
-                             "pose) need "
-                             f"loss.supervision 'full', got '{self.loss.supervision}'")
-        sup = self.loss.supervision
-        # 2-DoF weak: the translation grid around the noisy translation may move (no label sits
-        # on it); its yaw column is the label, so the yaw may not
-        jitter_ok = h.mode == "grid" and (sup == "full" or (sup == "weak_2dof" and not h.jitter_yaw))
-        if (h.jitter_xy or h.jitter_yaw) and not jitter_ok:
-            raise ValueError("loss.hypotheses.jitter_xy / jitter_yaw (a jittered training grid) "
-                             "need hypotheses mode 'grid' and loss.supervision 'full' (or "
-                             "'weak_2dof' for jitter_xy alone), got "
-                             f"'{sup}', '{h.mode}', jitter_yaw {h.jitter_yaw}")
-        return self
-
-    @model_validator(mode="after")
     def _label_noise(self) -> "TrainConfig":
         if self.data.yaw_label_noise_deg > 0 and self.loss.supervision != "weak_2dof":
             raise ValueError(f"data.yaw_label_noise_deg perturbs the yaw label of "

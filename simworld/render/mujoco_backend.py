@@ -95,7 +95,7 @@ class MujocoRenderer(Renderer):
         spec.stat.extent = 1.0
         spec.stat.center = [(xmin + xmax) / 2, (ymin + ymax) / 2, 0.0]
         tex_done = set()
-        self._geom_inst, self._geom_cls, self._geom_rgb, self._geom_mat = [], [], [], []
+        self._geom_inst, self._geom_cls = [], []
         self._transient_ids: list[int] = []
         zmax = 0.0
         for i, ob in enumerate(objs):
@@ -151,7 +151,6 @@ class MujocoRenderer(Renderer):
                     g.material = matname
                 self._geom_inst.append(ob.instance_id)
                 self._geom_cls.append(ob.semantic_class)
-                self._geom_rgb.append(ob.rgb)
         self._zmax = zmax
         light = spec.worldbody.add_light(name="sun")
         light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
