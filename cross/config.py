@@ -207,17 +207,21 @@ class LossConfig(StrictModel):
     # with gradient. That is the max of eqs. 16 / 17 over the search region rather than over
     # the grid's points only (a 7-step grid over +-20 m leaves the truth up to 3.3 m / 15 deg
     # from every hypothesis), with the gradient of a max-pool over every hypothesis searched.
-    # Not in the paper. 0: the grid alone (the paper).
+    # Not in the paper. A probe: measured, it did not help 3-DoF weak (no localization at step
+    # 500) nor the 2-DoF translation, and from step 0 the 2-DoF ranking never left chance
+    # (docs/recipe.md, "The weak max-pool"), so no shipped config uses it. 0: the grid alone.
     weak_refine_levels: int = Field(0, ge=0, le=6)
     weak_refine_topk: int = Field(2, ge=1, le=64)
-    # ... from this training step on (before it: the grid's own max-pool). Measured, 2-DoF weak
-    # ranking refined from step 0 never left chance, as with a jittered grid (docs/recipe.md).
+    # ... from this training step on (before it: the grid's own max-pool, which lets the 2-DoF
+    # ranking start).
     weak_refine_from_step: int = Field(0, ge=0)
     # 3-DoF weak only: each ground image also ranks its own tile mirrored east-west (searched
     # around the mirrored noisy pose) as one more misaligned pair. It holds the same features
     # as the aligned tile, so a score that ignores the pose (a bag of features, which ranks
     # the batch's pairs as well as geometry does) cannot tell them apart (docs/recipe.md,
-    # 2026-12-22). Not in the paper (its misaligned pairs are the batch's other tiles only).
+    # 2026-12-22). Not in the paper (its misaligned pairs are the batch's other tiles only). A
+    # probe: measured, validation 13.6 m at best against 17-18 m, still the tile centre's level,
+    # so no shipped config uses it.
     weak_mirror_negatives: bool = False
     # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
