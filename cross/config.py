@@ -223,6 +223,17 @@ class LossConfig(StrictModel):
     # probe: measured, validation 13.6 m at best against 17-18 m, still the tile centre's level,
     # so no shipped config uses it.
     weak_mirror_negatives: bool = False
+    # 2-DoF weak only: `weak_near_yaws` more negative yaw columns per sample, each at the true
+    # yaw plus a draw uniform in +-[weak_near_yaw_deg[0], weak_near_yaw_deg[1]] deg and max-
+    # pooled over the same translations. The grid's nearest negative yaw is 40 deg away (9
+    # steps), which a score that is flat in translation beats at any roughly right position;
+    # a yaw a few degrees off is beaten only where the nodes land within a metre or two
+    # (docs/recipe.md). Uses only the yaw label, as the paper's 2-DoF setting allows (its K_ori
+    # candidates are sampled). From `weak_near_from_step` on (before: the grid alone, which
+    # lets the ranking start). 0: none.
+    weak_near_yaws: int = Field(0, ge=0, le=64)
+    weak_near_yaw_deg: tuple[float, float] = (5.0, 20.0)
+    weak_near_from_step: int = Field(0, ge=0)
     # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
     # Full supervision only: a Gaussian soft target over the candidates instead of the paper's
@@ -291,6 +302,22 @@ class LossConfig(StrictModel):
                              f"mode {self.hypotheses.mode!r}")
         return self
 
+    @model_validator(mode="after")
+    def _check_weak_near_yaws(self) -> "LossConfig":
+        lo, hi = self.weak_near_yaw_deg
+        if not 0 < lo <= hi <= 180:
+            raise ValueError(f"weak_near_yaw_deg must be (lo, hi) with 0 < lo <= hi <= 180 deg, "
+                             f"got {self.weak_near_yaw_deg}")
+        if self.weak_near_yaws and (self.supervision != "weak_2dof" or self.hypotheses.mode != "grid"
+                                    or self.weak_refine_levels):
+            raise ValueError("weak_near_yaws needs supervision 'weak_2dof' with grid hypotheses "
+                             f"and no weak_refine_levels, got supervision {self.supervision!r}, "
+                             f"hypotheses mode {self.hypotheses.mode!r}, weak_refine_levels "
+                             f"{self.weak_refine_levels}")
+        if self.weak_near_from_step and not self.weak_near_yaws:
+            raise ValueError("weak_near_from_step needs weak_near_yaws > 0")
+        return self
+
     @property
     def soft_target(self) -> bool:
         return self.soft_target_xy_m > 0
@@ -299,12 +326,14 @@ class LossConfig(StrictModel):
         """The objective of training step `step` (0-based): within the structure warm-up the
         ranking does not train depth; within the weak translation warm-up the 2-DoF ranking
         scores the noisy translation alone; before `weak_refine_from_step` the weak max-pool
-        is the grid's own."""
+        is the grid's own, before `weak_near_from_step` there are no near yaw columns."""
         cfg = self
         if step < self.structure_warmup_steps and self.rank_trains_depth:
             cfg = cfg.model_copy(update={"rank_trains_depth": False})
         if step < self.weak_refine_from_step:
             cfg = cfg.model_copy(update={"weak_refine_levels": 0})
+        if step < self.weak_near_from_step:
+            cfg = cfg.model_copy(update={"weak_near_yaws": 0, "weak_near_from_step": 0})
         if step < self.weak_xy_warmup_steps and self.hypotheses.n_xy > 1:
             cfg = cfg.model_copy(update={"hypotheses": cfg.hypotheses.model_copy(
                 update={"n_xy": 1, "jitter_xy": False})})

@@ -8,21 +8,22 @@ import math
 import pytest
 import torch
 
-from simworld.geometry import EquirectCamera, ortho_project
+from simworld.geometry import EquirectCamera, PinholeCamera, ortho_project
 
 from cross.data.batch import Batch
 from cross.data.config import AugmentConfig
 from cross.data.loader import collate
 from cross.models.alignment import backproject, to_world
-from cross.train.augment import augment_batch, augment_generator, pano_roll, sat_rot90
+from cross.train.augment import augment_batch, augment_generator, mirror, pano_roll, sat_rot90
 
 
-def _batch(B=4, H=16, W=32, S=24, seed=0):
+def _batch(B=4, H=16, W=32, S=24, seed=0, camera=None):
     g = torch.Generator().manual_seed(seed)
     centre = torch.randn(B, 2, generator=g, dtype=torch.float64) * 30
     pose = torch.cat([centre + torch.rand(B, 2, generator=g, dtype=torch.float64) * 8 - 4,
                       (torch.rand(B, 1, generator=g, dtype=torch.float64) - 0.5) * 6], 1)
-    return Batch(ground=torch.rand(B, 3, H, W, generator=g), ground_camera=EquirectCamera(W, H),
+    return Batch(ground=torch.rand(B, 3, H, W, generator=g),
+                 ground_camera=camera or EquirectCamera(W, H),
                  mono_prior=torch.rand(B, 1, H, W, generator=g) + 0.5,
                  sat=torch.rand(B, 3, S, S, generator=g), sat_center=centre,
                  sat_mpp=torch.full((B,), 0.5, dtype=torch.float64),
@@ -90,6 +91,60 @@ def test_pano_roll_is_the_same_camera_turned(shift):
                           torch.zeros(B, dtype=torch.float64), atol=1e-9)
 
 
+def _pinhole(W=32, H=16, cx=None):
+    K = PinholeCamera.from_fov(W, H, 80.0).K.copy()
+    if cx is not None:
+        K[0, 2] = cx
+    return PinholeCamera.stack([PinholeCamera(W, H, K)] * 4)
+
+
+@pytest.mark.parametrize("camera", ["equirect", "pinhole"])
+def test_mirror_is_the_mirrored_world(camera):
+    """A ground pixel u with its depth, flipped to W - u in the mirrored sample, lands on the
+    tile pixel S - u_t where it landed before: the same satellite content, every row."""
+    b = _batch(camera=None if camera == "equirect" else _pinhole())
+    B, W, S = b.ground.shape[0], b.ground.shape[-1], b.sat.shape[-1]
+    g = torch.Generator().manual_seed(3)
+    uv = torch.rand(B, 60, 2, generator=g, dtype=torch.float64) * torch.tensor([32.0, 16.0])
+    depth = torch.rand(B, 60, generator=g, dtype=torch.float64) * 4 + 1
+    before = _tile_pixels(b, uv, depth)
+    a = mirror(b, torch.ones(B, dtype=torch.bool))
+    after = _tile_pixels(a, torch.stack([W - uv[..., 0], uv[..., 1]], -1), depth)
+    assert torch.allclose(after, torch.stack([S - before[..., 0], before[..., 1]], -1),
+                          atol=1e-9)
+    inside = ((before > 1) & (before < S - 1)).all(-1)
+    assert inside.sum() > 20
+    va, vb = _bilinear(a.sat, after), _bilinear(b.sat, before)
+    assert torch.allclose(va[0][..., inside[0]], vb[0][..., inside[0]], atol=1e-5)
+    # the image content moves with the pixels; the initial pose stays as far from the truth
+    assert torch.equal(a.ground[..., 0], b.ground[..., W - 1])
+    assert torch.equal(a.mono_prior, b.mono_prior.flip(-1))
+    d = (a.pose_init - a.pose_true)[:, :2].norm(dim=-1)
+    assert torch.allclose(d, (b.pose_init - b.pose_true)[:, :2].norm(dim=-1))
+    # rows not drawn stay as they are
+    half = mirror(b, torch.tensor([True, False, True, False]))
+    assert torch.equal(half.ground[1], b.ground[1]) and torch.equal(half.pose_true[3], b.pose_true[3])
+    assert torch.equal(half.sat[2], a.sat[2]) and torch.equal(half.pose_true[2], a.pose_true[2])
+
+
+def test_mirror_refuses_an_off_centre_principal_point():
+    b = _batch(camera=_pinhole(cx=17.0))
+    with pytest.raises(ValueError, match="augment.mirror.*principal point"):
+        mirror(b, torch.ones(4, dtype=torch.bool))
+    assert _pinhole().mirrors_exactly() and EquirectCamera(32, 16).mirrors_exactly()
+
+
+def test_mirror_keeps_the_draws_of_the_other_augmentations():
+    b = _batch(B=8)
+    both = AugmentConfig(pano_roll=True, sat_rot90=True)
+    one = augment_batch(b, both, augment_generator(0, 5, 0, 8, 1))
+    three = augment_batch(b, AugmentConfig(pano_roll=True, sat_rot90=True, mirror=True),
+                          augment_generator(0, 5, 0, 8, 1))
+    flipped = (three.ground != one.ground).flatten(1).any(-1)
+    assert 0 < int(flipped.sum()) < 8      # about half the rows, the others as before
+    assert torch.equal(three.pose_true[~flipped], one.pose_true[~flipped])
+
+
 def test_augment_batch_is_a_function_of_seed_and_step_and_leaves_inputs_alone():
     b = _batch(B=8)
     cfg = AugmentConfig(pano_roll=True, sat_rot90=True)
@@ -139,3 +194,35 @@ def test_rendered_ground_classes_still_land_on_their_satellite_class(tiny_datase
     assert n > 500 and base > 0.8
     rolled = sat_rot90(pano_roll(b, torch.tensor([3, 10, 0, 17])), torch.tensor([1, 2, 3, 0]))
     assert share(rolled)[0] == pytest.approx(base, abs=0.005)
+    mirrored = mirror(rolled, torch.tensor([True, False, True, True]))
+    assert share(mirrored)[0] == pytest.approx(base, abs=0.005)
+
+
+def test_rendered_pinhole_classes_land_on_their_class_after_a_mirror(tiny_pinhole_dataset):
+    """The same property for a rendered front camera (pinhole, z-depth)."""
+    from cross.data.loader import CrossViewDataset
+    ds = CrossViewDataset(tiny_pinhole_dataset, "train")
+    b = collate([ds[i] for i in range(4)])
+    b = b.replace(**{k: v.double() for k, v in b.tensors().items() if v.is_floating_point()})
+    B, _, H, W = b.ground.shape
+    S = b.sat.shape[-1]
+    assert b.ground_camera.mirrors_exactly()
+
+    def share(batch):
+        v, u = torch.meshgrid(torch.arange(H // 2, H) + 0.5, torch.arange(W) + 0.5, indexing="ij")
+        uv = torch.stack([u, v], -1).reshape(1, -1, 2).expand(B, -1, -1).double()
+        rows, cols = v.long().flatten(), u.long().flatten()
+        cls = batch.ground_semantic[:, rows, cols]
+        z = batch.ground_depth[:, 0, rows, cols]
+        ok = (z > 0) & (cls > 0) & (cls < 6)
+        px = _tile_pixels(batch, uv, z.clamp_min(1e-3)).floor().long()
+        inside = ((px >= 0) & (px < S)).all(-1) & ok
+        sat_cls = batch.sat_semantic[torch.arange(B)[:, None], px[..., 1].clamp(0, S - 1),
+                                     px[..., 0].clamp(0, S - 1)]
+        return float((sat_cls == cls)[inside].double().mean()), int(inside.sum())
+
+    base, n = share(b)
+    assert n > 200 and base > 0.8
+    m = mirror(b, torch.ones(B, dtype=torch.bool))
+    assert torch.equal(m.ground_semantic, b.ground_semantic.flip(-1))
+    assert share(m)[0] == pytest.approx(base, abs=0.005)

@@ -484,3 +484,41 @@ def test_weak_refine_from_step_keeps_the_grid_max_pool_before_it():
     assert cfg.at_step(299).weak_refine_levels == 0 and cfg.at_step(300) == cfg
     with pytest.raises(ValidationError, match="weak_refine_from_step"):
         LossConfig(supervision="weak_2dof", weak_refine_from_step=5)
+
+
+def test_weak_near_yaws_add_max_pooled_columns_a_few_degrees_off_the_true_yaw():
+    """weak_near_yaws: the 2-DoF ranking gets n more yaw columns, each the label column's
+    translations at the true yaw +- a draw in weak_near_yaw_deg; by hand from model.score,
+    with the generator's draws replayed."""
+    from cross.models.losses import prepare_for_loss
+    from cross.models.hypotheses import grid_hypotheses, uniform_rows
+    from cross.data.batch import hide_unsupervised
+    base = HypothesisConfig(n_xy=3, n_yaw=4, max_xy_m=6.0)
+    cfg = LossConfig(supervision="weak_2dof", hypotheses=base, mono_weight=0,
+                     weak_near_yaws=3, weak_near_yaw_deg=(5.0, 20.0), weak_near_from_step=10)
+    assert cfg.at_step(9).weak_near_yaws == 0 and cfg.at_step(10) == cfg
+    model, b = _tiny_model_and_batch()
+    b = dataclasses.replace(b, pose_init=b.pose_true + torch.tensor([[3.0, -2.0, 0.7]]))
+    B = b.pose_true.shape[0]
+    got = float(training_loss(model, b, cfg, torch.Generator().manual_seed(4))["rank"])
+    plain = float(training_loss(model, b, cfg.at_step(0), torch.Generator().manual_seed(4))["rank"])
+    with torch.no_grad():
+        prep = prepare_for_loss(model, hide_unsupervised(b, "weak_2dof"), cfg)
+        centre = torch.cat([b.pose_init[:, :2], b.pose_true[:, 2:]], 1)
+        grid = grid_hypotheses(centre, 3, 4, 6.0, math.pi).view(B, 9, 4, 3)   # (x, y) major
+        u = uniform_rows(torch.Generator().manual_seed(4), B, 3, 2)
+        dyaw = torch.where(u[..., 0] < 0.5, -1.0, 1.0) * torch.deg2rad(5 + 15 * u[..., 1])
+        assert ((dyaw.abs() >= math.radians(5)) & (dyaw.abs() <= math.radians(20))).all()
+        near = grid[:, :, 2:3].expand(B, 9, 3, 3).clone()     # the true yaw's column, 3 times
+        near[..., 2] = near[..., 2] + dyaw[:, None, :].to(near.dtype)
+        poses = torch.cat([grid, near], 2)                     # (B, 9, 7, 3)
+        m, _ = model.score(prep, poses.reshape(B, 63, 3))
+        logits = m.view(B, 9, 7).max(1).values * model.logit_scale()
+        want = float((torch.logsumexp(logits, 1) - logits[:, 2]).mean())    # label: offset 0
+    assert got == pytest.approx(want, rel=1e-5) and got > plain
+    for bad in ({"supervision": "full"}, {"hypotheses": {"mode": "random"}},
+                {"weak_refine_levels": 2}):
+        with pytest.raises(ValidationError, match="weak_near_yaws"):
+            LossConfig(**{"supervision": "weak_2dof", "weak_near_yaws": 2, **bad})
+    with pytest.raises(ValidationError, match="weak_near_yaw_deg"):
+        LossConfig(supervision="weak_2dof", weak_near_yaws=2, weak_near_yaw_deg=(10.0, 5.0))

@@ -20,6 +20,8 @@ class AugmentConfig(StrictModel):
 
     pano_roll: bool = False    # equirect: roll the panorama by a random whole column, yaw with it
     sat_rot90: bool = False    # rotate the tile by a random multiple of 90 deg, poses with it
+    mirror: bool = False       # half the samples: the world mirrored east-west about the tile
+                               # centre (ground image and tile flipped, poses mirrored)
 
 
 class DataConfig(StrictModel):

@@ -263,6 +263,22 @@ def refined_best(score_fn, centre: torch.Tensor, h: HypothesisConfig, cfg: LossC
                           cfg.weak_refine_levels, cfg.weak_refine_topk, peaks=True).pose
 
 
+def near_yaw_columns(label_column: torch.Tensor, cfg: LossConfig,
+                     generator: "torch.Generator | RowSlice") -> torch.Tensor:
+    """2-DoF weak: (B, Kt, 3) poses of the label's yaw column -> (B, Kt, n, 3) with n =
+    `cfg.weak_near_yaws` yaws per sample, each the true yaw +- a uniform draw in
+    `cfg.weak_near_yaw_deg` (sign and size drawn per sample and column), translations kept."""
+    B, n = label_column.shape[0], cfg.weak_near_yaws
+    if generator is None:
+        raise ValueError("weak_near_yaws needs a generator for its draws")
+    u = uniform_rows(generator, B, n, 2).to(label_column.device, label_column.dtype)
+    lo, hi = (math.radians(d) for d in cfg.weak_near_yaw_deg)
+    dyaw = torch.where(u[..., 0] < 0.5, -1.0, 1.0) * (lo + (hi - lo) * u[..., 1])   # (B, n)
+    cols = label_column[:, :, None, :].expand(-1, -1, n, -1).clone()
+    cols[..., 2] = wrap_rad(cols[..., 2] + dyaw[:, None, :])
+    return cols
+
+
 def mirror_pose(pose: torch.Tensor, center: torch.Tensor) -> torch.Tensor:
     """(B, 3) poses -> their mirror images about the north-south line through `center` (B, 2),
     the frame of `SatelliteTarget.mirrored`: x -> 2 cx - x, yaw -> pi - yaw (SPEC: yaw
@@ -350,9 +366,12 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
             m, ml = m.view(B, Ky), ml.reshape(B, Ky, -1)                # Kt = 1 searched
         else:
             poses = translation_yaw_hypotheses(centre, h, generator)  # (B, Kt, Ky, 3)
+            if cfg.weak_near_yaws:
+                poses = torch.cat([poses, near_yaw_columns(poses[:, :, poses.shape[2] // 2],
+                                                           cfg, generator)], 2)
             B, Kt, Ky, _ = poses.shape
             m, ml = score(prep, poses.reshape(B, Kt * Ky, 3))
-        label = Ky // 2
+        label = h.n_yaw // 2   # the true yaw's column (near yaw columns come after the grid's)
         terms = [rank_2dof(m.view(B, Kt, Ky), label, scale, red)]
         if cfg.per_scale_terms:
             terms += [rank_2dof(ml[..., l].reshape(B, Kt, Ky), label, scale, red)

@@ -10,6 +10,13 @@ stays a true pair with exact labels (no interpolation, no approximation).
   tile centre c: every pose p = (x, y) becomes c + R(k 90 deg) (p - c) and its yaw gains
   k * 90 deg. For an even tile size the pixel grid maps onto itself, so the ortho camera (centre,
   mpp, north-up) is unchanged and the rotated tile is exactly what it would render.
+- `mirror`: mirror the world east-west about the north-south line through the tile centre c:
+  the tile flips along u (pixel u -> S - u, world x -> 2 c_x - x), every pose (x, y, yaw)
+  becomes (2 c_x - x, y, pi - yaw), and the ground image, its mono prior and its labels flip
+  left-right (u -> W - u): the mirrored camera sees the mirrored scene as the mirror image of
+  the original picture. Exact for cameras whose `mirrors_exactly()` holds (equirect; pinhole
+  and fisheye with the principal point at W / 2), refused for others. The one exact
+  augmentation a front camera has (it cannot roll); mirrored towns drive on the other side.
 
 Draws: one per sample of the global batch from a generator of (seed, step) (`augment_rows`),
 so a step's augmentation is the same under any number of DDP processes and after `--resume`.
@@ -27,6 +34,7 @@ from simworld.geometry import wrap_rad
 from cross.data.batch import Batch
 from cross.data.config import AugmentConfig
 from cross.models.hypotheses import RowSlice, uniform_rows
+from cross.models.losses import mirror_pose
 
 AUGMENT_STREAM = 0xA06   # keeps augmentation draws independent of the hypothesis draws
 
@@ -77,16 +85,47 @@ def pano_roll(batch: Batch, shift: torch.Tensor) -> Batch:
     return batch.replace(**out)
 
 
+# the fields that flip with the ground image / with the tile (exact labels included, so health
+# figures and oracles read them where the images are)
+_GROUND_IMAGES = ("ground", "mono_prior", "ground_depth", "ground_semantic", "ground_instance")
+_SAT_IMAGES = ("sat", "sat_height", "sat_semantic")
+
+
+def mirror(batch: Batch, flip: torch.Tensor) -> Batch:
+    """Mirror the rows b with flip[b] (B,) bool east-west about their tile centres (module
+    docstring): images flipped along their last axis, poses mirrored."""
+    if not batch.ground_camera.mirrors_exactly():
+        raise ValueError(f"data.augment.mirror: a flipped {batch.ground_camera.model} image is "
+                         "not the mirrored camera's image (it needs the principal point at "
+                         "u = W / 2 and no skew); switch mirror off for this dataset")
+    out = {}
+    for key in _GROUND_IMAGES + _SAT_IMAGES:
+        t = getattr(batch, key)
+        if t is not None:
+            out[key] = torch.where(flip.view((-1,) + (1,) * (t.ndim - 1)).to(t.device),
+                                   t.flip(-1), t)
+    for key in ("pose_true", "pose_init"):
+        p = getattr(batch, key)
+        if p is not None:
+            m = mirror_pose(p, batch.sat_center.to(p.dtype))
+            out[key] = torch.where(flip[:, None].to(p.device), m, p)
+    return batch.replace(**out)
+
+
 def augment_batch(batch: Batch, cfg: AugmentConfig, generator: RowSlice) -> Batch:
     """The configured augmentations of a training batch (a new dict; inputs are not modified).
 
     Draws (B, 2) uniforms: column 0 picks the panorama shift (any column), column 1 the number
-    of quarter turns. Disabled augmentations still consume their draw, so switching one off
-    leaves the other's draws unchanged.
+    of quarter turns; then (B, 1) more: mirror or not. Disabled augmentations still consume
+    their draw, so switching one off leaves the others' draws unchanged (and configs from
+    before `mirror` existed draw what they drew).
     """
     B = batch.ground.shape[0]
     u = uniform_rows(generator, B, 2)
+    u_mirror = uniform_rows(generator, B, 1)[:, 0]
     out = batch
+    if cfg.mirror:
+        out = mirror(out, u_mirror < 0.5)
     if cfg.pano_roll and batch.ground_camera.wraps:
         W = batch.ground.shape[-1]
         out = pano_roll(out, (u[:, 0] * W).long().clamp_max(W - 1))

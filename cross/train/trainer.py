@@ -133,6 +133,10 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
     if cfg.optim.batch_size > len(ds):
         raise ConfigError(f"optim.batch_size {cfg.optim.batch_size} exceeds the {len(ds)} "
                           f"samples of split '{cfg.data.train_split}'.")
+    if cfg.data.augment.mirror and not ds[0]["ground_camera"].mirrors_exactly():
+        raise ConfigError(f"data.augment.mirror: the {ds[0]['ground_camera'].model} camera of "
+                          f"{data_root} is not mirror-symmetric (principal point off u = W / 2 "
+                          "or skew), so a flipped image is not an exact pair; switch it off.")
     total = schedule_steps(cfg, len(ds))
     stop = total if max_steps is None else min(total, max_steps)
 
@@ -205,7 +209,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
                 g["lr"] = lr
             batch = batch.to(device)
             aug = cfg.data.augment
-            if aug.pano_roll or aug.sat_rot90:
+            if aug.pano_roll or aug.sat_rot90 or aug.mirror:
                 batch = augment_batch(batch, aug, augment_generator(
                     cfg.seed, step, info.rank, batch.ground.shape[0], info.world))
             if cfg.data.yaw_label_noise_deg > 0:   # weak_2dof only (TrainConfig checks)

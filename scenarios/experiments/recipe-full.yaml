@@ -4,16 +4,18 @@
 # recipe is its own experiment (recipe-kitti.yaml), so each reruns when its recipe changes.
 # Dataset: vigor-like 2000 samples (1333 train / 133 val / 267 test_same / 267 test_cross);
 # the first 150 test samples of each split.
-# Runs: 3, 1000 steps each (scenarios/train/vigor-full.yaml).
-# Estimated CPU time on 2 idle cores: ~7 min generation + 3 x ~25 min; two experiment
-# processes (this and recipe-weak.yaml or recipe-kitti.yaml) share 2 cores at ~1.6x each.
+# Runs: 3, 2000 steps each (scenarios/train/vigor-full.yaml with its cosine schedule stretched
+# from 1000 to 2000 steps: at 1000 one training seed in three stalls at 3-6 m on this dataset,
+# at 2000 all three localize, docs/recipe.md "A longer schedule"; vigor-full.yaml keeps 1000
+# steps, the main job's 30-minute budget on 800 samples).
+# Estimated CPU time on 2 cores: ~7 min generation + 3 x ~80 min with two runs sharing them.
 name: recipe-full
 datasets:
   - name: vigor-like
     scenario: scenarios/vigor-like.yaml
     limit: 2000
     train_config: scenarios/train/vigor-full.yaml
-overrides: {threads: 1}     # two experiment processes share 2 cores
+overrides: {threads: 1, optim.max_steps: 2000}     # one thread: two processes share 2 cores
 seeds: [0, 1, 2]
 splits: [test_same, test_cross]
 search: c2f

@@ -87,6 +87,12 @@ class GroundCamera:
     def _inside(self, uv):
         return (uv >= 0).all(-1) & (uv[..., 0] < self.width) & (uv[..., 1] < self.height)
 
+    def mirrors_exactly(self) -> bool:
+        """True when flipping the image left-right (pixel u -> W - u) gives this camera's image
+        of the scene mirrored in the camera's y-z plane (x -> -x): what an exact mirror
+        augmentation needs. False unless a model proves it."""
+        return False
+
     @property
     def batch_size(self) -> int | None:
         """B of a batched camera, None for a single one."""
@@ -137,6 +143,13 @@ class WithIntrinsics:
 
     def to(self, device):
         return replace(self, K=self.K.to(device))
+
+    def mirrors_exactly(self) -> bool:
+        """u = fx x / z + cx (pinhole; fisheye alike, radially about (cx, cy)) maps x -> -x to
+        u -> W - u exactly when there is no skew and the principal point is at u = W / 2."""
+        K = np.asarray(self.K.cpu() if hasattr(self.K, "cpu") else self.K, float)
+        return bool(np.all(np.abs(K[..., 0, 1]) < 1e-9)
+                    and np.all(np.abs(K[..., 0, 2] - self.width / 2.0) < 1e-6 * self.width))
 
     def resized(self, width: int, height: int):
         K = scale_intrinsics(np.asarray(self.K, float), width / self.width, height / self.height)

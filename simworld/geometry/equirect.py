@@ -65,6 +65,10 @@ class EquirectCamera(GroundCamera):
         uv, rng = self.project(points_cam)
         return uv, rng, rng > 1e-6
 
+    def mirrors_exactly(self) -> bool:
+        """Column u looks along azimuth 2 pi (u / W - 1/2): u -> W - u is azimuth -> -azimuth."""
+        return True
+
     @property
     def px_per_rad(self) -> float:
         """Angular resolution: W pixels over 2 pi."""

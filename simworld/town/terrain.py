@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from shapely.geometry import Polygon
 from shapely.geometry import box as sbox
 
 from simworld.town.meshutil import MeshBuilder, ccw
@@ -90,13 +89,15 @@ class Terrain:
             x0, y0, x1, y1 = t.bounds
             i0, j0 = round((x0 - self.x0) / c), round((y0 - self.y0) / c)
             i1, j1 = round((x1 - self.x0) / c), round((y1 - self.y0) / c)
-            cells = [(i, j) for j in range(j0, j1) for i in range(i0, i1)]
-            gt = []
-            for i, j in cells:
-                x, y = self.x0 + i * c, self.y0 + j * c
-                gt.append(Polygon([(x, y), (x + c, y), (x + c, y + c)]))
-                gt.append(Polygon([(x, y), (x + c, y + c), (x, y + c)]))
-            gt = np.array(gt, dtype=object)
+            # the tile's grid triangles, two per cell (lower-right, then upper-left), cells in
+            # row-major order: built in one vectorised call (the same coordinates as a loop)
+            jj, ii = np.meshgrid(np.arange(j0, j1), np.arange(i0, i1), indexing="ij")
+            x = self.x0 + ii.reshape(-1) * c
+            y = self.y0 + jj.reshape(-1) * c
+            xc, yc = x + c, y + c
+            lower = np.stack([np.stack([x, y], -1), np.stack([xc, y], -1), np.stack([xc, yc], -1)], 1)
+            upper = np.stack([np.stack([x, y], -1), np.stack([xc, yc], -1), np.stack([x, yc], -1)], 1)
+            gt = shapely.polygons(np.stack([lower, upper], 1).reshape(-1, 3, 2))
             parts = shapely.intersection(gt, piece)
             parts = parts[~shapely.is_empty(parts) & (shapely.area(parts) > 1e-8)]
             if len(parts) == 0:
