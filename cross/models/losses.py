@@ -351,6 +351,7 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
         _check_centred(h)
         init, true = batch.pose_init, batch.pose_true
         centre = torch.stack([init[:, 0], init[:, 1], true[:, 2]], -1)  # never the true x, y
+        label = h.n_yaw // 2   # the true yaw's column: the grid's zero yaw offset
         if not torch.isfinite(centre).all():
             raise ValueError("2-DoF weak supervision needs pose_init and the true yaw")
         if cfg.weak_refine_levels:   # each yaw column's best translation, searched
@@ -366,12 +367,10 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
             m, ml = m.view(B, Ky), ml.reshape(B, Ky, -1)                # Kt = 1 searched
         else:
             poses = translation_yaw_hypotheses(centre, h, generator)  # (B, Kt, Ky, 3)
-            if cfg.weak_near_yaws:
-                poses = torch.cat([poses, near_yaw_columns(poses[:, :, poses.shape[2] // 2],
-                                                           cfg, generator)], 2)
+            if cfg.weak_near_yaws:   # appended after the grid's columns, so the label stays
+                poses = torch.cat([poses, near_yaw_columns(poses[:, :, label], cfg, generator)], 2)
             B, Kt, Ky, _ = poses.shape
             m, ml = score(prep, poses.reshape(B, Kt * Ky, 3))
-        label = h.n_yaw // 2   # the true yaw's column (near yaw columns come after the grid's)
         terms = [rank_2dof(m.view(B, Kt, Ky), label, scale, red)]
         if cfg.per_scale_terms:
             terms += [rank_2dof(ml[..., l].reshape(B, Kt, Ky), label, scale, red)
