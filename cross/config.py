@@ -199,6 +199,14 @@ class LossConfig(StrictModel):
     # chance (rank ln 9) stayed there with 200 warm-up steps too (docs/recipe.md, 2026-12-22),
     # so no shipped config uses it. 0: none.
     weak_xy_warmup_steps: int = Field(0, ge=0)
+    # Weak supervision: how a yaw column's (2-DoF) or a pair's (3-DoF) scores are pooled over
+    # the hypotheses of the unknown dimensions. 'max': the paper's max-pool (eqs. 16 / 17).
+    # 'marginal': the likelihood summed over them, log sum exp(m / tau), the paper's
+    # "marginalizing over the unknown horizontal translation" taken literally; the max is its
+    # hard limit. Early in training the scores are noise and the max-pool hands all the
+    # gradient to one noisy arg-max per column; the marginal spreads it by softmax share, so
+    # what the columns differ in on average (the yaw) carries it (docs/recipe.md).
+    weak_pool: Literal["max", "marginal"] = "max"
     # Weak supervision, grid hypotheses: the max-pool over a pair's hypotheses (3-DoF) or over
     # a yaw column's translations (2-DoF) is taken over a coarse-to-fine search whose coarse
     # level is the training grid: `weak_refine_levels` finer levels of 5 steps per axis, each
@@ -291,6 +299,14 @@ class LossConfig(StrictModel):
         if self.weak_mirror_negatives and self.supervision != "weak_3dof":
             raise ValueError("weak_mirror_negatives needs supervision 'weak_3dof', got "
                              f"{self.supervision!r}")
+        return self
+
+    @model_validator(mode="after")
+    def _check_weak_pool(self) -> "LossConfig":
+        if self.weak_pool != "max" and self.supervision == "full":
+            raise ValueError(f"weak_pool {self.weak_pool!r} needs supervision 'weak_2dof' or "
+                             "'weak_3dof' (full supervision ranks every hypothesis, nothing is "
+                             "pooled)")
         return self
 
     @model_validator(mode="after")

@@ -63,6 +63,29 @@ def test_rank_3dof_pairs_matrix():
     assert rank_3dof(m, 10.0, "sum").item() == pytest.approx(l0 + l1, rel=1e-5)
 
 
+def test_weak_marginal_pool_sums_the_likelihood():
+    """weak_pool 'marginal': log sum_t exp(m / tau) per yaw column (2-DoF) / per pair (3-DoF),
+    by hand; as tau -> 0 it tends to the max-pool."""
+    m = torch.tensor([[[0.1, 0.4, 0.0], [0.3, 0.2, 0.6]]])  # (B, K_trans = 2, K_yaw = 3)
+    col = [math.log(math.exp(1) + math.exp(3)), math.log(math.exp(4) + math.exp(2)),
+           math.log(1 + math.exp(6))]                      # tau = 0.1: per yaw column
+    expected = -col[1] + math.log(sum(math.exp(c) for c in col))
+    assert rank_2dof(m, 1, 10.0, pool="marginal").item() == pytest.approx(expected, rel=1e-5)
+    # the marginal likelihood of the true yaw: its share of all hypotheses' exp(m / tau)
+    share = (math.exp(4) + math.exp(2)) / sum(math.exp(10 * v) for v in m.flatten().tolist())
+    assert expected == pytest.approx(-math.log(share), rel=1e-6)   # m is float32
+    assert rank_2dof(m, 1, 1e4, pool="marginal").item() == pytest.approx(
+        rank_2dof(m, 1, 1e4).item(), rel=1e-3)
+    m3 = torch.tensor([[[0.9, 0.1], [0.2, 0.5]],
+                       [[0.3, 0.0], [0.1, 0.4]]])          # (B_ground, B_sat, K)
+    lse = lambda *v: math.log(sum(math.exp(10 * x) for x in v))
+    l0 = -lse(0.9, 0.1) + math.log(math.exp(lse(0.9, 0.1)) + math.exp(lse(0.2, 0.5)))
+    l1 = -lse(0.1, 0.4) + math.log(math.exp(lse(0.3, 0.0)) + math.exp(lse(0.1, 0.4)))
+    assert rank_3dof(m3, 10.0, pool="marginal").item() == pytest.approx((l0 + l1) / 2, rel=1e-5)
+    with pytest.raises(ValueError, match="weak pool"):
+        rank_2dof(m, 1, 10.0, pool="mean")
+
+
 def test_mono_loss_mu_and_value():
     a = LN2
     depth = torch.tensor([2.0, 4.0, 5.0]).view(1, 1, 1, 3)

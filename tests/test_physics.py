@@ -1,5 +1,7 @@
 """Vehicles settled with MuJoCo: resting, upright, clear of everything; re-drawn transients."""
 
+import copy
+
 import mujoco
 import numpy as np
 import pytest
@@ -7,6 +9,8 @@ import shapely
 
 from simworld.classes import VEHICLE
 from simworld.town import TownConfig, build_town, differing_transients, draw_transients
+from simworld.town.build import _ground_fn
+from simworld.town.physics import settle
 from simworld.town.vehicles import CAR_MODELS, footprint
 
 
@@ -62,10 +66,28 @@ def test_mjcf_is_the_settled_model(town):
     m = mujoco.MjModel.from_xml_string(town.mjcf)
     assert m.nbody == len(town.vehicle_pool) + 1 and m.nhfield == len(town.vehicle_pool)
     assert m.opt.timestep == pytest.approx(0.004)
+    assert not m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP   # sleep: settling only
     # it starts at the settled state (MJCF prints 6 significant digits)
     q = m.qpos0.reshape(-1, 7)
     P = np.array([s.T_world_obj[:3, 3] for s in town.vehicle_pool])
     np.testing.assert_allclose(q[:, :3], P, atol=1e-3)
+
+
+def test_sleeping_cars_settle_where_awake_ones_do(town):
+    """Settling lets resting cars sleep (MuJoCo skips them): the poses match an always-awake
+    simulation of the same drop to well under a millimetre and a hundredth of a degree."""
+    slots = copy.deepcopy(town.vehicle_pool)
+    ground = _ground_fn(town.terrain, town.road_area, town.developed_area)   # build_town's
+    poses = {}
+    for sleep in (True, False):
+        settle(slots, ground, town.buildings, sleep=sleep)
+        assert all(s.settled for s in slots)
+        poses[sleep] = np.stack([s.T_world_obj for s in slots])
+    np.testing.assert_array_equal(poses[True], np.stack([s.T_world_obj for s in town.vehicle_pool]))
+    d = np.linalg.norm(poses[True][:, :3, 3] - poses[False][:, :3, 3], axis=1)
+    R = np.einsum("nji,njk->nik", poses[True][:, :3, :3], poses[False][:, :3, :3])
+    ang = np.degrees(np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    assert d.max() < 5e-4 and ang.max() < 0.01, (d.max(), ang.max())
 
 
 def test_satellite_vehicles_in_scene(town):

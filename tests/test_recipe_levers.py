@@ -522,3 +522,29 @@ def test_weak_near_yaws_add_max_pooled_columns_a_few_degrees_off_the_true_yaw():
             LossConfig(**{"supervision": "weak_2dof", "weak_near_yaws": 2, **bad})
     with pytest.raises(ValidationError, match="weak_near_yaw_deg"):
         LossConfig(supervision="weak_2dof", weak_near_yaws=2, weak_near_yaw_deg=(10.0, 5.0))
+
+
+def test_weak_marginal_pool_ranks_each_yaw_column_by_its_summed_likelihood():
+    """weak_pool 'marginal' on a real 2-DoF batch: the rank term is the true yaw's share of
+    exp(m / tau) summed over every hypothesis, by hand from model.score; full supervision
+    refuses it (nothing is pooled there)."""
+    from cross.models.losses import prepare_for_loss
+    from cross.models.hypotheses import grid_hypotheses
+    from cross.data.batch import hide_unsupervised
+    base = HypothesisConfig(n_xy=3, n_yaw=4, max_xy_m=6.0)
+    cfg = LossConfig(supervision="weak_2dof", hypotheses=base, mono_weight=0, weak_pool="marginal")
+    model, b = _tiny_model_and_batch()
+    b = dataclasses.replace(b, pose_init=b.pose_true + torch.tensor([[3.0, -2.0, 0.7]]))
+    B = b.pose_true.shape[0]
+    got = float(training_loss(model, b, cfg, torch.Generator().manual_seed(4))["rank"])
+    hard = float(training_loss(model, b, cfg.model_copy(update={"weak_pool": "max"}),
+                               torch.Generator().manual_seed(4))["rank"])
+    with torch.no_grad():
+        prep = prepare_for_loss(model, hide_unsupervised(b, "weak_2dof"), cfg)
+        centre = torch.cat([b.pose_init[:, :2], b.pose_true[:, 2:]], 1)
+        poses = grid_hypotheses(centre, 3, 4, 6.0, math.pi)                 # (B, 9 * 4, 3)
+        z = (model.score(prep, poses)[0] * model.logit_scale()).view(B, 9, 4)
+        want = float((torch.logsumexp(z.flatten(1), 1) - torch.logsumexp(z[:, :, 2], 1)).mean())
+    assert got == pytest.approx(want, rel=1e-5) and got != pytest.approx(hard, rel=1e-3)
+    with pytest.raises(ValidationError, match="weak_pool"):
+        LossConfig(supervision="full", weak_pool="marginal")

@@ -75,21 +75,35 @@ def soft_targets(poses: torch.Tensor, truth: torch.Tensor, sigma_xy_m: float,
     return logq.softmax(-1)
 
 
-def rank_2dof(m: torch.Tensor, label: int, scale, reduction: str = "mean"):
-    """2-DoF weak: m (B, K_trans, K_yaw); max over translation, label = true-yaw column."""
-    pooled = m.max(dim=1).values
+def pool_logits(m: torch.Tensor, scale, dim: int, pool: str = "max") -> torch.Tensor:
+    """The weak losses' pooling of scores m over the unknown pose dimension `dim`, as logits:
+    'max' is the paper's max-pool, max_k m_k / tau; 'marginal' sums the likelihood over the
+    pooled hypotheses, log sum_k exp(m_k / tau) (its smooth form: every hypothesis gets the
+    gradient of its softmax share instead of the arg-max taking it all)."""
+    if pool == "max":
+        return m.max(dim=dim).values * scale
+    if pool == "marginal":
+        return torch.logsumexp(m * scale, dim=dim)
+    raise ValueError(f"unknown weak pool {pool!r}: expected 'max' or 'marginal'")
+
+
+def rank_2dof(m: torch.Tensor, label: int, scale, reduction: str = "mean", pool: str = "max"):
+    """2-DoF weak: m (B, K_trans, K_yaw); pooled over translation (`pool_logits`), label =
+    true-yaw column."""
     target = torch.full((m.shape[0],), label, dtype=torch.long, device=m.device)
-    return nll_rank(pooled * scale, target, reduction)
+    return nll_rank(pool_logits(m, scale, 1, pool), target, reduction)
 
 
-def rank_3dof(m: torch.Tensor, scale, reduction: str = "mean", extra: torch.Tensor | None = None):
-    """3-DoF weak: m (B_ground, B_sat, K); m_ij = max_k; row i's label is the aligned pair i.
-    extra (B_ground, M, K'), optional: M more misaligned candidates per row (max-pooled too)."""
-    pooled = m.max(dim=-1).values
+def rank_3dof(m: torch.Tensor, scale, reduction: str = "mean", extra: torch.Tensor | None = None,
+              pool: str = "max"):
+    """3-DoF weak: m (B_ground, B_sat, K); m_ij pooled over k (`pool_logits`); row i's label is
+    the aligned pair i. extra (B_ground, M, K'), optional: M more misaligned candidates per row
+    (pooled too)."""
+    logits = pool_logits(m, scale, -1, pool)
     if extra is not None:
-        pooled = torch.cat([pooled, extra.max(dim=-1).values], 1)
+        logits = torch.cat([logits, pool_logits(extra, scale, -1, pool)], 1)
     target = torch.arange(m.shape[0], device=m.device)
-    return nll_rank(pooled * scale, target, reduction)
+    return nll_rank(logits, target, reduction)
 
 
 def downsample_prior(prior: torch.Tensor, size: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -371,9 +385,9 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
                 poses = torch.cat([poses, near_yaw_columns(poses[:, :, label], cfg, generator)], 2)
             B, Kt, Ky, _ = poses.shape
             m, ml = score(prep, poses.reshape(B, Kt * Ky, 3))
-        terms = [rank_2dof(m.view(B, Kt, Ky), label, scale, red)]
+        terms = [rank_2dof(m.view(B, Kt, Ky), label, scale, red, cfg.weak_pool)]
         if cfg.per_scale_terms:
-            terms += [rank_2dof(ml[..., l].reshape(B, Kt, Ky), label, scale, red)
+            terms += [rank_2dof(ml[..., l].reshape(B, Kt, Ky), label, scale, red, cfg.weak_pool)
                       for l in range(ml.shape[-1])]
 
     elif cfg.supervision == "weak_3dof":
@@ -399,9 +413,10 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
             mirror_init = mirror_pose(init, prep.target.center)
             mm, mml = pair_scores(mirrored, mirror_init, hypotheses_around(mirror_init, h, generator))
             mm, mml = mm[:, None], mml[:, None]
-        terms = [rank_3dof(m, scale, red, mm)]
+        terms = [rank_3dof(m, scale, red, mm, cfg.weak_pool)]
         if cfg.per_scale_terms:
-            terms += [rank_3dof(ml[..., l], scale, red, None if mml is None else mml[..., l])
+            terms += [rank_3dof(ml[..., l], scale, red, None if mml is None else mml[..., l],
+                                cfg.weak_pool)
                       for l in range(ml.shape[-1])]
     else:  # pragma: no cover - the config validates the choice
         raise ValueError(f"unknown supervision {cfg.supervision!r}")

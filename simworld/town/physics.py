@@ -31,7 +31,9 @@ def _yaw_quat(yaw: float) -> list[float]:
     return q.tolist()
 
 
-def _patch(spec, name: str, slot: VehicleSlot, ground_height, pad: float = 1.0):
+def _patch(spec, name: str, slot: VehicleSlot, ground_height, dz: float, pad: float = 1.0):
+    """The height field under one slot: the terrain + `dz`, the offset of the top surface
+    (road, developed) over the terrain at the slot centre."""
     m = slot.car_model
     rx, ry = m.length / 2 + pad, m.width / 2 + pad
     ncol = int(np.ceil(2 * rx / PATCH_RES_M)) + 1
@@ -40,10 +42,6 @@ def _patch(spec, name: str, slot: VehicleSlot, ground_height, pad: float = 1.0):
     LX, LY = np.meshgrid(lx, ly)                       # rows along local y (first row = -y)
     R = yaw_to_R_world_obj(slot.yaw)[:2, :2]
     W = np.stack([LX.ravel(), LY.ravel()], 1) @ R.T + (slot.x, slot.y)
-    # the surface under the slot centre continued across the patch: the car's footprint lies
-    # inside that one surface, and no curb step next to it can prop a wheel up
-    z0 = ground_height(np.array([slot.x]), np.array([slot.y]))
-    dz = z0 - ground_height.terrain(np.array([slot.x]), np.array([slot.y]))
     z = ground_height.terrain(W[:, 0], W[:, 1]) + dz
     zmin, zmax = float(z.min()), float(z.max())
     rng_z = max(zmax - zmin, 1e-4)
@@ -115,14 +113,26 @@ def _mesh_car_geom(spec, body, m: MeshCarModel) -> None:
 
 
 def settle(slots: list[VehicleSlot], ground_height, buildings, max_steps: int = 2500,
-           vel_tol: float = 2e-3) -> tuple[str, dict]:
-    """Settle all slots in place (fills slot.T_world_obj, slot.settled); returns (MJCF, stats)."""
+           vel_tol: float = 2e-3, sleep: bool = True) -> tuple[str, dict]:
+    """Settle all slots in place (fills slot.T_world_obj, slot.settled); returns (MJCF, stats).
+    sleep: let cars at rest sleep while the others settle (the same poses to < 0.5 mm)."""
     spec = mujoco.MjSpec()
     spec.modelname = "town_vehicles"
     spec.option.timestep = 0.004
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    for s in slots:
-        top = _patch(spec, f"ground_{s.slot_id}", s, ground_height)
+    # cars at rest sleep (MuJoCo skips their collisions and solver rows): a car is settled
+    # within ~100 of the >= 150 steps, and the resting ones cost ~6 ms a step per town
+    # otherwise (poses within 0.1 mm of the always-awake run's; the MJCF is written without it)
+    if sleep:
+        spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    # the surface under each slot centre continued across its patch: the car's footprint lies
+    # inside that one surface, and no curb step next to it can prop a wheel up (all slot
+    # centres in one call: the top-surface test is a polygon query)
+    cx = np.array([s.x for s in slots], float)
+    cy = np.array([s.y for s in slots], float)
+    dzs = ground_height(cx, cy) - ground_height.terrain(cx, cy)
+    for s, dz in zip(slots, dzs):
+        top = _patch(spec, f"ground_{s.slot_id}", s, ground_height, float(dz))
         m = s.car_model
         # lowest wheel-contact drop: start just above the highest ground under the patch
         body = spec.worldbody.add_body()
@@ -172,7 +182,9 @@ def settle(slots: list[VehicleSlot], ground_height, buildings, max_steps: int = 
         drift = np.hypot(q[0] - s.x, q[1] - s.y)
         s.T_world_obj = T
         s.settled = bool(T[2, 2] > 0.97 and drift < 0.5)
-    # write the settled state into the spec, so the MJCF starts at rest where it ended
+    # write the settled state into the spec, so the MJCF starts at rest where it ended (and
+    # simulates with MuJoCo's defaults: sleeping was only for the settling)
+    spec.option.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     for s, q in zip(slots, qpos):
         b = spec.body(s.name)
         b.pos = q[:3].tolist()
