@@ -92,7 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--no-progress", action="store_true")
     m = sub.add_parser("summarize", help=SUBCOMMANDS["summarize"],
                        description=SUBCOMMANDS["summarize"])
-    m.add_argument("experiments", nargs="*", metavar="EXP_DIR", help="finished experiment folders")
+    m.add_argument("experiments", nargs="*", metavar="EXP_DIR",
+                   help="finished experiment folders, or the snapshots an earlier summary kept "
+                        "beside its document (e.g. docs/results/recipe-full)")
     m.add_argument("--out", required=True, help="markdown file (figures go to a folder beside it)")
     m.add_argument("--note", action="append", default=[], metavar="TEXT",
                    help="a caveat printed under the header (repeatable)")

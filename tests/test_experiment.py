@@ -540,7 +540,40 @@ def test_summarize_stores_a_figure_shared_by_experiments_once(rich, tmp_path):
     twin_part = text[text.index("## Experiment tiny-twin"):]
     links = [l[l.index("](") + 2:-1] for l in twin_part.splitlines() if l.startswith("![")]
     assert links and all(l.startswith("results/tiny-rich/") for l in links)
-    assert not list((target.parent / "results" / "tiny-twin").iterdir())
+    assert not list((target.parent / "results" / "tiny-twin").glob("*.png"))   # its snapshot only
+    kept = json.loads((target.parent / "results" / "tiny-twin" / "results.json").read_text())
+    assert all(f.startswith("../tiny-rich/") for _, f in kept["summary_snapshot"]["figures"])
+
+
+def test_summarize_regenerates_from_its_snapshots_without_the_experiment_folders(rich, tmp_path):
+    """Each section's results and figures are kept beside the document (results/<name>/
+    results.json): summarizing those snapshot folders, the experiment folder gone, gives the
+    same document but its header; a snapshot with a figure missing is refused by name."""
+    import shutil
+
+    from cross.experiments.summary import summarize
+    _, out, _ = rich
+    exp = tmp_path / "exp"
+    shutil.copytree(out, exp, ignore=shutil.ignore_patterns("datasets", "cache", "*.pt"))
+    target = tmp_path / "docs" / "results.md"
+    summarize([exp], target)
+    first = target.read_text()
+    snap = target.parent / "results" / "tiny-rich"
+    figures = sorted(p.name for p in snap.glob("*.png"))
+    assert figures and (snap / "results.json").is_file()
+    shutil.rmtree(exp)
+    summarize([snap], target)                  # in place: its own folder is rewritten
+    again = target.read_text()
+    body = lambda t: t[t.index("## Experiment"):]
+    assert body(again) == body(first) and "do not edit by hand" in again
+    assert sorted(p.name for p in snap.glob("*.png")) == figures
+    other = tmp_path / "elsewhere" / "r.md"    # and into another document
+    summarize([snap], other)
+    assert body(other.read_text()) == body(first).replace("](results/", "](r/")
+    (snap / figures[0]).unlink()
+    with pytest.raises(ConfigError, match=f"snapshot figure {figures[0]}"):
+        summarize([snap], tmp_path / "r2.md")
+    assert not (tmp_path / "r2.md").exists()
 
 
 def test_summarize_refuses_missing_and_unfinished(rich, tmp_path):

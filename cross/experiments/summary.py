@@ -7,6 +7,12 @@ level down, and its figures: DIR/plots/*.png and the analysis figures of each se
 seed, copied to <out folder>/<out stem>/<experiment>/ and linked relatively. A header says how
 to regenerate the document. A missing or unfinished folder is one clear error, before anything
 is written.
+
+Beside each experiment's figures the summary keeps a snapshot, results.json: the experiment's
+results as the document shows them and its figures' captions. A snapshot folder (e.g.
+docs/results/recipe-kitti) is accepted wherever an experiment folder is, so a document can be
+regenerated on a machine that lacks some experiment folders (a fresh clone): the sections of the
+missing ones come from their snapshots, unchanged.
 """
 
 from __future__ import annotations
@@ -26,8 +32,16 @@ from cross.experiments.record import records_of
 from cross.experiments.results import results_markdown
 
 
+SNAPSHOT_KEY = "summary_snapshot"   # in a snapshot's results.json: {"figures": [[caption, file]]}
+
+
+def is_snapshot(doc: dict) -> bool:
+    return SNAPSHOT_KEY in doc
+
+
 def load_experiment(exp_dir: Path) -> dict:
-    """results.json of a finished experiment folder (ConfigError otherwise)."""
+    """results.json of a finished experiment folder or of a summary's snapshot of one
+    (ConfigError otherwise)."""
     exp_dir = Path(exp_dir)
     if not exp_dir.is_dir():
         raise ConfigError(f"{exp_dir}: no such experiment folder.")
@@ -44,6 +58,11 @@ def load_experiment(exp_dir: Path) -> dict:
         raise ConfigError(f"{exp_dir}: unfinished experiment ({n} of "
                           f"{doc.get('n_planned', '?')} runs); rerun "
                           f"`{doc.get('command', 'cross experiment')}` to finish it.")
+    if is_snapshot(doc):   # checked when it was written; its runs live elsewhere
+        for caption, name in doc[SNAPSHOT_KEY].get("figures", []):
+            if not (exp_dir / name).is_file():
+                raise ConfigError(f"{exp_dir}: snapshot figure {name} ({caption}) is missing.")
+        return doc
     for r in records_of(doc, str(p)):
         run = exp_dir / r.run_rel if r.run_rel else Path(r.run_dir)
         if not (run / "done.json").is_file():
@@ -58,7 +77,7 @@ def as_given(doc: dict, exp_dir: Path) -> dict:
     it ran), and absolute paths next to the folder (its `--datasets`, adopted runs' donors)
     are written relative to it, e.g. `exp/datasets` rather than where `exp` links to."""
     exp_dir = Path(exp_dir)
-    if exp_dir.is_absolute():
+    if exp_dir.is_absolute() or is_snapshot(doc):   # a snapshot is stored as it was given
         return doc
     prefix, given = str(exp_dir.resolve().parent) + os.sep, exp_dir.parent.as_posix() + "/"
 
@@ -80,6 +99,9 @@ def _safe(s: str) -> str:
 
 def experiment_figures(exp_dir: Path, doc: dict) -> list[tuple[str, Path, str]]:
     """(caption, source file, target file name) of every figure of one experiment."""
+    if is_snapshot(doc):
+        return [(caption, Path(exp_dir) / name, Path(name).name) for caption, name in
+                doc[SNAPSHOT_KEY].get("figures", [])]
     out = [(p.stem, p, p.name) for p in sorted((Path(exp_dir) / "plots").glob("*.png"))]
     first: dict = {}
     for r in records_of(doc):
@@ -143,16 +165,21 @@ def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | Non
     copied: dict[str, Path] = {}   # sha256 -> copy: a figure shared by experiments (an adopted
     for exp_dir, doc in docs:      # run's analysis) is stored once and linked from each
         target = fig_root / doc["experiment"]
-        if target.is_dir():
-            shutil.rmtree(target)     # stale figures of an earlier summary
+        sources = [(c, src.read_bytes(), n) for c, src, n in experiment_figures(exp_dir, doc)]
+        if target.is_dir():        # stale figures of an earlier summary (read above: the
+            shutil.rmtree(target)  # folder may be this experiment's own snapshot)
         target.mkdir(parents=True)
-        figures = []
-        for caption, src, name in experiment_figures(exp_dir, doc):
-            digest = hashlib.sha256(src.read_bytes()).hexdigest()
+        figures, kept = [], []
+        for caption, data, name in sources:
+            digest = hashlib.sha256(data).hexdigest()
             if digest not in copied:
-                shutil.copyfile(src, target / name)
+                (target / name).write_bytes(data)
                 copied[digest] = target / name
             figures.append((caption, os.path.relpath(copied[digest], out.parent)))
+            kept.append([caption, os.path.relpath(copied[digest], target)])
+        snapshot = {k: v for k, v in doc.items() if k != SNAPSHOT_KEY}
+        atomic_write_text(target / "results.json", json.dumps(
+            {**snapshot, SNAPSHOT_KEY: {"figures": kept}}, indent=1) + "\n")
         parts += [results_markdown(doc, level=2, figures=figures), ""]
     atomic_write_text(out, "\n".join(parts))
     return out
