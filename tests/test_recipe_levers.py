@@ -425,7 +425,7 @@ def test_mirrored_tile_reads_at_the_mirrored_world_point_what_the_tile_reads():
     pixel S - u of the mirrored tile, whose (bilinearly sampled) maps there equal the tile's
     at the point itself, on every scale; the mirror of the mirror is the pose again."""
     from cross.models.alignment import SatelliteTarget, sample_maps
-    from cross.models.losses import mirror_pose
+    from cross.models.hypotheses import mirror_pose
     g = torch.Generator().manual_seed(3)
     B, S = 2, 64
     emb = [torch.rand(B, 4, S // l, S // l, generator=g) for l in (1, 2, 4, 8)]
@@ -454,7 +454,8 @@ def test_mirrored_tile_reads_at_the_mirrored_world_point_what_the_tile_reads():
 def test_weak_mirror_negatives_add_the_mirrored_own_tile_to_each_row():
     """weak_mirror_negatives: row i of the 3-DoF loss ranks B tiles plus its own tile mirrored,
     each max-pooled over its grid (the mirrored one around the mirrored noisy pose), by hand."""
-    from cross.models.losses import mirror_pose, prepare_for_loss
+    from cross.models.hypotheses import mirror_pose
+    from cross.models.losses import prepare_for_loss
     from cross.models.hypotheses import grid_hypotheses
     from cross.data.batch import hide_unsupervised
     base = HypothesisConfig(n_xy=3, n_yaw=4, max_xy_m=6.0)

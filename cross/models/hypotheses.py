@@ -80,6 +80,14 @@ class RowSlice:
     total: int | None = None
 
 
+def mirror_pose(pose: torch.Tensor, center: torch.Tensor) -> torch.Tensor:
+    """(B, 3) poses -> their mirror images about the north-south line through `center` (B, 2),
+    the frame of `SatelliteTarget.mirrored`: x -> 2 cx - x, yaw -> pi - yaw (SPEC: yaw
+    counter-clockwise from east)."""
+    return torch.stack([2 * center[:, 0] - pose[:, 0], pose[:, 1],
+                        wrap_rad(math.pi - pose[:, 2])], -1)
+
+
 def uniform_rows(generator: "torch.Generator | RowSlice", B: int, *shape: int) -> torch.Tensor:
     """(B, *shape) float64 uniform [0, 1) draws: this process's rows of the global draw."""
     if isinstance(generator, RowSlice):

@@ -44,7 +44,7 @@ from cross.data.batch import Batch, hide_unsupervised
 from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 from cross.models.hypotheses import (
     FULL_CIRCLE, RowSlice, apply_offsets, axis_offsets, centre_index, grid_hypotheses,
-    grid_offsets, grid_step, random_hypotheses, uniform_rows, yaw_offsets,
+    grid_offsets, grid_step, mirror_pose, random_hypotheses, uniform_rows, yaw_offsets,
 )
 from cross.models.inference import search_c2f
 from simworld.geometry import wrap_rad
@@ -291,14 +291,6 @@ def near_yaw_columns(label_column: torch.Tensor, cfg: LossConfig,
     cols = label_column[:, :, None, :].expand(-1, -1, n, -1).clone()
     cols[..., 2] = wrap_rad(cols[..., 2] + dyaw[:, None, :])
     return cols
-
-
-def mirror_pose(pose: torch.Tensor, center: torch.Tensor) -> torch.Tensor:
-    """(B, 3) poses -> their mirror images about the north-south line through `center` (B, 2),
-    the frame of `SatelliteTarget.mirrored`: x -> 2 cx - x, yaw -> pi - yaw (SPEC: yaw
-    counter-clockwise from east)."""
-    return torch.stack([2 * center[:, 0] - pose[:, 0], pose[:, 1],
-                        wrap_rad(math.pi - pose[:, 2])], -1)
 
 
 def training_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None = None,

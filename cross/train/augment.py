@@ -34,7 +34,7 @@ from simworld.geometry import wrap_rad
 from cross.data.batch import Batch
 from cross.data.config import AugmentConfig
 from cross.models.hypotheses import RowSlice, uniform_rows
-from cross.models.losses import mirror_pose
+from cross.models.hypotheses import mirror_pose
 
 AUGMENT_STREAM = 0xA06   # keeps augmentation draws independent of the hypothesis draws
 
