@@ -14,7 +14,8 @@ from cross.data.batch import Batch
 from cross.data.config import AugmentConfig
 from cross.data.loader import collate
 from cross.models.alignment import backproject, to_world
-from cross.train.augment import augment_batch, augment_generator, mirror, pano_roll, sat_rot90
+from cross.train.augment import (augment_batch, augment_generator, jitter_colours, mirror,
+                                 pano_roll, sat_rot90)
 
 
 def _batch(B=4, H=16, W=32, S=24, seed=0, camera=None):
@@ -143,6 +144,37 @@ def test_mirror_keeps_the_draws_of_the_other_augmentations():
     flipped = (three.ground != one.ground).flatten(1).any(-1)
     assert 0 < int(flipped.sum()) < 8      # about half the rows, the others as before
     assert torch.equal(three.pose_true[~flipped], one.pose_true[~flipped])
+
+
+def test_jitter_colours_by_hand():
+    """Brightness, contrast (mean gray), saturation (pixel gray), clamped after each, on a
+    two-pixel image computed by hand."""
+    img = torch.tensor([[[[0.2, 0.8]], [[0.4, 0.6]], [[0.6, 0.1]]]], dtype=torch.float64)
+    got = jitter_colours(img, torch.tensor([[1.5, 0.5, 2.0]]))
+    luma = lambda p: 0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2]
+    px = [[min(1.0, 1.5 * img[0, c, 0, i].item()) for c in range(3)] for i in range(2)]
+    m = (luma(px[0]) + luma(px[1])) / 2
+    px = [[min(1.0, max(0.0, 0.5 * v + 0.5 * m)) for v in p] for p in px]
+    px = [[min(1.0, max(0.0, 2.0 * v - 1.0 * luma(p))) for v in p] for p in px]
+    want = torch.tensor(px, dtype=torch.float64).T.reshape(1, 3, 1, 2)
+    assert torch.allclose(got, want, atol=1e-12)
+    assert torch.allclose(jitter_colours(img, torch.ones(1, 3)), img, atol=1e-15)   # factors 1
+
+
+def test_color_jitter_changes_colours_only_and_keeps_the_other_draws():
+    b = _batch(B=8)
+    geo = AugmentConfig(pano_roll=True, sat_rot90=True, mirror=True)
+    plain = augment_batch(b, geo, augment_generator(0, 5, 0, 8, 1))
+    col = augment_batch(b, geo.model_copy(update={"color": 0.4}), augment_generator(0, 5, 0, 8, 1))
+    for key in ("pose_true", "pose_init", "mono_prior"):
+        assert torch.equal(getattr(col, key), getattr(plain, key))
+    for key in ("ground", "sat"):
+        a, c = getattr(plain, key), getattr(col, key)
+        assert (a != c).flatten(1).any(-1).all() and c.min() >= 0 and c.max() <= 1
+    assert not torch.equal(col.ground[0] / plain.ground[0].clamp_min(1e-3),
+                           col.ground[1] / plain.ground[1].clamp_min(1e-3))
+    with pytest.raises(ValueError):
+        AugmentConfig(color=1.5)
 
 
 def test_augment_batch_is_a_function_of_seed_and_step_and_leaves_inputs_alone():

@@ -16,12 +16,18 @@ from cross.data.derive import MonoPriorConfig
 
 
 class AugmentConfig(StrictModel):
-    """Exact augmentations of training batches (cross/train/augment.py); off by default."""
+    """Augmentations of training batches (cross/train/augment.py); off by default. The
+    geometric ones are exact (images and poses change together); `color` changes only the
+    colours, so every label stays exact too."""
 
     pano_roll: bool = False    # equirect: roll the panorama by a random whole column, yaw with it
     sat_rot90: bool = False    # rotate the tile by a random multiple of 90 deg, poses with it
     mirror: bool = False       # half the samples: the world mirrored east-west about the tile
                                # centre (ground image and tile flipped, poses mirrored)
+    # photometric jitter of strength c: each ground image and each tile on its own gets
+    # brightness, contrast and saturation factors uniform in [1 - c, 1 + c] (torchvision's
+    # ColorJitter order and clamping); towns of another style look different. 0: off.
+    color: float = Field(0.0, ge=0, le=1)
 
 
 class DataConfig(StrictModel):

@@ -17,6 +17,10 @@ stays a true pair with exact labels (no interpolation, no approximation).
   the original picture. Exact for cameras whose `mirrors_exactly()` holds (equirect; pinhole
   and fisheye with the principal point at W / 2), refused for others. The one exact
   augmentation a front camera has (it cannot roll); mirrored towns drive on the other side.
+- `color` (photometric, no geometry): brightness, contrast and saturation factors uniform in
+  [1 - c, 1 + c], drawn for each ground image and each tile on its own and applied in
+  torchvision ColorJitter's order with its clamping to [0, 1] (gray = ITU-R 601 luma). Poses,
+  depth, priors and labels are untouched, so they stay exact.
 
 Draws: one per sample of the global batch from a generator of (seed, step) (`augment_rows`),
 so a step's augmentation is the same under any number of DDP processes and after `--resume`.
@@ -112,18 +116,41 @@ def mirror(batch: Batch, flip: torch.Tensor) -> Batch:
     return batch.replace(**out)
 
 
+LUMA = (0.299, 0.587, 0.114)   # ITU-R 601, as torchvision's rgb_to_grayscale
+
+
+def jitter_colours(img: torch.Tensor, factors: torch.Tensor) -> torch.Tensor:
+    """img (B, 3, H, W) RGB in [0, 1]; factors (B, 3) brightness, contrast, saturation (1: no
+    change). Brightness scales, contrast blends with the image's mean gray, saturation with
+    each pixel's gray; clamped to [0, 1] after each (torchvision's adjust_* functions)."""
+    f = factors.to(img.dtype).view(-1, 3, 1, 1, 1).unbind(1)
+    luma = torch.tensor(LUMA, dtype=img.dtype, device=img.device).view(1, 3, 1, 1)
+    gray = lambda x: (x * luma).sum(1, keepdim=True)
+    out = (img * f[0]).clamp(0, 1)
+    out = ((out - gray(out).mean((-2, -1), keepdim=True)) * f[1]
+           + gray(out).mean((-2, -1), keepdim=True)).clamp(0, 1)
+    return ((out - gray(out)) * f[2] + gray(out)).clamp(0, 1)
+
+
 def augment_batch(batch: Batch, cfg: AugmentConfig, generator: RowSlice) -> Batch:
     """The configured augmentations of a training batch (a new dict; inputs are not modified).
 
     Draws (B, 2) uniforms: column 0 picks the panorama shift (any column), column 1 the number
-    of quarter turns; then (B, 1) more: mirror or not. Disabled augmentations still consume
-    their draw, so switching one off leaves the others' draws unchanged (and configs from
-    before `mirror` existed draw what they drew).
+    of quarter turns; then (B, 1) more: mirror or not; then (B, 6): the ground image's and the
+    tile's colour factors. Disabled augmentations still consume their draw, so switching one
+    off leaves the others' draws unchanged (and configs from before `mirror` / `color` existed
+    draw what they drew: the later draws come after theirs).
     """
     B = batch.ground.shape[0]
     u = uniform_rows(generator, B, 2)
     u_mirror = uniform_rows(generator, B, 1)[:, 0]
+    u_color = uniform_rows(generator, B, 6)
     out = batch
+    if cfg.color > 0:
+        factors = 1 + cfg.color * (2 * u_color - 1)
+        out = out.replace(ground=jitter_colours(out.ground, factors[:, :3]),
+                          **({} if out.sat is None else
+                             {"sat": jitter_colours(out.sat, factors[:, 3:])}))
     if cfg.mirror:
         out = mirror(out, u_mirror < 0.5)
     if cfg.pano_roll and batch.ground_camera.wraps:
