@@ -37,8 +37,7 @@ from simworld.geometry import wrap_rad
 
 from cross.data.batch import Batch
 from cross.data.config import AugmentConfig
-from cross.models.hypotheses import RowSlice, uniform_rows
-from cross.models.hypotheses import mirror_pose
+from cross.models.hypotheses import RowSlice, mirror_pose, uniform_rows
 
 AUGMENT_STREAM = 0xA06   # keeps augmentation draws independent of the hypothesis draws
 
@@ -127,9 +126,10 @@ def jitter_colours(img: torch.Tensor, factors: torch.Tensor) -> torch.Tensor:
     luma = torch.tensor(LUMA, dtype=img.dtype, device=img.device).view(1, 3, 1, 1)
     gray = lambda x: (x * luma).sum(1, keepdim=True)
     out = (img * f[0]).clamp(0, 1)
-    out = ((out - gray(out).mean((-2, -1), keepdim=True)) * f[1]
-           + gray(out).mean((-2, -1), keepdim=True)).clamp(0, 1)
-    return ((out - gray(out)) * f[2] + gray(out)).clamp(0, 1)
+    mean = gray(out).mean((-2, -1), keepdim=True)
+    out = ((out - mean) * f[1] + mean).clamp(0, 1)
+    g = gray(out)
+    return ((out - g) * f[2] + g).clamp(0, 1)
 
 
 def augment_batch(batch: Batch, cfg: AugmentConfig, generator: RowSlice) -> Batch:
