@@ -53,7 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("run", help="run folder")
     e.add_argument("--data", default=None, help="dataset folder (default: the run's)")
     e.add_argument("--split", required=True)
-    e.add_argument("--max-samples", type=int, default=None, help="evaluate the first N only")
+    e.add_argument("--max-samples", type=int, default=None,
+                   help="evaluate N samples only (the run's eval.subset: the first N, or N "
+                        "spread over the split)")
     e.add_argument("--checkpoint", choices=("best", "latest"), default="best")
     e.add_argument("--search", choices=("exhaustive", "c2f"), default=None,
                    help="only the configured settings with this search")

@@ -102,3 +102,26 @@ def test_cross_eval_refuses_a_missing_split(tiny_run, tiny_dataset):
     p = subprocess.run([sys.executable, "-m", "cross.cli", "eval", str(tiny_run), "--data",
                         str(tiny_dataset), "--split", "nope"], capture_output=True, text=True)
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_subset_spread_takes_evenly_spaced_samples(tiny_run, tiny_dataset):
+    """eval.subset 'spread': a max-samples cut keeps samples floor(i n / k) of the split (all
+    of a trajectory dataset's drives), 'first' the first k; by sample id on a real run."""
+    import torch
+
+    from cross.evaluation.predict import eval_dataset, predict, subset_indices
+    from cross.train.run_folder import load_run
+    assert subset_indices(10, 3, "first") == [0, 1, 2]
+    assert subset_indices(10, 3, "spread") == [0, 3, 6]
+    assert subset_indices(600, 150, "spread")[-1] == 596 and subset_indices(7, 7, "spread") == list(range(7))
+    with pytest.raises(ValueError, match="subset"):
+        subset_indices(10, 3, "random")
+    cfg, model, _, _ = load_run(tiny_run, "best")
+    setting = cfg.eval.settings[0]
+    ds = eval_dataset(cfg.data, cfg.eval, tiny_dataset, "train", setting, None)
+    ids = [ds[i]["sample_id"] for i in range(len(ds))]
+    assert len(ids) >= 4
+    for how, want in (("first", ids[:2]), ("spread", [ids[0], ids[len(ids) // 2]])):
+        ev = cfg.eval.model_copy(update={"subset": how})
+        recs = predict(model, ds, ev, setting, "train", torch.device("cpu"), max_samples=2)
+        assert [r["sample_id"] for r in recs] == want

@@ -70,6 +70,13 @@ class EvalConfig(StrictModel):
     val_every: int = Field(0, ge=0, le=MAX_STEPS)           # steps; 0: only at the end
     val_setting: Optional[EvalSetting] = None  # null: the first setting, searched c2f
     val_max_samples: Optional[int] = Field(64, ge=1)
+    # Which samples a max-samples cut keeps (validation's val_max_samples, `cross eval
+    # --max-samples`, an experiment's max_eval_samples): 'first' the split's first N; 'spread'
+    # N evenly spaced over the split (sample floor(i * n / N)). Trajectory datasets list a
+    # split drive by drive, so the first 48 kitti-like validation samples are one 48 m stretch
+    # of one drive and the first 150 test samples two or three drives; spread covers every
+    # drive at the same cost (docs/recipe.md).
+    subset: Literal["first", "spread"] = "first"
 
     def validation_setting(self) -> EvalSetting:
         if self.val_setting is not None:

@@ -50,15 +50,28 @@ def _pose_dict(p) -> dict:
     return {"x": float(p[0]), "y": float(p[1]), "yaw_rad": float(p[2])}
 
 
+def subset_indices(n: int, k: int, how: str = "first") -> list[int]:
+    """k of a split's n sample positions (k <= n): the first k, or k evenly spaced (floor(i n / k),
+    the first sample included)."""
+    if not 0 < k <= n:
+        raise ValueError(f"need 0 < k <= n, got k={k}, n={n}")
+    if how == "first":
+        return list(range(k))
+    if how == "spread":
+        return [i * n // k for i in range(k)]
+    raise ValueError(f"unknown subset {how!r}: expected 'first' or 'spread'")
+
+
 @torch.no_grad()
 def predict(model, ds, evaluation: EvalConfig, setting: EvalSetting, split: str,
             device: torch.device, max_samples: int | None = None,
             progress: bool = False, num_workers: int = 0) -> list[dict]:
-    """Localize every sample of `ds` (or the first max_samples) under `setting`, batches of
-    evaluation.batch_size loaded by `num_workers` DataLoader workers."""
+    """Localize every sample of `ds` (or max_samples of them, `evaluation.subset` says which)
+    under `setting`, batches of evaluation.batch_size loaded by `num_workers` DataLoader
+    workers."""
     scfg = search_config(evaluation.search, setting)
     if max_samples is not None and max_samples < len(ds):
-        ds = Subset(ds, range(max_samples))
+        ds = Subset(ds, subset_indices(len(ds), max_samples, evaluation.subset))
     loader = DataLoader(ds, batch_size=evaluation.batch_size, shuffle=False, collate_fn=collate,
                         num_workers=num_workers)
     was_training = model.training

@@ -3,8 +3,8 @@
 # coarse-to-fine search.
 # Dataset: the whole kitti-like scenario, 4500 samples (3000 train / 300 val / 600 test_same /
 # 600 test_cross): its 1500-sample cut has 17 training drives, on which the recipe overfits
-# (docs/recipe.md, "kitti-like: the levers and more drives"); the first 150 test samples of
-# each split.
+# (docs/recipe.md, "kitti-like: the levers and more drives"); 150 test samples of each split,
+# spread over it (kitti-full.yaml's eval.subset: the first 150 are two or three drives).
 # Runs: 3, 2000 steps each (scenarios/train/kitti-full.yaml).
 # Estimated CPU time on 2 idle cores: ~7 min generation + 3 x ~65 min (two at a time: ~2.5 h).
 name: recipe-kitti

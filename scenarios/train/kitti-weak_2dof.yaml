@@ -55,3 +55,6 @@ eval:
   batch_size: 8
   val_every: 250
   val_max_samples: 48
+  # the 48 validation (and an experiment's max_eval_samples test) samples spread over the
+  # split: its first 48 are one stretch of one drive (docs/recipe.md)
+  subset: spread
