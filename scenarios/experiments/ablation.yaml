@@ -4,16 +4,22 @@
 #   3dga      + 3D-grounded alignment (point-wise matching, regression)
 #   3dga+sam  + structure-aware matching (regression)
 #   cross     3D-grounded alignment, structure-aware matching, hypothesis ranking (full CROSS)
-# Evaluated with the config's settings (+-180 and 0 deg, c2f and exhaustive) on test_same.
-# Datasets: vigor-like, 600 samples (400 train / 40 val / 80 test_same).
-# Runs: 4 variants x 3 seeds = 12, 1000 steps each.
-# Estimated CPU time on 2 idle cores: ~4 min generation + 12 x ~17 min = ~3.5 h.
+# Evaluated with the config's settings (+-180 and 0 deg, c2f and exhaustive) on the first 150
+# samples of test_same.
+# On the localization recipe (docs/recipe.md): recipe-full's dataset (vigor-like, 2000 samples:
+# 1333 train / 133 val / 267 test_same) and schedule (2000 steps), so the `cross` row trains
+# exactly as recipe-full's runs and adopts them: `--reuse-runs exp/recipe-full`.
+# Runs: 4 variants x 3 seeds = 12, 2000 steps each (9 without the adopted `cross` row).
+# Estimated CPU time on 2 cores: ~7 min generation + 9 x ~60 min with two runs sharing them
+# (~4.5 h; run seeds as separate experiments to spread them over sessions, then adopt).
 name: ablation
 datasets:
   - name: vigor-like
     scenario: scenarios/vigor-like.yaml
-    limit: 600
+    limit: 2000
 train_config: scenarios/train/vigor-ablation.yaml
+overrides: {threads: 1, optim.max_steps: 2000}     # one thread: two processes share 2 cores
+max_eval_samples: 150
 variants:
   - name: baseline
     overrides: {model.objective: {kind: regression, alignment: 2d}, model.matching: {kind: pointwise}}
