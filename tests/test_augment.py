@@ -258,3 +258,11 @@ def test_rendered_pinhole_classes_land_on_their_class_after_a_mirror(tiny_pinhol
     m = mirror(b, torch.ones(B, dtype=torch.bool))
     assert torch.equal(m.ground_semantic, b.ground_semantic.flip(-1))
     assert share(m)[0] == pytest.approx(base, abs=0.005)
+
+
+def test_enabled_is_any_field_off_its_default():
+    """The trainer augments a batch only when `enabled`: every field, named or added later."""
+    assert not AugmentConfig().enabled
+    for k, v in {"pano_roll": True, "sat_rot90": True, "mirror": True, "color": 0.2}.items():
+        assert AugmentConfig(**{k: v}).enabled, k
+    assert set(AugmentConfig.model_fields) == {"pano_roll", "sat_rot90", "mirror", "color"}

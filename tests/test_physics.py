@@ -9,7 +9,7 @@ import shapely
 
 from simworld.classes import VEHICLE
 from simworld.town import TownConfig, build_town, differing_transients, draw_transients
-from simworld.town.build import _ground_fn
+from simworld.town.build import ground_height_fn
 from simworld.town.physics import settle
 from simworld.town.vehicles import CAR_MODELS, footprint
 
@@ -77,7 +77,7 @@ def test_sleeping_cars_settle_where_awake_ones_do(town):
     """Settling lets resting cars sleep (MuJoCo skips them): the poses match an always-awake
     simulation of the same drop to well under a millimetre and a hundredth of a degree."""
     slots = copy.deepcopy(town.vehicle_pool)
-    ground = _ground_fn(town.terrain, town.road_area, town.developed_area)   # build_town's
+    ground = ground_height_fn(town.terrain, town.road_area, town.developed_area)   # build_town's
     poses = {}
     for sleep in (True, False):
         settle(slots, ground, town.buildings, sleep=sleep)

@@ -29,6 +29,11 @@ class AugmentConfig(StrictModel):
     # ColorJitter order and clamping); towns of another style look different. 0: off.
     color: float = Field(0.0, ge=0, le=1)
 
+    @property
+    def enabled(self) -> bool:
+        """Whether any augmentation is on (each field's off value is its default)."""
+        return any(getattr(self, k) != f.default for k, f in type(self).model_fields.items())
+
 
 class DataConfig(StrictModel):
     ground_size: tuple[int, int] = (256, 128)      # (W, H) of the ground tensor, multiples of 8

@@ -209,7 +209,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
                 g["lr"] = lr
             batch = batch.to(device)
             aug = cfg.data.augment
-            if aug.pano_roll or aug.sat_rot90 or aug.mirror or aug.color > 0:
+            if aug.enabled:
                 batch = augment_batch(batch, aug, augment_generator(
                     cfg.seed, step, info.rank, batch.ground.shape[0], info.world))
             if cfg.data.yaw_label_noise_deg > 0:   # weak_2dof only (TrainConfig checks)

@@ -323,7 +323,7 @@ def build_town(config: TownConfig, seed: int) -> Town:
     slots = make_slots(cands, vehicle_base, r_slots, car_models, assets.car_colours)
     if vehicle_base + len(slots) >= 65535:
         raise ValueError("town too large: instance ids must fit in uint16 images")
-    ground = _ground_fn(terrain, net.road, developed)
+    ground = ground_height_fn(terrain, net.road, developed)
     mjcf, stats = "", {"steps": 0}
     if config.physics:
         mjcf, stats = settle(slots, ground, buildings)
@@ -345,7 +345,10 @@ def build_town(config: TownConfig, seed: int) -> Town:
     return town
 
 
-def _ground_fn(terrain, road, developed):
+def ground_height_fn(terrain, road, developed):
+    """The town's ground height h(x, y) (vectorised): the terrain raised by the road and the
+    developed areas' surface offsets; `.terrain` is the bare terrain's. The vehicle settling
+    stands its cars on it."""
     shapely.prepare(road)
     shapely.prepare(developed)
 
