@@ -46,7 +46,7 @@ from simworld.config import ConfigError
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.writer import DatasetWriter
-from simworld.jobs import SampleJob, SampleRenderer, render_scene
+from simworld.jobs import SampleJob, SampleRenderer, build_with_files, render_scene
 from simworld.scenario import Scenario
 
 EXECUTORS = ("process", "ray")
@@ -184,7 +184,8 @@ class ProcessPool:
             return wid, value
 
     def build_towns(self, items: Sequence[tuple], on_done: Callable[[int], object]) -> list:
-        """`build_town(config, seed)` of each (config, seed), in parallel, in `items` order."""
+        """`simworld.jobs.build_with_files(config, seed, files)` of each item, in parallel, in
+        `items` order."""
         todo = list(enumerate(items))[::-1]   # pop() hands them out in order
         busy: dict[int, int] = {}             # worker -> index of the town it builds
         towns: list = [None] * len(items)
@@ -248,7 +249,6 @@ def _pool_worker(tasks, results, wid: int) -> None:
     """Body of a ProcessPool worker: towns, a renderer set-up, jobs; None stops it. A job's
     sample is written by the `io` thread (its result reported from there) while the next job
     renders; at most one write is in flight, so at most two samples are in memory."""
-    from simworld.town.build import build_town
     _exit_with_driver()
     renderer = writer = writing = None
     io = ThreadPoolExecutor(1, thread_name_prefix="simworld-write")
@@ -272,7 +272,7 @@ def _pool_worker(tasks, results, wid: int) -> None:
                 if writing is not None:   # a new run's set-up: the last write lands first
                     writing.result()
                 if kind == "town":
-                    value = build_town(*payload)
+                    value = build_with_files(*payload)
                     stages.take()   # the driver times the towns stage itself
                 else:   # setup
                     scenario_dict, scenes, out = payload

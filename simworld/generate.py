@@ -1,7 +1,8 @@
 """`simworld generate`: scenario -> towns -> sample plan -> renders -> dataset on disk.
 
 Order of work: validate the scenario and vet --out (nothing is touched on bad input), build
-the towns, write their files, plan every sample of the full scenario, keep the --limit subset,
+the towns (their files serialised where each is built), write their files, plan the --limit
+subset of the full scenario's samples (each split's first: the same samples as without it),
 skip samples already complete (--resume), render the rest in worker processes, write each
 sample atomically, and write dataset.json last. Samples depend only on (scenario, seed, sample
 id), so the bytes do not depend on the number of workers or on interruptions.
@@ -23,10 +24,9 @@ from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.reader import read_dataset_json
 from simworld.dataset.writer import DatasetWriter, scenario_digest
 from simworld.executors import ProcessPool, check_executor, run_jobs
-from simworld.jobs import build_towns, make_jobs
-from simworld.sampling import check_tiles_fit, limit_plan, plan_scenario, town_slots
+from simworld.jobs import build_towns_and_files, make_jobs
+from simworld.sampling import check_tiles_fit, plan_scenario, town_slots
 from simworld.scenario import SPLITS, load_scenario
-from simworld.town.io import town_files
 from simworld.version import __version__
 
 
@@ -69,15 +69,15 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
     # one process pool for the towns and the samples; its start-up overlaps the driver's work
     pool = ProcessPool(workers) if executor == "process" and workers > 1 else None
     try:
-        with stages.stage("towns"):
-            towns = build_towns(scenario, progress, pool)
-        with stages.stage("town_files"):   # USD and town.json
-            for town in towns:
-                files = town_files(town)
+        with stages.stage("towns"):   # each town's USD, town.json and MJCF serialised with it
+            built = build_towns_and_files(scenario, progress, pool)
+            towns = [town for town, _ in built]
+        with stages.stage("town_files"):   # written here
+            for town, files in built:
                 if not (resume and writer.has_town_files(town.town_id, files)):
                     writer.write_town_files(town.town_id, files)
         with stages.stage("plan"):
-            plans = limit_plan(plan_scenario(scenario, towns), limit)
+            plans = plan_scenario(scenario, towns, limit)
             jobs = make_jobs(scenario, towns, plans)
             todo = [j for j in jobs if not (resume and writer.is_complete(j.plan.sample_id))]
         t_towns = time.perf_counter() - t0

@@ -25,6 +25,7 @@ from simworld.sampling import (SamplePlan, ortho_for, satellite_tiles_px, town_c
 from simworld.scenario import SPLITS, Scenario
 from simworld.scene import Scene, SceneObject
 from simworld.town.build import build_town, differing_transients, draw_transients
+from simworld.town.io import town_files
 
 # The camera itself must not stand inside a vehicle of its own capture.
 _CAMERA_VEHICLE_MARGIN_M = 0.5
@@ -50,16 +51,35 @@ def build_towns(scenario: Scenario, progress: bool = True, pool=None) -> list:
     """The scenario's towns in slot order; built in `pool` (simworld.executors.ProcessPool),
     one town per worker at a time, when given (the same towns: a town depends only on its
     config and seed)."""
-    items = [(town_config(scenario, slot.index), slot.seed) for slot in town_slots(scenario)]
+    return [town for town, _ in _build(scenario, progress, pool, files=False)]
+
+
+def build_towns_and_files(scenario: Scenario, progress: bool = True,
+                          pool=None) -> list[tuple[object, dict[str, bytes]]]:
+    """[(town, its folder's files: `simworld.town.io.town_files`)] in slot order: as
+    `build_towns`, with each town's USD, town.json and MJCF serialised where it was built, so
+    a pool writes them in parallel rather than the driver after the towns stage."""
+    return _build(scenario, progress, pool, files=True)
+
+
+def build_with_files(config, seed: int, files: bool) -> tuple[object, dict[str, bytes] | None]:
+    """(build_town(config, seed), its town_files or None): one town task of any executor."""
+    town = build_town(config, seed)
+    return town, (town_files(town) if files else None)
+
+
+def _build(scenario: Scenario, progress: bool, pool, files: bool) -> list[tuple]:
+    items = [(town_config(scenario, slot.index), slot.seed, files)
+             for slot in town_slots(scenario)]
     with tqdm(total=len(items), desc="towns", unit="town", disable=not progress,
               leave=False) as bar:
         if pool is not None:
             return pool.build_towns(items, bar.update)
-        towns = []
-        for config, seed in items:
-            towns.append(build_town(config, seed))
+        built = []
+        for item in items:
+            built.append(build_with_files(*item))
             bar.update(1)
-        return towns
+        return built
 
 
 def _ground_vehicles(town, plan: SamplePlan, probability: float):

@@ -206,9 +206,10 @@ def _camera_z(town, scenario, x, y, rng) -> float:
 
 
 def plan_random(scenario: Scenario, slots: list[TownSlot], towns: list, split: str,
-                regions: dict[int, dict]) -> list[SamplePlan]:
-    """Independent poses: sample k uses town k mod n of the split and its own generator."""
-    n = getattr(scenario.splits, split)
+                regions: dict[int, dict], n: int | None = None) -> list[SamplePlan]:
+    """Independent poses: sample k uses town k mod n of the split and its own generator; the
+    split's first `n` (default all)."""
+    n = getattr(scenario.splits, split) if n is None else n
     cands = _split_towns(slots, split)
     plans = []
     for k in range(n):
@@ -326,27 +327,36 @@ def camera_regions(scenario: Scenario, towns: list) -> dict[int, dict[str, objec
     return regions
 
 
-def plan_scenario(scenario: Scenario, towns: list) -> dict[str, list[SamplePlan]]:
-    """{split: [SamplePlan]} for the full scenario; `towns` are built in town_slots order."""
+def plan_scenario(scenario: Scenario, towns: list,
+                  limit: int | None = None) -> dict[str, list[SamplePlan]]:
+    """{split: [SamplePlan]} for the full scenario, or its `limit_plan(..., limit)` subset;
+    `towns` are built in town_slots order. Independent poses are planned for the subset alone
+    (sample k of a split depends on nothing but k); drives are planned whole, since they fill
+    the splits in order and a scenario whose towns cannot fill them is refused at any limit."""
     check_tiles_fit(scenario)
     slots = town_slots(scenario)
     regions = camera_regions(scenario, towns)
     if scenario.ground.sampling == "trajectory":
-        return plan_trajectories(scenario, slots, towns, regions)
-    return {s: plan_random(scenario, slots, towns, s, regions) if getattr(scenario.splits, s) else []
+        return limit_plan(plan_trajectories(scenario, slots, towns, regions), limit)
+    counts = limit_counts({s: getattr(scenario.splits, s) for s in SPLITS}, limit)
+    return {s: plan_random(scenario, slots, towns, s, regions, counts[s]) if counts[s] else []
             for s in SPLITS}
 
 
 def limit_plan(plans: dict[str, list[SamplePlan]], limit: int | None) -> dict[str, list[SamplePlan]]:
     """SPEC `--limit N`: N of the scenario's samples spread over the splits, at least one in
     each (non-empty) split while N allows, the rest in proportion; always each split's first."""
-    if limit is None:
-        return plans
-    sizes = {s: len(p) for s, p in plans.items()}
+    take = limit_counts({s: len(p) for s, p in plans.items()}, limit)
+    return {s: p[:take[s]] for s, p in plans.items()}
+
+
+def limit_counts(sizes: dict[str, int], limit: int | None) -> dict[str, int]:
+    """How many of each split's first samples `--limit N` keeps (`limit_plan`), from the
+    splits' sizes alone."""
     total = sum(sizes.values())
-    if limit >= total:
-        return plans
-    take = {s: 0 for s in plans}
+    if limit is None or limit >= total:
+        return dict(sizes)
+    take = {s: 0 for s in sizes}
     nonempty = [s for s in SPLITS if sizes.get(s)]
     for s in nonempty[:limit]:
         take[s] = 1
@@ -357,7 +367,7 @@ def limit_plan(plans: dict[str, list[SamplePlan]], limit: int | None) -> dict[st
                 if take[s] < sizes[s] else (-1e9, 0))
         take[s] += 1
         left -= 1
-    return {s: p[:take[s]] for s, p in plans.items()}
+    return take
 
 
 def ortho_for(plan: SamplePlan, size: int, center=None) -> OrthoCamera:
@@ -371,4 +381,4 @@ def position_pixel(plan: SamplePlan, size: int) -> np.ndarray:
 
 
 __all__ = ["SamplePlan", "TownSlot", "town_slots", "town_config", "plan_scenario", "limit_plan",
-           "ortho_for", "position_pixel"]
+           "limit_counts", "ortho_for", "position_pixel"]

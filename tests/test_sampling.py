@@ -77,6 +77,14 @@ def test_limit_takes_each_splits_first_samples(tiny_many):
             assert [p.sample_id for p in ps] == [p.sample_id for p in plans[split][:len(ps)]]
 
 
+def test_planning_a_limit_plans_the_limits_samples_exactly(tiny_many):
+    """`plan_scenario(..., limit)` plans only the kept samples (what `generate --limit` does),
+    and they are the full plan's, field for field."""
+    s, towns, plans = tiny_many
+    for n in (1, 5, 33, 10_000):
+        assert plan_scenario(s, towns, n) == limit_plan(plans, n), n
+
+
 def test_trajectory_frames_about_a_metre_apart():
     """kitti-like sampling on a small town: consecutive frames of a sequence ~1 m apart,
     yaw along the drive, turns included."""
