@@ -9,7 +9,8 @@
 # recipe's other levers, each measured in docs/recipe.md: the structure head reads the ray
 # elevation and starts at ~8 m depth, the mono loss weighs 1 (mean over pixels) and anchors the
 # log-scale to the prior's, nodes beyond 30 m are picked last, batches are augmented exactly
-# (tile quarter turns with the pose; a pinhole image cannot roll), and the ranking's target is
+# (tile quarter turns with the pose, and half the samples mirrored east-west with the tile and
+# the pose: a pinhole image cannot roll, but it mirrors exactly), and the ranking's target is
 # a Gaussian of 0.5 m / 2 deg around the truth (as vigor-full.yaml's).
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
 name: kitti-full
@@ -40,7 +41,7 @@ data:
   sat_size: 128
   translation_noise_m: 20.0       # KITTI protocol: +-20 m
   orientation_noise_deg: 180.0
-  augment: {sat_rot90: true}
+  augment: {sat_rot90: true, mirror: true}   # mirror: docs/recipe.md, 'An exact mirror'
 optim:
   lr: 1.0e-3                     # paper 1e-4; higher for the short CPU schedule (docs/recipe.md)
   weight_decay: 0.01
