@@ -163,3 +163,40 @@ def test_schedule_is_linear_warmup_then_cosine():
     assert ckpt.lr_at(499, 1e-4, 500, 10000) == pytest.approx(1e-4)
     assert ckpt.lr_at(500 + 9500 // 2, 1e-4, 500, 10000) == pytest.approx(5e-5)
     assert ckpt.lr_at(10000, 1e-4, 500, 10000) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_town_batches_hold_one_town_and_each_sample_once_an_epoch():
+    """data.town_batches: every batch from one group, no sample twice in an epoch, a group's
+    last partial batch dropped, the order a function of (seed, step), DDP slices the same."""
+    from cross.train.data import StepBatchSampler
+    groups = [0] * 10 + [1] * 7 + [2] * 3          # group 2 is smaller than a batch
+    s = StepBatchSampler(len(groups), 4, seed=3, start=0, stop=8, groups=groups)
+    assert s.per_epoch == 2 + 1
+    for epoch in range(2):
+        batches = [s.indices(epoch * s.per_epoch + k) for k in range(s.per_epoch)]
+        for b in batches:
+            assert len(b) == 4 and len({groups[i] for i in b}) == 1, b
+        flat = [i for b in batches for i in b]
+        assert len(set(flat)) == len(flat) == 12
+    assert list(s) == list(StepBatchSampler(len(groups), 4, 3, 0, 8, groups=groups))
+    assert list(s) != list(StepBatchSampler(len(groups), 4, 4, 0, 8, groups=groups))
+    halves = [StepBatchSampler(len(groups), 4, 3, 0, 8, r, 2, groups) for r in (0, 1)]
+    assert [a + b for a, b in zip(*halves)] == list(s)
+    with pytest.raises(ValueError, match="every town"):
+        StepBatchSampler(len(groups), 11, 3, 0, 1, groups=groups)
+
+
+def test_town_batches_on_a_dataset(tiny_dataset, tiny_train_config, tmp_path):
+    """The trainer's loader with data.town_batches: each batch's samples share a town."""
+    cfg = tiny_train_config.model_copy(update={"data": tiny_train_config.data.model_copy(
+        update={"town_batches": True})})
+    cfg = cfg.model_copy(update={"optim": cfg.optim.model_copy(update={"batch_size": 2})})
+    ds = train_dataset(cfg, tiny_dataset, tmp_path)
+    for m in ds.metas[1::2]:   # the tiny train split is one town: label every other one another
+        m["town_id"] = "other"
+    towns = {m["sample_id"]: m["town_id"] for m in ds.metas}
+    seen = set()
+    for batch in train_loader(ds, cfg, 0, 6):
+        assert len({towns[i] for i in batch.sample_id}) == 1
+        seen |= {towns[i] for i in batch.sample_id}
+    assert len(seen) == 2

@@ -51,6 +51,10 @@ class DataConfig(StrictModel):
     cache_dir: Optional[str] = None     # default: the run folder
     num_workers: int = Field(0, ge=0, le=256)   # DataLoader workers
     augment: AugmentConfig = AugmentConfig()
+    # Every training batch from one town (cross/train/data.py): the other samples of a batch
+    # are the misaligned pairs of 3-DoF weak supervision, and a town of another style is told
+    # apart without any geometry. False: batches drawn over the whole split.
+    town_batches: bool = False
 
     @model_validator(mode="after")
     def _sizes(self) -> "DataConfig":
