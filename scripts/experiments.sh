@@ -19,7 +19,7 @@ if [ "${SHORT:-0}" = 1 ]; then
     sweep-transients-short sweep-mono-prior-short sweep-label-noise-short"
   SUMMARY="$OUT/results-short.md"
 else
-  DEFAULT="recipe-full recipe-kitti recipe-weak semantics structure geometry ablation robustness
+  DEFAULT="recipe-full recipe-kitti recipe-weak supervision semantics structure geometry ablation robustness
     efficiency oracle sweep-appearance sweep-transients sweep-mono-prior sweep-label-noise"
   SUMMARY=docs/results.md
 fi
