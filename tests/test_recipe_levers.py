@@ -549,3 +549,22 @@ def test_weak_marginal_pool_ranks_each_yaw_column_by_its_summed_likelihood():
     assert got == pytest.approx(want, rel=1e-5) and got != pytest.approx(hard, rel=1e-3)
     with pytest.raises(ValidationError, match="weak_pool"):
         LossConfig(supervision="full", weak_pool="marginal")
+
+
+def test_plot_runs_script_on_a_trained_run(tiny_run, tmp_path):
+    """scripts/plot_runs.py (docs/recipe.md's start figure): window means of a train_log key
+    by hand, the figure written from a real run folder, a folder without logs refused."""
+    import importlib.util
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("plot_runs", root / "scripts/plot_runs.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rows = [{"step": s, "rank": float(s)} for s in range(1, 8)] + [{"step": 8}]
+    steps, means = mod.smoothed(rows, "rank", 3)
+    assert steps.tolist() == [3.0, 6.0] and means.tolist() == [2.0, 5.0]
+    out = tmp_path / "c.png"
+    assert mod.main([str(tiny_run), "--key", "loss", "--smooth", "2", "--out", str(out)]) == 0
+    assert out.stat().st_size > 1000
+    with pytest.raises(SystemExit):
+        mod.main([str(tmp_path), "--out", str(tmp_path / "d.png")])
