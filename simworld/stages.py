@@ -1,5 +1,6 @@
 """Wall time per generation stage, summed per process: towns (building: terrain, roads,
-settling), town_files (USD, town.json), plan, render, encode (PNG / NPY), hash, write.
+settling, and serialising each town's USD / town.json / MJCF where it was built), town_files
+(writing them), plan, render, encode (PNG / NPY), hash, write.
 
     with stage("render"):
         ...
