@@ -206,13 +206,13 @@ def _camera_z(town, scenario, x, y, rng) -> float:
 
 
 def plan_random(scenario: Scenario, slots: list[TownSlot], towns: list, split: str,
-                regions: dict[int, dict], n: int | None = None) -> list[SamplePlan]:
-    """Independent poses: sample k uses town k mod n of the split and its own generator; the
-    split's first `n` (default all)."""
-    n = getattr(scenario.splits, split) if n is None else n
+                regions: dict[int, dict], count: int | None = None) -> list[SamplePlan]:
+    """Independent poses: sample k uses town k mod (the split's towns) and its own generator;
+    the split's first `count` samples (default all)."""
+    count = getattr(scenario.splits, split) if count is None else count
     cands = _split_towns(slots, split)
     plans = []
-    for k in range(n):
+    for k in range(count):
         slot = cands[k % len(cands)]
         town = towns[slot.index]
         words = (scenario.seed, SPLIT_INDEX[split], k)

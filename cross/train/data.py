@@ -54,9 +54,12 @@ def train_dataset(cfg: TrainConfig, data_root: Path, run_dir: Path) -> CrossView
                         keys=TRAIN_KEYS)
 
 
+def epoch_generator(seed: int, epoch: int) -> torch.Generator:
+    return torch.Generator().manual_seed(seed * 7919 + epoch)
+
+
 def epoch_permutation(n: int, seed: int, epoch: int) -> torch.Tensor:
-    g = torch.Generator().manual_seed(seed * 7919 + epoch)
-    return torch.randperm(n, generator=g)
+    return torch.randperm(n, generator=epoch_generator(seed, epoch))
 
 
 def grouped_batches(perm: torch.Tensor, groups: torch.Tensor, B: int,
@@ -98,7 +101,7 @@ class StepBatchSampler(Sampler):
             perm = epoch_permutation(self.n, self.seed, epoch)
             glob = perm[k * self.B:(k + 1) * self.B]
         else:
-            g = torch.Generator().manual_seed(self.seed * 7919 + epoch)
+            g = epoch_generator(self.seed, epoch)   # the permutation, then the batch order
             perm = torch.randperm(self.n, generator=g)
             glob = grouped_batches(perm, self.groups, self.B, g)[k]
         local = self.B // self.world

@@ -85,12 +85,7 @@ class Town:
 
     def ground_height(self, x, y) -> np.ndarray:
         """z of the top ground surface (terrain, road or developed; not buildings) at (x, y)."""
-        x = np.asarray(x, float)
-        y = np.asarray(y, float)
-        z = self.terrain.height(x, y)
-        z = z + ROAD_DZ * shapely.contains_xy(self.road_area, x, y)
-        z = z + DEVELOPED_DZ * shapely.contains_xy(self.developed_area, x, y)
-        return z
+        return ground_z(self.terrain, self.road_area, self.developed_area, x, y)
 
     def obstacles(self, clearance: float = 0.0):
         """Buildings and tree trunks (shapely), grown by `clearance` metres."""
@@ -345,16 +340,26 @@ def build_town(config: TownConfig, seed: int) -> Town:
     return town
 
 
+def ground_z(terrain, road, developed, x, y) -> np.ndarray:
+    """z of the top ground surface at (x, y) (arrays broadcast): the terrain raised by the
+    road's and the developed areas' surface offsets."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    z = terrain.height(x, y)
+    z = z + ROAD_DZ * shapely.contains_xy(road, x, y)
+    z = z + DEVELOPED_DZ * shapely.contains_xy(developed, x, y)
+    return z
+
+
 def ground_height_fn(terrain, road, developed):
-    """The town's ground height h(x, y) (vectorised): the terrain raised by the road and the
-    developed areas' surface offsets; `.terrain` is the bare terrain's. The vehicle settling
-    stands its cars on it."""
+    """`ground_z` as a function h(x, y) of prepared geometries; `.terrain` is the bare
+    terrain's. The vehicle settling stands its cars on it (`Town.ground_height` is the same
+    surface)."""
     shapely.prepare(road)
     shapely.prepare(developed)
 
     def f(x, y):
-        return (terrain.height(x, y) + ROAD_DZ * shapely.contains_xy(road, x, y)
-                + DEVELOPED_DZ * shapely.contains_xy(developed, x, y))
+        return ground_z(terrain, road, developed, x, y)
     f.terrain = terrain.height
     return f
 
