@@ -42,3 +42,49 @@ def test_model_config_switches_the_target(tiny_train_config):
     cfg = tiny_train_config.model
     assert CrossModel(cfg).outside_logit() is None
     assert CrossModel(cfg.model_copy(update={"outside_nodes": "drop"})).outside_logit() == -1.0e4
+
+
+@pytest.mark.parametrize("logit", [None, -1.0e4])
+def test_score_hypotheses_equals_align_then_structure_score(logit):
+    """The scoring's channels-first path (`target_cosines`, no (B, K, L, N, E) copy) gives the
+    scores and gradients of the readable one (`align` then `structure_score`), with nodes
+    inside, across the border and outside the tile, and zero-embedding pixels (cosine 0,
+    gradient 0, never NaN)."""
+    from cross.models.alignment import to_world
+    from cross.models.matching import _score_chunk
+
+    g = torch.Generator().manual_seed(3)
+    B, K, N, E, S = 2, 7, 5, 3, 16
+
+    def inputs():
+        emb = [torch.randn(B, E, S // l, S // l, generator=g) for l in (1, 2, 4, 8)]
+        emb[0][:, :, :4, :4] = 0.0                                   # zero vectors
+        emb = [e.requires_grad_() for e in emb]
+        rel = [torch.randn(B, 1, S // l, S // l, generator=g).requires_grad_() for l in (1, 2, 4, 8)]
+        target = SatelliteTarget(emb, rel, torch.zeros(B, 2), torch.full((B,), 1.0), S, logit)
+        pts = (torch.randn(B, N, 3, generator=g) * 6).requires_grad_()
+        s_g = torch.randn(B, N, E, generator=g).requires_grad_()
+        r_g = torch.randn(B, N, generator=g).requires_grad_()
+        poses = torch.cat([torch.rand(B, K, 2, generator=g) * 16 - 8,
+                           torch.rand(B, K, 1, generator=g) * 6.28], -1)
+        return target, pts, s_g, r_g, poses
+
+    state = g.get_state()
+    results = []
+    for fast in (False, True):
+        g.set_state(state)
+        target, pts, s_g, r_g, poses = inputs()
+        cam_z = torch.full((B,), 1.5)
+        if fast:
+            m, ml = _score_chunk(pts, s_g, r_g, cam_z, poses, target)
+        else:
+            m, ml = structure_score(s_g, r_g, *align(target, to_world(pts, poses, cam_z)))
+        (m.square().sum() + ml.sin().sum()).backward()
+        grads = [t.grad for t in target.emb + target.rel + [pts, s_g, r_g]]
+        results.append((m, ml, grads))
+    (m0, ml0, g0), (m1, ml1, g1) = results
+    torch.testing.assert_close(m1, m0, rtol=1e-6, atol=1e-7)
+    torch.testing.assert_close(ml1, ml0, rtol=1e-6, atol=1e-7)
+    for a, b in zip(g1, g0):
+        assert torch.isfinite(a).all()
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)

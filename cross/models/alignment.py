@@ -51,6 +51,13 @@ def sample_maps(maps: list[torch.Tensor], uv: torch.Tensor, width: int, height: 
     uv: (B, M, 2) full-resolution pixel coordinates. Returns [(B, M, C)] per map.
     wrap: the maps are periodic in u (equirect): sample across u = 0 = width continuously.
     """
+    return [s.transpose(1, 2) for s in sample_maps_cf(maps, uv, width, height, wrap)]
+
+
+def sample_maps_cf(maps: list[torch.Tensor], uv: torch.Tensor, width: int, height: int,
+                   wrap: bool = False) -> list[torch.Tensor]:
+    """`sample_maps` channels first: [(B, C, M)] per map (grid_sample's own layout, so the
+    scoring reduces over C without a transposed copy of K x N x C samples)."""
     out = []
     B, M, _ = uv.shape
     for m in maps:
@@ -64,7 +71,7 @@ def sample_maps(maps: list[torch.Tensor], uv: torch.Tensor, width: int, height: 
             grid = pixel_to_grid(uv, width, height)
         s = F.grid_sample(m, grid.view(B, M, 1, 2).to(m.dtype), mode="bilinear",
                           padding_mode="zeros", align_corners=False)
-        out.append(s[..., 0].transpose(1, 2))
+        out.append(s[..., 0])
     return out
 
 
@@ -144,20 +151,42 @@ class GroundTarget:
                             self.outside_logit)
 
 
+def sample_target(target, world: torch.Tensor
+                  ) -> tuple[list[torch.Tensor], torch.Tensor, torch.Tensor]:
+    """A target's maps sampled at projected world points, before any masking.
+
+    world: (B, K, N, 3). Returns the embeddings per scale l (L = 4) channels first,
+    [(B, E, K, N)], the reliability logits (B, K, L, N) and the mask of the points the target
+    sees, (B, K, N) bool. One grid_sample per scale reads both (split, not sliced: the split's
+    backward is one concatenation where two slices would each fill a zero tensor).
+    """
+    B, K, N, _ = world.shape
+    uv, inside = target.project(world)
+    maps = [torch.cat([e, r], 1) for e, r in zip(target.emb, target.rel)]
+    samples = sample_maps_cf(maps, uv.reshape(B, K * N, 2), target.width, target.height,
+                             target.wrap)
+    parts = [s.view(B, -1, K, N).split([s.shape[1] - 1, 1], 1) for s in samples]
+    rel = torch.cat([r for _, r in parts], 1).transpose(1, 2)              # (B, K, L, N)
+    return [e for e, _ in parts], rel, inside
+
+
+def target_reliability(rel: torch.Tensor, inside: torch.Tensor,
+                       outside_logit: float | None) -> torch.Tensor:
+    """Reliability logits r_t (B, K, L, N) from `sample_target`'s: zero (or `outside_logit`)
+    where the target does not see the point."""
+    mask = inside[:, :, None, :]
+    if outside_logit is not None:
+        return torch.where(mask, rel, torch.full_like(rel, outside_logit))
+    return rel * mask.to(rel.dtype)
+
+
 def align(target, world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Sample a target's maps at projected world points.
 
     world: (B, K, N, 3). Returns embeddings (B, K, L, N, E) and reliability logits (B, K, L, N)
     for the L = 4 scales; invisible nodes read zeros.
     """
-    B, K, N, _ = world.shape
-    uv, inside = target.project(world)
-    maps = [torch.cat([e, r], 1) for e, r in zip(target.emb, target.rel)]
-    samples = sample_maps(maps, uv.reshape(B, K * N, 2), target.width, target.height,
-                          target.wrap)
-    s = torch.stack(samples, 1).view(B, len(maps), K, N, -1).transpose(1, 2)  # (B, K, L, N, E+1)
-    s = s * inside[:, :, None, :, None].to(s.dtype)
-    rel = s[..., -1]
-    if target.outside_logit is not None:
-        rel = torch.where(inside[:, :, None, :], rel, torch.full_like(rel, target.outside_logit))
-    return s[..., :-1], rel
+    embs, rel, inside = sample_target(target, world)
+    emb = torch.stack(embs, 1).permute(0, 3, 1, 4, 2)                     # (B, K, L, N, E)
+    emb = emb * inside[:, :, None, :, None].to(emb.dtype)
+    return emb, target_reliability(rel, inside, target.outside_logit)

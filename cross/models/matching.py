@@ -20,15 +20,21 @@ from __future__ import annotations
 import torch
 from torch.utils.checkpoint import checkpoint
 
-from cross.models.alignment import SatelliteTarget, align, sample_maps, to_world
+from cross.models.alignment import (SatelliteTarget, sample_maps, sample_target,
+                                    target_reliability, to_world)
 from cross.models.nodes import Nodes
 
 POINTWISE_EPS = 1e-8   # floor of a sampled probability before the log (outside the tile too)
 
 
-def cosine(a: torch.Tensor, b: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
-    """Cosine similarity over the last dim; 0 where either vector is zero."""
-    return (a * b).sum(-1) / (a.norm(dim=-1) * b.norm(dim=-1)).clamp_min(eps)
+def cosine(a: torch.Tensor, b: torch.Tensor, eps: float = 1e-8, dim: int = -1) -> torch.Tensor:
+    """Cosine similarity over `dim` (the last by default); 0 where either vector is zero.
+
+    a . b / max(|a| |b|, eps), written with squared norms: torch's norm reduces over a
+    non-last dim (the channels-first scoring) ~50x slower than a sum of squares, and the
+    clamp before the root keeps zero vectors' gradients at 0 rather than NaN."""
+    sq = (a.square().sum(dim) * b.square().sum(dim)).clamp_min(eps * eps)
+    return (a * b).sum(dim) * torch.rsqrt(sq)
 
 
 def node_weights(r_g: torch.Tensor, r_t: torch.Tensor) -> torch.Tensor:
@@ -36,6 +42,22 @@ def node_weights(r_g: torch.Tensor, r_t: torch.Tensor) -> torch.Tensor:
     logits = r_g[:, None, None, :] + r_t
     B, K, L, N = logits.shape
     return logits.reshape(B, K, L * N).softmax(-1).view(B, K, L, N)
+
+
+def target_cosines(target, world: torch.Tensor, s_g: torch.Tensor
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
+    """c_i^l = cos(s_i, s_i^l) and r_i^l of nodes projected into a target: the values
+    `structure_score(s_g, r_g, *align(target, world))` scores, computed scale by scale on the
+    channels-first samples, so no (B, K, L, N, E) copy is made (the hot loop of training).
+
+    world: (B, K, N, 3); s_g: (B, N, E). Returns c (B, K, L, N) (0 where the target does not
+    see the node, as for align's zeroed samples) and r_t (B, K, L, N).
+    """
+    embs, rel, inside = sample_target(target, world)
+    g = s_g.transpose(1, 2)[:, :, None, :]                              # (B, E, 1, N)
+    c = torch.stack([cosine(g, e, dim=1) for e in embs], 2)             # (B, K, L, N)
+    c = c * inside[:, :, None, :].to(c.dtype)
+    return c, target_reliability(rel, inside, target.outside_logit)
 
 
 def structure_score(s_g: torch.Tensor, r_g: torch.Tensor, s_t: torch.Tensor,
@@ -104,8 +126,8 @@ def sample_pointwise(target: SatelliteTarget, world: torch.Tensor,
 
 
 def _score_chunk(points_cam, emb, rel, cam_z, poses, target):
-    s_t, r_t = align(target, to_world(points_cam, poses, cam_z))
-    return structure_score(emb, rel, s_t, r_t)
+    c, r_t = target_cosines(target, to_world(points_cam, poses, cam_z), emb)
+    return weighted_score(c, rel, r_t)
 
 
 def _pointwise_chunk(points_cam, rel, cam_z, poses, target, *probs):
