@@ -8,10 +8,10 @@ to the truth: 3.1 m (median; model alone 11.5 m) on one run, 6.6 m (model alone 
 that differs from it by float rounding only (the 12-step run's weights are chaotic in it, and
 which nodes see a static surface decides the oracle's search; untrained models: 1.9-6.7 m).
 The ranking is the robust figure; the test asserts the search only beats the initial poses.
-The true pose is not the strict maximum: facade
-nodes land on footprint edges (half roof, half ground after bilinear sampling), nodes outside
-the 51 m tile read cosine 0 with the same zero logit as static ones, the S/8 class map has
-6.4 m cells, and only 3-9 static nodes are visible per sample.
+The true pose is not the strict maximum: facade nodes land on footprint edges (half roof, half
+ground after bilinear sampling), nodes outside the 51 m tile read cosine 0 with the same zero
+logit as static ones, the S/8 class map has 6.4 m cells, and only 3-9 static nodes are visible
+per sample.
 """
 
 from __future__ import annotations

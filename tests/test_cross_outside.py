@@ -48,8 +48,8 @@ def test_model_config_switches_the_target(tiny_train_config):
 def test_score_hypotheses_equals_align_then_structure_score(logit):
     """The scoring's channels-first path (`target_cosines`, no (B, K, L, N, E) copy) gives the
     scores and gradients of the readable one (`align` then `structure_score`), with nodes
-    inside, across the border and outside the tile, and zero-embedding pixels (cosine 0,
-    gradient 0, never NaN)."""
+    inside, across the border and outside the tile, and zero-embedding pixels (finite
+    gradients, never NaN)."""
     from cross.models.alignment import to_world
     from cross.models.matching import _score_chunk
 
