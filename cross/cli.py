@@ -74,6 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "again where a run here has the same training config and dataset")
     x.add_argument("--dry-run", action="store_true",
                    help="validate every run's config and list the runs; train nothing")
+    x.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
+                   help="run only these of the file's seeds (one folder per part; the whole "
+                        "experiment then adopts the parts with --reuse-runs)")
+    x.add_argument("--settings", nargs="+", default=None, metavar="NAME",
+                   help="run only these settings (their run folder names, as --dry-run lists "
+                        "them, e.g. supervision=weak_3dof or a variant's name)")
     x.add_argument("--executor", choices=["local", "ray"], default="local",
                    help="local: one run after another here; ray: every run a Ray task with its "
                         "threads as CPUs (a GPU for cuda runs); --out must be on a filesystem "
@@ -137,7 +143,8 @@ def _run(args) -> int:
         print(f"wrote {args.run}/metrics-{args.split}.json")
         return 0
     if args.command == "experiment" and args.dry_run:
-        print(describe_plan(plan_experiment(args.experiment, args.out, args.datasets),
+        print(describe_plan(plan_experiment(args.experiment, args.out, args.datasets,
+                                            seeds=args.seeds, settings=args.settings),
                             index_finished_runs(args.reuse_runs)))
         return 0
     if args.command == "experiment":
@@ -146,7 +153,8 @@ def _run(args) -> int:
                              workers=args.workers, progress=not args.no_progress,
                              datasets_dir=args.datasets and Path(args.datasets).resolve(),
                              reuse_runs=args.reuse_runs,
-                             executor=args.executor, ray_address=args.ray_address)
+                             executor=args.executor, ray_address=args.ray_address,
+                             seeds=args.seeds, settings=args.settings)
         print(f"wrote {out}/results.json and {out}/results.md")
         return 0
     if args.command == "analyze":

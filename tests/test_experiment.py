@@ -270,6 +270,33 @@ def test_dry_run_cli_lists_runs_and_writes_nothing(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_seeds_and_settings_plan_a_part_of_the_experiment(tmp_path, capsys):
+    """--seeds / --settings: the part's runs are exactly the file's runs of those seeds and
+    settings (same configs, so the whole experiment adopts them); anything else is refused."""
+    from cross.cli import main
+    path = EXPERIMENTS / "recipe-weak.yaml"
+    whole = plan_experiment(path, tmp_path / "all")
+    part = plan_experiment(path, tmp_path / "part", seeds=[2, 1], settings=["supervision=weak_3dof"])
+    assert [(r.setting.name, r.seed) for r in part.runs] == [
+        ("supervision=weak_3dof", 1), ("supervision=weak_3dof", 2)]
+    same = {(r.setting.name, r.seed): r.config for r in whole.runs}
+    for r in part.runs:
+        assert r.config.model_dump(exclude={"data": {"cache_dir"}}) == \
+            same[(r.setting.name, r.seed)].model_dump(exclude={"data": {"cache_dir"}})
+    assert part.exp.seeds == [1, 2] and [s.name for s in part.settings] == ["supervision=weak_3dof"]
+    with pytest.raises(ConfigError, match=r"--seeds 3 must be distinct seeds of the file's "
+                                          r"seeds \[0, 1, 2\]"):
+        plan_experiment(path, tmp_path / "x", seeds=[3])
+    with pytest.raises(ConfigError, match="unknown setting 'weak_3dof'; the file's settings are "
+                                          "supervision=weak_2dof, supervision=weak_3dof"):
+        plan_experiment(path, tmp_path / "x", settings=["weak_3dof"])
+    assert main(["experiment", str(path), "--out", str(tmp_path / "part"), "--dry-run",
+                 "--seeds", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "2 runs = 2 settings x 1 seeds x 1 datasets" in text and "-seed0" in text
+    assert "-seed1" not in text and not (tmp_path / "part").exists()
+
+
 def test_registry_imports_analyses_lazily():
     code = ("import sys; from cross.experiments.plan import plan_experiment; "
             f"plan_experiment({str(EXPERIMENTS / 'structure.yaml')!r}, '/nonexistent/out'); "
@@ -488,6 +515,23 @@ def test_reuse_runs_adopts_the_evaluation_where_it_is_the_same(rich, tmp_path):
     assert mine.read_bytes() == theirs.read_bytes()
     assert mine.stat().st_mtime_ns == theirs.stat().st_mtime_ns   # copied, not evaluated again
     assert "test_cross" not in donor["metrics"] and row["metrics"]["test_cross"]["by_setting"]
+
+
+def test_a_part_of_an_experiment_runs_alone_and_says_so(rich, tmp_path):
+    """run_experiment(settings=...): only that setting's run (here adopted from the rich
+    experiment), a complete part, and the command that made it."""
+    from cross.experiments.experiment import run_experiment
+    path, src_out, _ = rich
+    out = tmp_path / "part"
+    run_experiment(path, out, progress=False, datasets_dir=src_out / "datasets",
+                   reuse_runs=[src_out], settings=["nomono_probability=0.0"], seeds=[0])
+    doc = json.loads((out / "results.json").read_text())
+    assert [r["variant"] for r in doc["rows"]] == ["nomono"] and doc["complete"]
+    assert doc["n_planned"] == 1 and [s["name"] for s in doc["settings"]] == [
+        "nomono_probability=0.0"]
+    assert doc["command"].endswith("--seeds 0 --settings nomono_probability=0.0")
+    assert sorted(p.name for p in (out / "runs" / "tiny").iterdir()) == [
+        "nomono_probability=0.0-seed0"]
 
 
 def test_summarize_builds_one_document(rich, tmp_path):

@@ -193,10 +193,14 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
         analyses=analyses)
 
 
-def _command(plan: ExperimentPlan) -> str:
+def _command(plan: ExperimentPlan, seeds=None, settings=None) -> str:
     ds = plan.out / "datasets"
     shared = {d.root.parent for d in plan.datasets if d.key is not None} - {ds}
     extra = f" --datasets {next(iter(shared))}" if shared else ""
+    if seeds is not None:
+        extra += " --seeds " + " ".join(str(s) for s in plan.exp.seeds)
+    if settings is not None:
+        extra += " --settings " + " ".join(s.name for s in plan.settings)
     return f"cross experiment {_rel(plan.source, ROOT)} --out {plan.out}{extra}"
 
 
@@ -239,19 +243,22 @@ def _execute_on_ray(plan: ExperimentPlan, jobs: list, finished: list, address: s
 def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                    progress: bool = True, datasets_dir: str | Path | None = None,
                    reuse_runs: list[str | Path] = (), executor: str = "local",
-                   ray_address: str | None = None) -> Path:
+                   ray_address: str | None = None, seeds: list[int] | None = None,
+                   settings: list[str] | None = None) -> Path:
     """Run (or resume) experiment `path` into `out`; `reuse_runs`: experiment folders whose
     finished runs are adopted where a run here would train identically (cross/experiments/reuse.py);
     `executor`: 'local' (one run after another here) or 'ray' (every run a Ray task on the
     cluster `ray_address` / RAY_ADDRESS, or a local Ray instance; `out` must then be a path
-    every node sees). Datasets are prepared here first either way."""
+    every node sees). Datasets are prepared here first either way. `seeds` / `settings`: run
+    only those of the file's runs (cross/experiments/plan.py's `plan_experiment`)."""
     if executor not in RUN_EXECUTORS:
         raise ConfigError(f"--executor must be one of {', '.join(RUN_EXECUTORS)}, got "
                           f"{executor!r}.")
     if executor == "ray":
         check_executor("ray")
     t_start = time.perf_counter()
-    plan = plan_experiment(path, out, datasets_dir)   # every run's config validated first
+    plan = plan_experiment(path, out, datasets_dir, seeds=seeds,
+                           settings=settings)   # every run's config validated first
     finished = index_finished_runs(list(reuse_runs))
     exp, out = plan.exp, plan.out
     for a in exp.analyses:
@@ -281,7 +288,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
         rows = _execute_on_ray(plan, jobs, finished, ray_address, progress)
     runs_s = sum(r.time.train_s + r.time.eval_s + r.time.analysis_s for r in rows)
     doc = {"experiment": exp.name, "experiment_file": _rel(plan.source, ROOT),
-           "command": _command(plan), "seeds": list(exp.seeds), "splits": list(exp.splits),
+           "command": _command(plan, seeds, settings), "seeds": list(exp.seeds), "splits": list(exp.splits),
            "search": exp.search, "analyses": list(exp.analyses),
            "analysis_splits": plan.analysis_splits if exp.analyses else [],
            "x_key": exp.x_key,

@@ -8,7 +8,7 @@ import json
 import string
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
 import yaml
 
@@ -170,21 +170,39 @@ class ExperimentPlan:
 
 
 def plan_experiment(path: str | Path, out: str | Path,
-                    datasets_dir: str | Path | None = None) -> ExperimentPlan:
+                    datasets_dir: str | Path | None = None, *,
+                    seeds: Sequence[int] | None = None,
+                    settings: Sequence[str] | None = None) -> ExperimentPlan:
     """Validate the experiment and every run's config (no training, no generation).
 
     `datasets_dir` (default DIR/datasets) holds the generated datasets; experiments may share
-    one (names carry the content key), run one after the other then."""
+    one (names carry the content key), run one after the other then. `seeds` / `settings`
+    (setting folder names): plan only those of the file's runs, so one experiment can be split
+    over sessions or machines (one folder per part) and its full run adopts the parts with
+    `--reuse-runs`."""
     path, out = Path(path), Path(out)
     ds_dir = Path(datasets_dir) if datasets_dir is not None else out / "datasets"
     exp = load_config(ExperimentConfig, path)
     src = str(path)
-    settings = settings_of(exp)
-    names = [s.name for s in settings]
+    all_settings = settings_of(exp)
+    names = [s.name for s in all_settings]
     dup = next((n for n in names if names.count(n) > 1), None)
     if dup is not None:
         raise ConfigError(f"{src}: two settings share the folder name '{dup}'; give the "
                           f"variants distinct names.")
+    if seeds is not None:
+        bad = [s for s in seeds if s not in exp.seeds]
+        if bad or not seeds or len(set(seeds)) != len(seeds):
+            raise ConfigError(f"{src}: --seeds {' '.join(map(str, seeds))} must be distinct "
+                              f"seeds of the file's seeds {list(exp.seeds)}.")
+        exp = exp.model_copy(update={"seeds": [s for s in exp.seeds if s in seeds]})
+    if settings is not None:
+        bad = [n for n in settings if n not in names]
+        if bad or not settings:
+            raise ConfigError(f"{src}: --settings {' '.join(settings)}: unknown setting "
+                              f"{', '.join(repr(n) for n in bad) or '(none given)'}; the file's "
+                              f"settings are {', '.join(names)}.")
+    settings = [s for s in all_settings if settings is None or s.name in settings]
     base_scen = {k[len(SCENARIO_PREFIX):]: v for k, v in exp.overrides.items()
                  if k.startswith(SCENARIO_PREFIX)}
     plan = ExperimentPlan(exp, path, out, settings, [])
