@@ -95,6 +95,10 @@ class ModelConfig(StrictModel):
     # (scale 0.5 in log depth), so training starts near a plausible metric scale; None: the
     # default initialisation (a near-uniform softmax, ~21 m over 1-100 m).
     depth_init_m: Optional[float] = Field(None, gt=0)
+    # The semantic MLP's biases start at zero (PyTorch's default draws them): its embeddings
+    # then share less of a common direction at init (mean cosine between satellite cells
+    # 0.96 -> 0.64 on vigor-like), where a cosine's gradient is smallest (docs/recipe.md).
+    embed_zero_bias: bool = False
     num_nodes: int = Field(256, ge=4, le=65536)         # N over the 4 scales (N/4 per scale)
     nms_radius: Optional[int] = Field(None, ge=0)   # None: max(1, h // 64) of each map
     # Nodes whose predicted horizontal range exceeds this (sky, far facades: no tile can

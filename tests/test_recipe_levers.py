@@ -67,6 +67,20 @@ def test_depth_init_starts_near_the_configured_depth(d0):
         ModelConfig(depth_init_m=200.0)
 
 
+def test_embed_zero_bias_zeroes_only_the_semantic_biases():
+    torch.manual_seed(0)
+    plain = CrossModel(ModelConfig(**TINY))
+    torch.manual_seed(0)
+    zero = CrossModel(ModelConfig(**TINY, embed_zero_bias=True))
+    a, b = plain.state_dict(), zero.state_dict()
+    zeroed = {"semantic.sem.0.bias", "semantic.sem.2.bias"}
+    for k in a:
+        if k in zeroed:
+            assert not torch.equal(a[k], b[k]) and torch.count_nonzero(b[k]) == 0, k
+        else:   # the same random draws otherwise: zeroing consumes none
+            assert torch.equal(a[k], b[k]), k
+
+
 def test_far_nodes_are_picked_last():
     rel = torch.zeros(1, 1, 8, 8)
     rel[0, 0, 2, 2] = 9.0   # the most reliable peak, but far
@@ -229,6 +243,36 @@ def test_score_basin_script_on_a_trained_run(tiny_run, tmp_path):
     out.write_text(json.dumps(row) + "\n")
     mod.plot([row], tmp_path / "b.png")
     assert (tmp_path / "b.png").stat().st_size > 1000
+
+
+def test_embed_collapse_script_on_a_trained_run(tiny_run):
+    """scripts/embed_collapse.py (docs/recipe.md's collapse figures): the mean cosine against
+    hand-computed values, and the figures of the tiny run and of a fresh model."""
+    import importlib.util
+    from pathlib import Path
+
+    from cross.data.loader import collate
+    from cross.evaluation.config import EvalSetting
+    from cross.evaluation.predict import eval_dataset
+    from cross.train.run_folder import build_model, load_run, run_data
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("embed_collapse", root / "scripts/embed_collapse.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    e = torch.tensor([[[1.0, 0.0], [0.0, 3.0]]])               # (1, N=2, E=2): orthogonal
+    assert mod.mean_cosine(e, -1) == pytest.approx(0.5)        # (1 + 0 + 0 + 1) / 4
+    assert mod.mean_cosine(e.transpose(1, 2)[..., None], 1) == pytest.approx(0.5)
+    par = torch.tensor([[[1.0, 2.0], [2.0, 4.0], [0.5, 1.0]]])
+    assert mod.mean_cosine(par, -1) == pytest.approx(1.0)
+    cfg, model, _, _ = load_run(tiny_run, "best")
+    ds = eval_dataset(cfg.data, cfg.eval, Path(run_data(tiny_run)), "val",
+                      EvalSetting(orientation_noise_deg=45, translation_noise_m=10), None)
+    batch = collate([ds[i] for i in range(2)])
+    for m in (model, build_model(cfg, torch.device("cpu")).eval()):
+        row = mod.collapse(m, batch)
+        assert len(row["sat_cos"]) == len(model.prepare(batch).target.emb)
+        assert all(-1 <= c <= 1 for c in row["sat_cos"] + [row["node_cos"]])
+        assert row["yaw_range"] >= 0 and row["true_yaw_top"] in (0.0, 0.5, 1.0)
 
 
 def test_jittered_grid_shifts_each_sample_by_at_most_half_a_step_keeping_the_truth():

@@ -87,10 +87,13 @@ class StructureHead(nn.Module):
 
 
 class SemanticHead(nn.Module):
-    def __init__(self, c: int, embed_dim: int = 8):
+    def __init__(self, c: int, embed_dim: int = 8, zero_bias: bool = False):
         super().__init__()
         self.sem = mlp(c, embed_dim, c)
         self.rel = mlp(c, 1, c)
+        if zero_bias:   # ModelConfig.embed_zero_bias
+            for conv in (self.sem[0], self.sem[-1]):
+                nn.init.zeros_(conv.bias)
 
     def forward(self, feats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, C, h, w) -> embedding (B, E, h, w), reliability logits (B, 1, h, w)."""
