@@ -288,7 +288,8 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
         rows = _execute_on_ray(plan, jobs, finished, ray_address, progress)
     runs_s = sum(r.time.train_s + r.time.eval_s + r.time.analysis_s for r in rows)
     doc = {"experiment": exp.name, "experiment_file": _rel(plan.source, ROOT),
-           "command": _command(plan, seeds, settings), "seeds": list(exp.seeds), "splits": list(exp.splits),
+           "command": _command(plan, seeds, settings), "seeds": list(exp.seeds),
+           "splits": list(exp.splits),
            "search": exp.search, "analyses": list(exp.analyses),
            "analysis_splits": plan.analysis_splits if exp.analyses else [],
            "x_key": exp.x_key,
