@@ -31,12 +31,10 @@ N_YAW = 36
 
 
 def mean_cosine(x: torch.Tensor, dim: int) -> float:
-    """Mean pairwise cosine of the vectors along `dim` of x (B, ..., E, ...) within each item."""
-    u = F.normalize(x, dim=dim)
-    if dim == -1:                                   # (B, N, E)
-        return float((u @ u.transpose(1, 2)).mean())
-    u = u.flatten(2)                                # (B, E, h w)
-    return float((u.transpose(1, 2) @ u).mean())
+    """Mean pairwise cosine of the vectors along `dim` of x (B, ..., E, ...) within each item:
+    node embeddings (B, N, E) with dim -1, embedding maps (B, E, h, w) with dim 1."""
+    u = F.normalize(x.movedim(dim, -1).flatten(1, -2), dim=-1)    # (B, M, E)
+    return float((u @ u.transpose(1, 2)).mean())
 
 
 @torch.no_grad()
