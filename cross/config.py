@@ -99,6 +99,10 @@ class ModelConfig(StrictModel):
     # then share less of a common direction at init (mean cosine between satellite cells
     # 0.96 -> 0.64 on vigor-like), where a cosine's gradient is smallest (docs/recipe.md).
     embed_zero_bias: bool = False
+    # Each semantic map (one image, one scale) has its spatial mean embedding subtracted, so
+    # the cosine compares what differs between places, not a direction every pixel shares (a
+    # named variant, not the paper: docs/recipe.md, the 2-DoF start).
+    embed_center: bool = False
     num_nodes: int = Field(256, ge=4, le=65536)         # N over the 4 scales (N/4 per scale)
     nms_radius: Optional[int] = Field(None, ge=0)   # None: max(1, h // 64) of each map
     # Nodes whose predicted horizontal range exceeds this (sky, far facades: no tile can

@@ -80,6 +80,21 @@ def test_embed_zero_bias_zeroes_only_the_semantic_biases():
         else:   # the same random draws otherwise: zeroing consumes none
             assert torch.equal(a[k], b[k]), k
 
+def test_embed_center_removes_each_maps_mean_embedding():
+    torch.manual_seed(0)
+    plain = CrossModel(ModelConfig(**TINY))
+    torch.manual_seed(0)
+    centred = CrossModel(ModelConfig(**TINY, embed_center=True))
+    assert all(torch.equal(a, b) for a, b in zip(plain.state_dict().values(),
+                                                 centred.state_dict().values()))
+    sat = torch.rand(2, 3, 32, 32, generator=torch.Generator().manual_seed(1))
+    (emb_p, rel_p), (emb_c, rel_c) = plain.satellite_maps(sat), centred.satellite_maps(sat)
+    for p, c in zip(emb_p, emb_c):   # every scale, every image: the plain map minus its mean
+        assert torch.allclose(c.mean(dim=(-2, -1)), torch.zeros(2, c.shape[1]), atol=1e-6)
+        assert torch.allclose(c, p - p.mean(dim=(-2, -1), keepdim=True), atol=1e-6)
+    assert all(torch.equal(a, b) for a, b in zip(rel_p, rel_c))   # reliabilities untouched
+
+
 
 def test_far_nodes_are_picked_last():
     rel = torch.zeros(1, 1, 8, 8)

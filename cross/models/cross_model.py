@@ -74,7 +74,8 @@ class CrossModel(Localizer):
         self.structure = StructureHead(cfg.feat_dim, cfg.depth_bins, cfg.depth_min_m,
                                        cfg.depth_max_m, cfg.logvar_clamp, cfg.depth_ray_input,
                                        cfg.depth_init_m)
-        self.semantic = SemanticHead(cfg.feat_dim, cfg.embed_dim, cfg.embed_zero_bias)
+        self.semantic = SemanticHead(cfg.feat_dim, cfg.embed_dim, cfg.embed_zero_bias,
+                                     cfg.embed_center)
         init = torch.tensor(math.log(1.0 / cfg.temperature_init))
         if cfg.learn_temperature:
             self.log_inv_tau = nn.Parameter(init)

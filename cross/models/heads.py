@@ -87,8 +87,10 @@ class StructureHead(nn.Module):
 
 
 class SemanticHead(nn.Module):
-    def __init__(self, c: int, embed_dim: int = 8, zero_bias: bool = False):
+    def __init__(self, c: int, embed_dim: int = 8, zero_bias: bool = False,
+                 center: bool = False):
         super().__init__()
+        self.center = center   # ModelConfig.embed_center
         self.sem = mlp(c, embed_dim, c)
         self.rel = mlp(c, 1, c)
         if zero_bias:   # ModelConfig.embed_zero_bias
@@ -97,4 +99,7 @@ class SemanticHead(nn.Module):
 
     def forward(self, feats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, C, h, w) -> embedding (B, E, h, w), reliability logits (B, 1, h, w)."""
-        return self.sem(feats), self.rel(feats)
+        emb = self.sem(feats)
+        if self.center:   # each map's mean embedding removed: no direction shared by all pixels
+            emb = emb - emb.mean(dim=(-2, -1), keepdim=True)
+        return emb, self.rel(feats)

@@ -13,9 +13,9 @@
 # the prior's (without a translation label nothing else holds the metric scale while the
 # ranking waits to start), nodes beyond 30 m are picked last, lr 1e-3 as vigor-full's, and
 # batches are augmented exactly (panorama roll with the yaw, tile quarter turns with the
-# poses). Local negatives need the true pose, so weak supervision has none. The yaw ranking
-# starts after a seed-dependent wait (docs/recipe.md, "2-DoF weak"): recipe-weak trains it for
-# 2000 steps.
+# poses). Local negatives need the true pose, so weak supervision has none. The semantic
+# embeddings are centred per map (a named variant, not the paper): without it one training seed
+# in three never left chance (docs/recipe.md, "Centred embeddings"); recipe-weak trains 2000 steps.
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
 name: vigor-weak_2dof
 seed: 0
@@ -26,6 +26,8 @@ model:
   freeze_backbone: true
   feat_dim: 16
   embed_dim: 8
+  embed_center: true               # each map's mean embedding removed: every training seed's
+                                   # ranking starts (docs/recipe.md, "Centred embeddings"; not the paper)
   depth_bins: 32
   num_nodes: 64
   depth_ray_input: true
