@@ -101,7 +101,8 @@ class ModelConfig(StrictModel):
     embed_zero_bias: bool = False
     # Each semantic map (one image, one scale) has its spatial mean embedding subtracted, so
     # the cosine compares what differs between places, not a direction every pixel shares (a
-    # named variant, not the paper: docs/recipe.md, the 2-DoF start).
+    # named variant, not the paper; shipped in vigor-weak_2dof.yaml: docs/recipe.md, "Centred
+    # embeddings").
     embed_center: bool = False
     num_nodes: int = Field(256, ge=4, le=65536)         # N over the 4 scales (N/4 per scale)
     nms_radius: Optional[int] = Field(None, ge=0)   # None: max(1, h // 64) of each map
