@@ -24,6 +24,17 @@ from cross.train.health import depth_health
 TINY = dict(num_nodes=32, cnn_width=8, feat_dim=16)
 
 
+def load_script(name: str):
+    """scripts/NAME.py imported as a module (the scripts are not a package)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def test_ray_elevation_of_equirect_rows_and_pinhole_pixels():
     H, W = 16, 32
     maps = ray_elevation_maps(EquirectCamera(W, H), H, W, (1, 4), "cpu", torch.float64)
@@ -80,6 +91,7 @@ def test_embed_zero_bias_zeroes_only_the_semantic_biases():
         else:   # the same random draws otherwise: zeroing consumes none
             assert torch.equal(a[k], b[k]), k
 
+
 def test_embed_center_removes_each_maps_mean_embedding():
     torch.manual_seed(0)
     plain = CrossModel(ModelConfig(**TINY))
@@ -93,7 +105,6 @@ def test_embed_center_removes_each_maps_mean_embedding():
         assert torch.allclose(c.mean(dim=(-2, -1)), torch.zeros(2, c.shape[1]), atol=1e-6)
         assert torch.allclose(c, p - p.mean(dim=(-2, -1), keepdim=True), atol=1e-6)
     assert all(torch.equal(a, b) for a, b in zip(rel_p, rel_c))   # reliabilities untouched
-
 
 
 def test_far_nodes_are_picked_last():
@@ -239,13 +250,8 @@ def test_score_basin_script_on_a_trained_run(tiny_run, tmp_path):
     """scripts/score_basin.py (docs/recipe.md's basin table and figure) on the tiny run: zero
     offset changes nothing, the found share agrees with a plain evaluation, and the figure is
     written."""
-    import importlib.util
     import json
-    from pathlib import Path
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("score_basin", root / "scripts/score_basin.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("score_basin")
     row = mod.basin(tiny_run, "test_same", 4)
     assert 1 <= row["n"] <= 4 and row["xy_m"][0] == 0 and row["yaw_deg"][0] == 0
     assert row["d_score_xy"][0] == pytest.approx(0.0, abs=1e-6)
@@ -263,17 +269,13 @@ def test_score_basin_script_on_a_trained_run(tiny_run, tmp_path):
 def test_embed_collapse_script_on_a_trained_run(tiny_run):
     """scripts/embed_collapse.py (docs/recipe.md's collapse figures): the mean cosine against
     hand-computed values, and the figures of the tiny run and of a fresh model."""
-    import importlib.util
     from pathlib import Path
 
     from cross.data.loader import collate
     from cross.evaluation.config import EvalSetting
     from cross.evaluation.predict import eval_dataset
     from cross.train.run_folder import build_model, load_run, run_data
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("embed_collapse", root / "scripts/embed_collapse.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("embed_collapse")
     e = torch.tensor([[[1.0, 0.0], [0.0, 3.0]]])               # (1, N=2, E=2): orthogonal
     assert mod.mean_cosine(e, -1) == pytest.approx(0.5)        # (1 + 0 + 0 + 1) / 4
     assert mod.mean_cosine(e.transpose(1, 2)[..., None], 1) == pytest.approx(0.5)
@@ -613,12 +615,7 @@ def test_weak_marginal_pool_ranks_each_yaw_column_by_its_summed_likelihood():
 def test_plot_runs_script_on_a_trained_run(tiny_run, tmp_path):
     """scripts/plot_runs.py (docs/recipe.md's start figure): window means of a train_log key
     by hand, the figure written from a real run folder, a folder without logs refused."""
-    import importlib.util
-    from pathlib import Path
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("plot_runs", root / "scripts/plot_runs.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("plot_runs")
     rows = [{"step": s, "rank": float(s)} for s in range(1, 8)] + [{"step": 8}]
     steps, means = mod.smoothed(rows, "rank", 3)
     assert steps.tolist() == [3.0, 6.0] and means.tolist() == [2.0, 5.0]
