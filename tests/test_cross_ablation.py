@@ -24,7 +24,7 @@ from cross.models.losses import training_loss
 from cross.models.matching import POINTWISE_EPS, score_hypotheses_pointwise
 from cross.models.nodes import Nodes
 from cross.models.regression import (
-    pose_l1, procrustes_pose, satellite_pixel_xy, soft_argmax_pose, weighted_procrustes,
+    _angle, pose_l1, procrustes_pose, satellite_pixel_xy, soft_argmax_pose, weighted_procrustes,
 )
 from cross.train.config import load_train_config
 from cross.train.data import train_dataset, train_loader
@@ -148,6 +148,31 @@ def test_weighted_procrustes_recovers_a_known_pose_exactly():
     b[:, -1] += 50.0          # an outlier with weight 0 must not move the fit
     w[:, -1] = 0.0
     torch.testing.assert_close(weighted_procrustes(a, b, w), true, atol=1e-10, rtol=0)
+
+
+def test_procrustes_yaw_gradient_is_atan2s_damped_and_bounded_where_matches_coincide():
+    # the angle is atan2's exactly; its gradient is atan2's times r^2 / (r^2 + d^2)
+    sin = torch.tensor([0.3, -2.0, 40.0], dtype=torch.float64, requires_grad=True)
+    cos = torch.tensor([-0.4, 1.0, 30.0], dtype=torch.float64, requires_grad=True)
+    d = 1.0
+    yaw = _angle(sin, cos, d)
+    assert torch.equal(yaw, torch.atan2(sin, cos))
+    yaw.sum().backward()
+    r2 = sin.detach() ** 2 + cos.detach() ** 2
+    torch.testing.assert_close(sin.grad, cos.detach() / (r2 + d * d), atol=1e-15, rtol=0)
+    torch.testing.assert_close(cos.grad, -sin.detach() / (r2 + d * d), atol=1e-15, rtol=0)
+    # matches b almost at their centroid (r ~ 1e-6 m^2): atan2's own gradient explodes, the
+    # damped one stays below 1 / (2 d) per unit of (sin, cos) times the points' spread
+    g = torch.Generator().manual_seed(5)
+    a = torch.randn(1, 16, 2, generator=g, dtype=torch.float64) * 7
+    b = 3.0 + torch.randn(1, 16, 2, generator=g, dtype=torch.float64) * 1e-7
+    w = torch.rand(1, 16, generator=g, dtype=torch.float64)
+    norms = {}
+    for damping in (0.0, d):
+        bb = b.clone().requires_grad_(True)
+        weighted_procrustes(a, bb, w, damping)[0, 2].backward()
+        norms[damping] = bb.grad.norm().item()
+    assert norms[0.0] > 1e5 and norms[d] < 0.5 / d * 7 * 4
 
 
 def test_pose_l1_by_hand():

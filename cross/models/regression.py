@@ -32,12 +32,27 @@ from cross.models.losses import combine_terms, hypotheses_around, prepare_for_lo
 from cross.models.matching import pointwise_probs
 
 
-def _angle(sin: torch.Tensor, cos: torch.Tensor) -> torch.Tensor:
-    """atan2 with a finite gradient at an exactly zero resultant (a uniform softmax over a
-    full-circle yaw grid, or coincident points): there cos is replaced by a tiny positive value
-    (angle 0), elsewhere the result is atan2's to the last bit."""
+# The Procrustes yaw is atan2 of a weighted cross-covariance (sin, cos) in m^2, whose gradient is
+# (cos, -sin) / r^2 (r^2 = sin^2 + cos^2): when the soft matches sit near their centroid (a
+# near-uniform point-wise softmax, as at init) r falls to 0.1-0.01 m^2 and one sample's yaw
+# gradient reaches 1e5-1e6; float32 then overflows and training stops on a NaN (the ablation's
+# baseline at step 238, docs/ablations.md). Its gradient is therefore damped by r^2 / (r^2 + d^2):
+# atan2's to <= 1 % where r >= 10 d, bounded by 1 / (2 d) everywhere; the angle itself is exact.
+PROCRUSTES_YAW_DAMPING_M2 = 1.0
+
+
+def _angle(sin: torch.Tensor, cos: torch.Tensor, damping: float = 0.0) -> torch.Tensor:
+    """atan2(sin, cos) to the last bit, with a finite gradient at an exactly zero resultant (a
+    uniform softmax over a full-circle yaw grid, or coincident points: there cos is replaced by a
+    tiny positive value, angle 0). damping d > 0 scales the gradient by r^2 / (r^2 + d^2)."""
     zero = (sin == 0) & (cos == 0)
-    return torch.atan2(sin, torch.where(zero, torch.full_like(cos, 1e-12), cos))
+    angle = torch.atan2(sin, torch.where(zero, torch.full_like(cos, 1e-12), cos))
+    if damping <= 0:
+        return angle
+    s0, c0 = sin.detach(), cos.detach()
+    # zero in value, gradient (c0, -s0) / (r0^2 + d^2): the damped gradient of atan2
+    linear = (c0 * sin - s0 * cos) / (s0 * s0 + c0 * c0 + damping * damping)
+    return angle.detach() + linear - linear.detach()
 
 
 def soft_argmax_pose(m: torch.Tensor, poses: torch.Tensor, scale) -> torch.Tensor:
@@ -58,8 +73,10 @@ def pose_l1(pred: torch.Tensor, true: torch.Tensor, yaw_weight: float,
     return per.sum() if reduction == "sum" else per.mean()
 
 
-def weighted_procrustes(a: torch.Tensor, b: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """Closed-form (x, y, yaw) minimising sum w |R(yaw) a + t - b|^2.
+def weighted_procrustes(a: torch.Tensor, b: torch.Tensor, w: torch.Tensor,
+                        damping: float = PROCRUSTES_YAW_DAMPING_M2) -> torch.Tensor:
+    """Closed-form (x, y, yaw) minimising sum w |R(yaw) a + t - b|^2 (the yaw's gradient damped
+    by `damping`, m^2, see PROCRUSTES_YAW_DAMPING_M2; 0: atan2's own).
 
     a, b: (B, M, 2); w: (B, M) non-negative (normalised here). Returns (B, 3) = (t_x, t_y, yaw).
     """
@@ -69,7 +86,7 @@ def weighted_procrustes(a: torch.Tensor, b: torch.Tensor, w: torch.Tensor) -> to
     ac, bc = a - abar[:, None], b - bbar[:, None]
     sin = (w * (ac[..., 0] * bc[..., 1] - ac[..., 1] * bc[..., 0])).sum(-1)
     cos = (w * (ac * bc).sum(-1)).sum(-1)
-    yaw = _angle(sin, cos)
+    yaw = _angle(sin, cos, damping)
     c, s = torch.cos(yaw), torch.sin(yaw)
     tx = bbar[:, 0] - (c * abar[:, 0] - s * abar[:, 1])
     ty = bbar[:, 1] - (s * abar[:, 0] + c * abar[:, 1])
