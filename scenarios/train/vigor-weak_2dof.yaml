@@ -40,6 +40,9 @@ loss:
   mono_weight: 1.0
   mono_scale_weight: 1.0           # the prior's scale anchor: the depth stays metric while
                                    # the ranking waits (docs/recipe.md, w2A)
+  rank_trains_depth: false         # depth trained by the mono loss alone: the ranking's
+                                   # gradient broke seed 0's depth (docs/recipe.md, "Depth
+                                   # left to the prior"; not the paper)
 data:
   ground_size: [128, 64]
   sat_size: 128
