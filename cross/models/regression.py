@@ -34,7 +34,7 @@ from cross.models.matching import pointwise_probs
 
 # The Procrustes yaw is atan2 of a weighted cross-covariance (sin, cos) in m^2, whose gradient is
 # (cos, -sin) / r^2 (r^2 = sin^2 + cos^2): when the soft matches sit near their centroid (a
-# near-uniform point-wise softmax, as at init) r falls to 0.1-0.01 m^2 and one sample's yaw
+# near-uniform point-wise softmax, as at init) r falls to 0.06 m^2 and below and one sample's yaw
 # gradient reaches 1e5-1e6; float32 then overflows and training stops on a NaN (the ablation's
 # baseline at step 238, docs/ablations.md). Its gradient is therefore damped by r^2 / (r^2 + d^2):
 # atan2's to <= 1 % where r >= 10 d, bounded by 1 / (2 d) everywhere; the angle itself is exact.
