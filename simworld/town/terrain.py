@@ -16,6 +16,8 @@ from shapely.geometry import box as sbox
 
 from simworld.town.meshutil import MeshBuilder, ccw
 
+POLYGON_TYPE_ID = int(shapely.GeometryType.POLYGON)
+
 
 @dataclass
 class Terrain:
@@ -102,11 +104,14 @@ class Terrain:
             parts = parts[~shapely.is_empty(parts) & (shapely.area(parts) > 1e-8)]
             if len(parts) == 0:
                 continue
-            # keep only polygonal parts (intersections may carry stray lines/points)
-            polys = [p for g in parts for p in shapely.get_parts(g) if p.geom_type == "Polygon" and p.area > 1e-8]
-            if not polys:
+            # keep only polygonal parts (intersections may carry stray lines/points); one
+            # vectorised pass, in the order of a loop over parts and their parts
+            polys = shapely.get_parts(parts)
+            polys = polys[(shapely.get_type_id(polys) == POLYGON_TYPE_ID)
+                          & (shapely.area(polys) > 1e-8)]
+            if len(polys) == 0:
                 continue
-            tri = shapely.constrained_delaunay_triangles(np.array(polys, dtype=object))
+            tri = shapely.constrained_delaunay_triangles(polys)
             tp = shapely.get_parts(tri)
             if len(tp) == 0:
                 continue
