@@ -42,6 +42,21 @@ claims:
     before: {label: baseline, name: baseline, paper: 9.92}
     after: {label: cross, name: CROSS, paper: 1.24}
     why: "the three modules together against direct 2D matching with pose regression"
+  # tab:vigor-weak (VIGOR, +-45 deg): what dropping the orientation label costs
+  - id: weak-3dof-same-area
+    words: "Even under this substantially weaker supervision [3-DoF weak], CROSS remains robust (same-area mean 3.09 m → 4.29 m at ±45°)"
+    table: tab:vigor-weak
+    measure: {experiment: recipe-weak, dataset: vigor-like, split: test_same, setting: ori45_t20_c2f, metric: loc_mean_m}
+    before: {label: supervision=weak_2dof, name: 2-DoF weak, paper: 3.09}
+    after: {label: supervision=weak_3dof, name: 3-DoF weak, paper: 4.29}
+    why: "the 3-DoF ranking compares whole pairs only; without the yaw label nothing ties the score to where the ground image lies in its tile (docs/recipe.md)"
+  - id: weak-3dof-cross-area
+    words: "... and across areas (cross-area mean 2.98 m → 3.88 m at ±45°)"
+    table: tab:vigor-weak
+    measure: {experiment: recipe-weak, dataset: vigor-like, split: test_cross, setting: ori45_t20_c2f, metric: loc_mean_m}
+    before: {label: supervision=weak_2dof, name: 2-DoF weak, paper: 2.98}
+    after: {label: supervision=weak_3dof, name: 3-DoF weak, paper: 3.88}
+    why: "as on the same-area split"
   # tab:ablation-semantic (VIGOR)
   - id: semantics-wo-sam
     words: "the cross-view semantic retrieval R@1 dropping from around 80 to below 50 [without SAM]"
