@@ -129,7 +129,9 @@ def summarize_claims(exp_dirs: list[str | Path], claims_path: str | Path,
     docs = {d["experiment"]: d for d in (load_experiment(Path(p)) for p in exp_dirs)}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out, claims_markdown(claims, docs, str(claims_path)))
+    command = (f"cross summarize {' '.join(str(p) for p in exp_dirs)} --claims {claims_path} "
+               f"--out {out}")
+    atomic_write_text(out, claims_markdown(claims, docs, str(claims_path), command))
     return out
 
 

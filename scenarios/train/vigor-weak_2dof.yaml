@@ -49,6 +49,9 @@ data:
   translation_noise_m: 20.0       # VIGOR protocol: +-20 m box
   orientation_noise_deg: 180.0
   augment: {pano_roll: true, sat_rot90: true}
+  mono_prior: {sky_depth_m: 100.0}  # the prior puts the sky at its far plane, as a monocular
+                                   # network does; unsupervised sky drew 40-70 % of the nodes
+                                   # once the ranking left the depth alone (docs/recipe.md, w2cds)
 optim:
   lr: 1.0e-3                     # paper 1e-4; 3e-4 gave 7.2 / 6.0 m on test, 1e-3 4.7 / 4.7 m (w2B)
   weight_decay: 0.01
