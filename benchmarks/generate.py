@@ -7,9 +7,11 @@ town build + planning apart from render + write, then the loader's samples/s on 
 
 Each run is `simworld.generate.generate(scenario, out, workers=W, limit=N)` into a fresh
 folder (--limit samples equal the full run's, so any subset is representative). Columns:
-`towns+plan s` is building the towns, writing their files and planning the samples;
-`render+write s` is rendering and writing the samples (worker start-up included);
-`samples/s` is rendered samples per render+write second, `end-to-end` per total second.
+`towns+plan s` is the wait before the first sample is ready to render (worker start-up,
+the first towns built, their files written and planned: what nothing overlaps);
+`render+write s` is the rest, rendering and writing the samples (with two or more workers
+the later towns are built alongside); `samples/s` is rendered samples per render+write
+second, `end-to-end` per total second.
 Runs with different worker counts / executors must give one fingerprint (checked).
 
 `vs render.py`: right after a scenario's runs, `benchmarks/render.py`'s full-res pair of that

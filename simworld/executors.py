@@ -1,6 +1,6 @@
 """Where `simworld generate` renders its samples: in this process (`--workers 1`), a local
-`ProcessPool` of spawned workers (`--executor process`, the default; it builds the towns too)
-or Ray actors (`--executor ray`). Both hand jobs out through `TownAffineQueue`.
+`ProcessPool` of spawned workers (`--executor process`, the default; it builds the towns too,
+overlapped with rendering) or Ray actors (`--executor ray`). Both hand jobs out through `TownAffineQueue`.
 
 Every executor runs the same deterministic `SampleJob`s with the same `SampleRenderer`
 (simworld/jobs.py) and writes each sample through `DatasetWriter`, so a dataset has
@@ -67,34 +67,29 @@ def check_executor(executor: str) -> None:
 
 
 def run_jobs(jobs: Sequence[SampleJob], scenario: Scenario, scenario_dict: dict, towns: list,
-             writer: DatasetWriter, out: str, *, executor: str, workers: int,
-             on_done: Callable[[int], object], ray_address: str | None = None,
-             pool: "ProcessPool | None" = None) -> None:
-    """Render and write `jobs` of `towns`: in this process for one worker (or one job), else in
-    `pool` (or a `ProcessPool` of `workers` started here) or `workers` Ray actors.
-    `on_done(1)` per sample."""
+             writer: DatasetWriter, out: str, *, executor: str,
+             on_done: Callable[[int], object], workers: int = 1,
+             ray_address: str | None = None) -> None:
+    """Render and write `jobs` of the built `towns` with `workers` Ray actors (`executor`
+    "ray") or in this process. `on_done(1)` per sample. (A local process pool renders
+    through `ProcessPool.run`, which builds the towns as well.)"""
     if executor == "ray":
         run_ray(jobs, scenario_dict, _scenes(towns, jobs), out, workers=workers,
                 on_done=on_done, address=ray_address)
-    elif pool is not None and jobs:
-        pool.render(jobs, scenario_dict, _scenes(towns, jobs), out, on_done)
-    elif workers == 1 or len(jobs) <= 1:
-        renderer = SampleRenderer(scenario, _scenes(towns, jobs))
-        try:
-            for job in jobs:
-                writer.write_sample(renderer.render(job))
-                on_done(1)
-        finally:
-            renderer.close()
-    else:
-        with ProcessPool(workers) as own:
-            own.render(jobs, scenario_dict, _scenes(towns, jobs), out, on_done)
+        return
+    renderer = SampleRenderer(scenario, _scenes(towns, jobs))
+    try:
+        for job in jobs:
+            writer.write_sample(renderer.render(job))
+            on_done(1)
+    finally:
+        renderer.close()
 
 
 def _scenes(towns: list, jobs: Sequence[SampleJob]) -> dict:
     """The render scenes of the towns that `jobs` need (what each worker receives)."""
     needed = {j.town_id for j in jobs}
-    return {t.town_id: render_scene(t) for t in towns if t.town_id in needed}
+    return {t.town_id: render_scene(t) for t in towns if t is not None and t.town_id in needed}
 
 
 class TownAffineQueue:
@@ -106,9 +101,13 @@ class TownAffineQueue:
 
     def __init__(self, jobs: Sequence[SampleJob]):
         self._left: dict[str, collections.deque] = {}
+        self._town: dict[object, str] = {}
+        self.add(jobs)
+
+    def add(self, jobs: Sequence[SampleJob]) -> None:
+        """More jobs (a town that arrived while others render), after those already queued."""
         for j in jobs:
             self._left.setdefault(j.town_id, collections.deque()).append(j)
-        self._town: dict[object, str] = {}
 
     def __len__(self) -> int:
         return sum(len(q) for q in self._left.values())
@@ -128,9 +127,9 @@ class TownAffineQueue:
 
 
 class ProcessPool:
-    """`workers` spawned processes for `simworld generate`: they build towns (`build_towns`)
-    and render + write samples (`render`). Started before the towns are built, so the workers'
-    start-up (imports, ~1.7 s) overlaps the driver's own work, and reused for both.
+    """`workers` spawned processes for `simworld generate`: they build the towns and render +
+    write the samples, overlapped (`run`: the towns still being built while those already in
+    render), or either alone (`build_towns`, `render`).
 
     Each worker holds one SampleRenderer (a renderer per town, built on first use) and one
     DatasetWriter, and writes a sample (encode, hash, fsync'd files) in a second thread while
@@ -186,51 +185,74 @@ class ProcessPool:
     def build_towns(self, items: Sequence[tuple], on_done: Callable[[int], object]) -> list:
         """`simworld.jobs.build_with_files(config, seed, files)` of each item, in parallel, in
         `items` order."""
-        todo = list(enumerate(items))[::-1]   # pop() hands them out in order
-        busy: dict[int, int] = {}             # worker -> index of the town it builds
         towns: list = [None] * len(items)
 
-        def give(wid: int) -> None:
-            busy[wid], item = todo.pop()
-            self._send(wid, "town", item)
-
-        for wid in range(min(self.workers, len(todo))):
-            give(wid)
-        while busy:
-            wid, town = self._receive()
-            towns[busy.pop(wid)] = town
+        def arrived(index: int, built) -> tuple[list, dict]:
+            towns[index] = built
             on_done(1)
-            if todo:
-                give(wid)
+            return [], {}
+
+        self.run(items, arrived, None, None, lambda n: None)
         return towns
 
     def render(self, jobs: Sequence[SampleJob], scenario_dict: dict, scenes: dict, out: str,
                on_done: Callable[[int], object]) -> None:
         """Render and write `jobs` (their towns' render scenes in `scenes`) into `out`."""
-        left = TownAffineQueue(jobs)
-        n = min(self.workers, len(left))
-        for wid in range(n):
-            self._send(wid, "setup", (scenario_dict, scenes, out))
-        running = 0
-        for _ in range(self.IN_FLIGHT):
-            for wid in range(n):
-                job = left.pop(wid)
-                if job is not None:
-                    self._send(wid, "job", job)
-                    running += 1
-        ready = 0
-        while running or ready < n:
-            wid, value = self._receive()
-            if value is None:   # a worker's setup is done
-                ready += 1
-                continue
-            running -= 1
-            stages.add(value[1])
-            on_done(1)
-            job = left.pop(wid)
-            if job is not None:
+        self.run([], None, scenario_dict, out, on_done, jobs, scenes)
+
+    def run(self, items: Sequence[tuple], on_town: Callable[[int, object], tuple[list, dict]] | None,
+            scenario_dict: dict | None, out: str | None, on_done: Callable[[int], object],
+            jobs: Sequence[SampleJob] = (), scenes: dict | None = None) -> None:
+        """Build the towns of `items` (`build_with_files` arguments) and render + write sample
+        jobs into `out`, overlapped: `on_town(index, (town, files))` is called in this process
+        as each town arrives (any order) and returns the jobs it makes ready and their towns'
+        render scenes; `jobs` (with `scenes`) are ready from the start. `on_done(1)` per sample.
+
+        A free worker builds the next town while any is left (one at a time, so an idle worker
+        can take the next), else renders ready jobs, so no worker waits on a town that another
+        worker could be rendering around. Each worker gets a town's render scene with its first
+        job of that town (`TownAffineQueue` keeps it there), not every town's."""
+        todo = list(enumerate(items))[::-1]   # pop() hands towns out in order
+        ready = TownAffineQueue(jobs)
+        scenes = dict(scenes or {})
+        building: dict[int, int] = {}          # worker -> index of the town it builds
+        in_flight = [0] * self.workers         # sample jobs sent, not yet reported
+        has_scene: list[set] = [set() for _ in range(self.workers)]
+        set_up = [False] * self.workers
+
+        def feed(wid: int) -> None:
+            if wid in building:
+                return
+            if todo and in_flight[wid] == 0:
+                building[wid], item = todo.pop()
+                self._send(wid, "town", item)
+                return
+            while in_flight[wid] < self.IN_FLIGHT and (job := ready.pop(wid)) is not None:
+                if not set_up[wid]:
+                    self._send(wid, "setup", (scenario_dict, out))
+                    set_up[wid] = True
+                if job.town_id not in has_scene[wid]:
+                    self._send(wid, "scene", (job.town_id, scenes[job.town_id]))
+                    has_scene[wid].add(job.town_id)
                 self._send(wid, "job", job)
-                running += 1
+                in_flight[wid] += 1
+
+        for wid in range(self.workers):
+            feed(wid)
+        while building or any(in_flight):
+            wid, value = self._receive()
+            if wid in building:   # a worker building a town has no job in flight
+                index = building.pop(wid)
+                stages.add(value[1])
+                new_jobs, new_scenes = on_town(index, value[0])
+                scenes.update(new_scenes)
+                ready.add(new_jobs)
+            else:
+                in_flight[wid] -= 1
+                stages.add(value[1])
+                on_done(1)
+            for w in range(self.workers):
+                feed(w)
 
     def close(self) -> None:
         """Stop the workers (their renderers close); kill any that does not stop in 10 s."""
@@ -246,9 +268,10 @@ class ProcessPool:
 
 
 def _pool_worker(tasks, results, wid: int) -> None:
-    """Body of a ProcessPool worker: towns, a renderer set-up, jobs; None stops it. A job's
-    sample is written by the `io` thread (its result reported from there) while the next job
-    renders; at most one write is in flight, so at most two samples are in memory."""
+    """Body of a ProcessPool worker: towns, a renderer set-up, towns' render scenes, jobs; None
+    stops it. A town and a job report a result (a job's from the `io` thread, which writes its
+    sample while the next job renders; at most one write in flight, so at most two samples in
+    memory); a set-up or a scene reports only its error."""
     _exit_with_driver()
     renderer = writer = writing = None
     io = ThreadPoolExecutor(1, thread_name_prefix="simworld-write")
@@ -268,20 +291,23 @@ def _pool_worker(tasks, results, wid: int) -> None:
                     if writing is not None:
                         writing.result()
                     writing = io.submit(write, sample)
-                    continue
-                if writing is not None:   # a new run's set-up: the last write lands first
-                    writing.result()
-                if kind == "town":
-                    value = build_with_files(*payload)
-                    stages.take()   # the driver times the towns stage itself
+                elif kind == "scene":
+                    town_id, scene = payload
+                    renderer.scenes[town_id] = scene
+                elif kind == "town":
+                    if writing is not None:   # the driver sends a town only once writes landed
+                        writing.result()
+                    with stages.stage("towns"):
+                        value = build_with_files(*payload)
+                    results.put((wid, "ok", (value, stages.take())))
                 else:   # setup
-                    scenario_dict, scenes, out = payload
+                    if writing is not None:
+                        writing.result()
+                    scenario_dict, out = payload
                     if renderer is not None:
                         renderer.close()
-                    renderer = SampleRenderer(Scenario.model_validate(scenario_dict), scenes)
+                    renderer = SampleRenderer(Scenario.model_validate(scenario_dict), {})
                     writer = DatasetWriter(out)
-                    value = None
-                results.put((wid, "ok", value))
             except Exception as e:   # the driver re-raises it
                 results.put((wid, "error", _portable(e, wid)))
     finally:

@@ -1,10 +1,12 @@
 """`simworld generate`: scenario -> towns -> sample plan -> renders -> dataset on disk.
 
-Order of work: validate the scenario and vet --out (nothing is touched on bad input), build
-the towns (their files serialised where each is built), write their files, plan the --limit
-subset of the full scenario's samples (each split's first: the same samples as without it),
-skip samples already complete (--resume), render the rest in worker processes, write each
-sample atomically, and write dataset.json last. Samples depend only on (scenario, seed, sample
+Order of work: validate the scenario and vet --out (nothing is touched on bad input), then
+town by town as each is built (its files serialised where it was built): write its files,
+plan what it completes of the --limit subset of the full scenario's samples (each split's
+first: the same samples as without it; `TownPlanner`), skip samples already complete
+(--resume) and hand the rest to the renderers; with a process pool the towns still being
+built overlap the samples of those already in. Each sample is written atomically and
+dataset.json last. Samples depend only on (scenario, seed, sample
 id), so the bytes do not depend on the number of workers or on interruptions.
 """
 
@@ -24,8 +26,8 @@ from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.reader import read_dataset_json
 from simworld.dataset.writer import DatasetWriter, scenario_digest
 from simworld.executors import ProcessPool, check_executor, run_jobs
-from simworld.jobs import build_towns_and_files, make_jobs
-from simworld.sampling import check_tiles_fit, plan_scenario, town_slots
+from simworld.jobs import build_with_files, make_jobs, render_scene
+from simworld.sampling import TownPlanner, check_tiles_fit, town_config, town_slots
 from simworld.scenario import SPLITS, load_scenario
 from simworld.version import __version__
 
@@ -66,32 +68,62 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
 
     t0 = time.perf_counter()
     stages.take()   # this call's stage totals start here
+    planner = TownPlanner(scenario, limit)
+    rendered = []           # the jobs handed to the renderers
+    first_ready = []        # when the first of them was ready
+
+    def arrive(index: int, built) -> list:
+        """A town is built: write its files, plan what it completes, and return the jobs not
+        already complete (--resume)."""
+        town, files = built
+        towns_bar.update(1)
+        with stages.stage("town_files"):
+            if not (resume and writer.has_town_files(town.town_id, files)):
+                writer.write_town_files(town.town_id, files)
+        with stages.stage("plan"):
+            jobs = make_jobs(scenario, planner.towns, planner.add(index, town))
+            todo = [j for j in jobs if not (resume and writer.is_complete(j.plan.sample_id))]
+        bar.update(len(jobs) - len(todo))
+        if todo and not first_ready:
+            first_ready.append(time.perf_counter())
+        rendered.extend(todo)
+        return todo
+
+    def arrive_with_scenes(index: int, built) -> tuple[list, dict]:
+        todo = arrive(index, built)
+        needed = {j.town_id for j in todo}
+        return todo, {t.town_id: render_scene(t) for t in planner.towns
+                      if t is not None and t.town_id in needed}
+
+    towns_bar = tqdm(total=len(planner.slots), desc="towns", unit="town", disable=not progress,
+                     leave=False, position=1, dynamic_ncols=True)
+    bar = tqdm(total=sum(planner.counts.values()), desc="samples", unit="sample",
+               disable=not progress, position=0, dynamic_ncols=True)
     # one process pool for the towns and the samples; its start-up overlaps the driver's work
     pool = ProcessPool(workers) if executor == "process" and workers > 1 else None
     try:
-        with stages.stage("towns"):   # each town's USD, town.json and MJCF serialised with it
-            built = build_towns_and_files(scenario, progress, pool)
-            towns = [town for town, _ in built]
-        with stages.stage("town_files"):   # written here
-            for town, files in built:
-                if not (resume and writer.has_town_files(town.town_id, files)):
-                    writer.write_town_files(town.town_id, files)
-        with stages.stage("plan"):
-            plans = plan_scenario(scenario, towns, limit)
-            jobs = make_jobs(scenario, towns, plans)
-            todo = [j for j in jobs if not (resume and writer.is_complete(j.plan.sample_id))]
-        t_towns = time.perf_counter() - t0
-
-        bar = tqdm(total=len(todo), desc="samples", unit="sample", disable=not progress,
-                   dynamic_ncols=True)
-        t1 = time.perf_counter()
-        run_jobs(todo, scenario, resolved, towns, writer, str(out), executor=executor,
-                 workers=workers, on_done=bar.update, ray_address=ray_address, pool=pool)
-        bar.close()
-        t_render = time.perf_counter() - t1
+        if pool is not None:   # towns built while the towns already in render
+            pool.run([(town_config(scenario, s.index), s.seed, True) for s in planner.slots],
+                     arrive_with_scenes, resolved, str(out), bar.update)
+        else:
+            todo = []
+            for slot in planner.slots:
+                with stages.stage("towns"):
+                    built = build_with_files(town_config(scenario, slot.index), slot.seed, True)
+                todo += arrive(slot.index, built)
+            run_jobs(todo, scenario, resolved, planner.towns, writer, str(out),
+                     executor=executor, workers=workers, on_done=bar.update,
+                     ray_address=ray_address)
     finally:
         if pool is not None:
             pool.close()
+        bar.close()
+        towns_bar.close()
+    t_end = time.perf_counter()
+    # before the first job was ready nothing overlapped the towns; after it, rendering did
+    t_first = first_ready[0] if first_ready else t_end
+    t_towns, t_render = t_first - t0, t_end - t_first
+    plans, towns = planner.plans(), planner.towns
 
     splits = {s: [p.sample_id for p in plans.get(s, [])] for s in SPLITS}
     towns_doc = {t.town_id: {"style": t.config.style, "seed": t.seed,
@@ -100,8 +132,8 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
     doc = writer.finalize(resolved, splits, __version__,
                           extra={"libraries": library_versions(), "towns": towns_doc,
                                  "limit": limit})
-    doc["_timing"] = {"towns_s": t_towns, "render_s": t_render, "rendered": len(todo),
-                      "samples_per_s": len(todo) / t_render if t_render > 0 else 0.0,
+    doc["_timing"] = {"towns_s": t_towns, "render_s": t_render, "rendered": len(rendered),
+                      "samples_per_s": len(rendered) / t_render if t_render > 0 else 0.0,
                       "stages": stages.take()}   # seconds summed over every process
     return doc
 

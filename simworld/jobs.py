@@ -10,6 +10,7 @@ only plans and writes, and `simworld.api` / `simworld.export.satmap` render with
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +23,7 @@ from simworld.geometry import GroundCamera, ground_camera_from_fov
 from simworld.render import RenderOptions, framebuffer_px, make_renderer, sample_appearance
 from simworld.sampling import (SamplePlan, ortho_for, satellite_tiles_px, town_config,
                                town_slots)
-from simworld.scenario import SPLITS, Scenario
+from simworld.scenario import Scenario
 from simworld.scene import Scene, SceneObject
 from simworld.town.build import build_town, differing_transients, draw_transients
 from simworld.town.io import town_files
@@ -51,35 +52,25 @@ def build_towns(scenario: Scenario, progress: bool = True, pool=None) -> list:
     """The scenario's towns in slot order; built in `pool` (simworld.executors.ProcessPool),
     one town per worker at a time, when given (the same towns: a town depends only on its
     config and seed)."""
-    return [town for town, _ in _build(scenario, progress, pool, files=False)]
-
-
-def build_towns_and_files(scenario: Scenario, progress: bool = True,
-                          pool=None) -> list[tuple[object, dict[str, bytes]]]:
-    """[(town, its folder's files: `simworld.town.io.town_files`)] in slot order: as
-    `build_towns`, with each town's USD, town.json and MJCF serialised where it was built, so
-    a pool writes them in parallel rather than the driver after the towns stage."""
-    return _build(scenario, progress, pool, files=True)
-
-
-def build_with_files(config, seed: int, files: bool) -> tuple[object, dict[str, bytes] | None]:
-    """(build_town(config, seed), its town_files or None): one town task of any executor."""
-    town = build_town(config, seed)
-    return town, (town_files(town) if files else None)
-
-
-def _build(scenario: Scenario, progress: bool, pool, files: bool) -> list[tuple]:
-    items = [(town_config(scenario, slot.index), slot.seed, files)
+    items = [(town_config(scenario, slot.index), slot.seed, False)
              for slot in town_slots(scenario)]
     with tqdm(total=len(items), desc="towns", unit="town", disable=not progress,
               leave=False) as bar:
         if pool is not None:
-            return pool.build_towns(items, bar.update)
+            return [town for town, _ in pool.build_towns(items, bar.update)]
         built = []
         for item in items:
-            built.append(build_with_files(*item))
+            built.append(build_with_files(*item)[0])
             bar.update(1)
         return built
+
+
+def build_with_files(config, seed: int, files: bool) -> tuple[object, dict[str, bytes] | None]:
+    """(build_town(config, seed), its folder's files `simworld.town.io.town_files` or None):
+    one town task of any executor; the files are serialised where the town is built, so pool
+    workers serialise them in parallel."""
+    town = build_town(config, seed)
+    return town, (town_files(town) if files else None)
 
 
 def _ground_vehicles(town, plan: SamplePlan, probability: float):
@@ -96,15 +87,15 @@ def _ground_vehicles(town, plan: SamplePlan, probability: float):
     return kept, transients, removed
 
 
-def make_jobs(scenario: Scenario, towns: list, plans: dict[str, list[SamplePlan]]) -> list[SampleJob]:
+def make_jobs(scenario: Scenario, towns: list, plans: Iterable[SamplePlan]) -> list[SampleJob]:
+    """The job of each plan (in order); `towns[p.town]` must be built for each."""
     slots = town_slots(scenario)
     jobs = []
-    for split in SPLITS:
-        for p in plans.get(split, []):
-            town = towns[p.town]
-            kept, transients, removed = _ground_vehicles(town, p, scenario.transients.probability)
-            jobs.append(SampleJob(p, town.town_id, slots[p.town].vigor_city, kept, transients,
-                                  removed))
+    for p in plans:
+        town = towns[p.town]
+        kept, transients, removed = _ground_vehicles(town, p, scenario.transients.probability)
+        jobs.append(SampleJob(p, town.town_id, slots[p.town].vigor_city, kept, transients,
+                              removed))
     return jobs
 
 

@@ -139,7 +139,7 @@ def preview(scenario_path, out, samples: int = 4, seed: int | None = None) -> li
         rest = [p for s in SPLITS for p in plans[s][1:]]
         chosen = [p for s in SPLITS for p in picked[s]][:samples]
         chosen += rest[:max(0, samples - len(chosen))]
-        for job in make_jobs(scenario, towns, {"train": chosen}):
+        for job in make_jobs(scenario, towns, chosen):
             sample = sr.render(job)
             path = out / f"pair_{job.plan.sample_id}.png"
             Image.fromarray(pair_panel(sample)).save(path)

@@ -206,21 +206,25 @@ def _camera_z(town, scenario, x, y, rng) -> float:
 
 
 def plan_random(scenario: Scenario, slots: list[TownSlot], towns: list, split: str,
-                regions: dict[int, dict], count: int | None = None) -> list[SamplePlan]:
+                regions: dict[int, dict], count: int | None = None,
+                town: int | None = None) -> list[SamplePlan]:
     """Independent poses: sample k uses town k mod (the split's towns) and its own generator;
-    the split's first `count` samples (default all)."""
+    the split's first `count` samples (default all), only those of town index `town` if given
+    (a sample depends on its own town alone)."""
     count = getattr(scenario.splits, split) if count is None else count
     cands = _split_towns(slots, split)
     plans = []
     for k in range(count):
         slot = cands[k % len(cands)]
-        town = towns[slot.index]
+        if town is not None and slot.index != town:
+            continue
+        t = towns[slot.index]
         words = (scenario.seed, SPLIT_INDEX[split], k)
         rng = np.random.default_rng(np.random.SeedSequence(list(words)))
         region = regions[slot.index][split]
         x, y = _uniform_in(region, rng)
         yaw = float(rng.uniform(-np.pi, np.pi))
-        z = _camera_z(town, scenario, x, y, rng)
+        z = _camera_z(t, scenario, x, y, rng)
         mpp = _tile_mpp(scenario, slot)
         center, semis = satellite_tiles(scenario, (x, y), mpp, rng)
         plans.append(SamplePlan(f"{split}_{k:06d}", split, slot.index, (x, y, z, yaw), center, mpp,
@@ -306,41 +310,89 @@ def check_tiles_fit(scenario: Scenario) -> None:
                 f"{2 * m + 10:.0f} m); enlarge it or set satellite.inside_town: false.")
 
 
-def camera_regions(scenario: Scenario, towns: list) -> dict[int, dict[str, object]]:
-    """{town index: {split: region, 'free': region}}: where each split's cameras may stand."""
-    regions: dict[int, dict] = {}
-    for slot in town_slots(scenario):
-        town = towns[slot.index]
-        free = camera_free_space(town, scenario)
-        if scenario.satellite.inside_town:
-            m = tile_margin(scenario, _tile_mpp(scenario, slot))
-            xmin, ymin, xmax, ymax = town.bounds
-            free = free.intersection(sbox(xmin + m, ymin + m, xmax - m, ymax - m))
-        if slot.area == "same":
-            cells = split_regions(town, scenario, slot.index, free)
-            regions[slot.index] = {s: free.intersection(c) for s, c in cells.items()}
-        else:
-            regions[slot.index] = {"test_cross": free}
-        regions[slot.index]["free"] = free
-        for r in regions[slot.index].values():
-            shapely.prepare(r)
+def town_regions(scenario: Scenario, slot: TownSlot, town) -> dict[str, object]:
+    """{split: region, 'free': region}: where each split's cameras may stand in `town`."""
+    free = camera_free_space(town, scenario)
+    if scenario.satellite.inside_town:
+        m = tile_margin(scenario, _tile_mpp(scenario, slot))
+        xmin, ymin, xmax, ymax = town.bounds
+        free = free.intersection(sbox(xmin + m, ymin + m, xmax - m, ymax - m))
+    if slot.area == "same":
+        cells = split_regions(town, scenario, slot.index, free)
+        regions = {s: free.intersection(c) for s, c in cells.items()}
+    else:
+        regions = {"test_cross": free}
+    regions["free"] = free
+    for r in regions.values():
+        shapely.prepare(r)
     return regions
+
+
+def camera_regions(scenario: Scenario, towns: list) -> dict[int, dict[str, object]]:
+    """{town index: `town_regions`} for the scenario's towns in slot order."""
+    return {slot.index: town_regions(scenario, slot, towns[slot.index])
+            for slot in town_slots(scenario)}
+
+
+class TownPlanner:
+    """The scenario's plans (`plan_scenario`), worked out town by town as the towns arrive, in
+    any order, so `simworld generate` renders a town's samples while later towns are built.
+    Independent poses depend on their own town alone and come with it; drives fill an area's
+    splits round-robin over its towns, so they come once every town of that area is in."""
+
+    def __init__(self, scenario: Scenario, limit: int | None = None):
+        check_tiles_fit(scenario)
+        self.scenario = scenario
+        self.slots = town_slots(scenario)
+        self.towns: list = [None] * len(self.slots)
+        self.regions: dict[int, dict] = {}
+        # what the full plan holds per split: the split's size where it has towns
+        sizes = {s: getattr(scenario.splits, s) if _split_towns(self.slots, s) else 0
+                 for s in SPLITS}
+        self.counts = limit_counts(sizes, limit)
+        self._plans: dict[str, list[SamplePlan]] = {s: [] for s in SPLITS}
+
+    @property
+    def complete(self) -> bool:
+        return all(t is not None for t in self.towns)
+
+    def add(self, index: int, town) -> list[SamplePlan]:
+        """Take town `index` (slot order); returns the plans that it completes."""
+        slot = self.slots[index]
+        self.towns[index] = town
+        self.regions[index] = town_regions(self.scenario, slot, town)
+        if self.scenario.ground.sampling == "trajectory":
+            area = [s for s in self.slots if s.area == slot.area]
+            if any(self.towns[s.index] is None for s in area):
+                return []
+            drives = plan_trajectories(self.scenario, area, self.towns, self.regions)
+            new = {s: p[:self.counts[s]] for s, p in drives.items()}
+        else:
+            new = {s: plan_random(self.scenario, self.slots, self.towns, s, self.regions,
+                                  self.counts[s], town=index) if self.counts[s] else []
+                   for s in SPLITS}
+        for s, p in new.items():
+            self._plans[s].extend(p)
+        return [p for s in SPLITS for p in new[s]]
+
+    def plans(self) -> dict[str, list[SamplePlan]]:
+        """{split: [SamplePlan]} in sample order, once every town is in."""
+        if not self.complete:
+            raise RuntimeError("TownPlanner.plans() before every town was added")
+        return {s: sorted(p, key=lambda q: q.sample_id) for s, p in self._plans.items()}
 
 
 def plan_scenario(scenario: Scenario, towns: list,
                   limit: int | None = None) -> dict[str, list[SamplePlan]]:
     """{split: [SamplePlan]} for the full scenario, or its `limit_plan(..., limit)` subset;
     `towns` are built in town_slots order. Independent poses are planned for the subset alone
-    (sample k of a split depends on nothing but k); drives are planned whole, since they fill
-    the splits in order and a scenario whose towns cannot fill them is refused at any limit."""
-    check_tiles_fit(scenario)
-    slots = town_slots(scenario)
-    regions = camera_regions(scenario, towns)
-    if scenario.ground.sampling == "trajectory":
-        return limit_plan(plan_trajectories(scenario, slots, towns, regions), limit)
-    counts = limit_counts({s: getattr(scenario.splits, s) for s in SPLITS}, limit)
-    return {s: plan_random(scenario, slots, towns, s, regions, counts[s]) if counts[s] else []
-            for s in SPLITS}
+    (sample k of a split depends on nothing but k and its town); drives are planned whole,
+    since they fill the splits in order and a scenario whose towns cannot fill them is refused
+    at any limit."""
+    planner = TownPlanner(scenario, limit)
+    for index, town in enumerate(towns):
+        planner.add(index, town)
+    return planner.plans()
 
 
 def limit_plan(plans: dict[str, list[SamplePlan]], limit: int | None) -> dict[str, list[SamplePlan]]:
@@ -380,5 +432,6 @@ def position_pixel(plan: SamplePlan, size: int) -> np.ndarray:
     return ortho_for(plan, size).project(np.array(plan.pose[:2]))
 
 
-__all__ = ["SamplePlan", "TownSlot", "town_slots", "town_config", "plan_scenario", "limit_plan",
+__all__ = ["SamplePlan", "TownSlot", "TownPlanner", "town_slots", "town_config", "plan_scenario",
+           "limit_plan",
            "limit_counts", "ortho_for", "position_pixel"]

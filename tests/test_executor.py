@@ -94,10 +94,12 @@ def test_pool_worker_error_is_raised_in_the_driver(tiny_scenario_path, tmp_path)
     from simworld.scenario import load_scenario
     s = load_scenario(tiny_scenario_path)
     towns = build_towns(s, False)
-    jobs = make_jobs(s, towns, limit_plan(plan_scenario(s, towns), 2))
+    jobs = make_jobs(s, towns, [p for ps in limit_plan(plan_scenario(s, towns), 2).values()
+                                for p in ps])
     DatasetWriter.create(tmp_path / "ds", s.resolved())
-    with ProcessPool(2) as pool, pytest.raises(KeyError) as err:
-        pool.render(jobs, s.resolved(), {}, str(tmp_path / "ds"), lambda n: None)  # no scenes
+    broken = {j.town_id: None for j in jobs}   # a scene the worker's renderer cannot use
+    with ProcessPool(2) as pool, pytest.raises(AttributeError) as err:
+        pool.render(jobs, s.resolved(), broken, str(tmp_path / "ds"), lambda n: None)
     assert any("generation worker" in n and "Traceback" in n for n in err.value.__notes__)
 
 

@@ -10,7 +10,8 @@ import shapely
 
 from simworld.geometry import in_central_quarter
 from simworld.jobs import build_towns
-from simworld.sampling import camera_regions, limit_plan, plan_scenario, position_pixel, town_slots
+from simworld.sampling import (TownPlanner, camera_regions, limit_plan, plan_scenario,
+                               position_pixel, town_slots)
 from simworld.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,6 +86,18 @@ def test_planning_a_limit_plans_the_limits_samples_exactly(tiny_many):
         assert plan_scenario(s, towns, n) == limit_plan(plans, n), n
 
 
+def test_town_planner_plans_each_town_as_it_arrives(tiny_many):
+    """`simworld generate` plans town by town as a pool builds them, in any order: each town
+    brings its own independent poses, and together they are `plan_scenario`'s plans."""
+    s, towns, plans = tiny_many
+    for limit in (None, 33):
+        planner = TownPlanner(s, limit)
+        for i in reversed(range(len(towns))):
+            new = planner.add(i, towns[i])
+            assert new and {p.town for p in new} == {i}
+        assert planner.plans() == limit_plan(plans, limit)
+
+
 def test_trajectory_frames_about_a_metre_apart():
     """kitti-like sampling on a small town: consecutive frames of a sequence ~1 m apart,
     yaw along the drive, turns included."""
@@ -100,6 +113,12 @@ def test_trajectory_frames_about_a_metre_apart():
         "satellite": s.satellite.model_copy(update={"center_jitter_m": 2.0})})
     towns = build_towns(s, progress=False)
     plans = plan_scenario(s, towns)
+    # drives fill an area's splits round-robin over its towns: planned once the area is in
+    planner = TownPlanner(s, 50)
+    cross = planner.add(1, towns[1])
+    assert cross and {p.split for p in cross} == {"test_cross"}
+    assert {p.split for p in planner.add(0, towns[0])} == {"train", "val", "test_same"}
+    assert planner.plans() == limit_plan(plans, 50)
     seqs: dict[str, list] = {}
     for ps in plans.values():
         for p in ps:
