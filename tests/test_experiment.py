@@ -132,6 +132,13 @@ def test_paper_experiments_have_their_rows(tmp_path):
     assert sem["wo-sam"].model.objective.kind == "ranking"
     assert sem["full"].model.matching.kind == "structure" and plans["semantics"].exp.analyses == [
         "semantics"]
+    # the analyses on the recipe train exactly as the ablation's CROSS row, on its dataset, so
+    # `--reuse-runs` an ablation folder leaves them only their evaluation and analyses
+    from cross.train.config import same_training
+    for n, row in (("oracle", "default"), ("robustness", "default"), ("semantics", "full")):
+        c = cfgs(n)[row]
+        assert same_training(c, ab["cross"]) and c.optim.max_steps == ab["cross"].optim.max_steps, n
+        assert plans[n].datasets[0].root.name == plans["ablation"].datasets[0].root.name, n
     geo = cfgs("geometry")
     assert geo["cross"].model.objective.kind == "ranking"
     assert geo["wo-hr"].model.objective.kind == "regression"
