@@ -70,7 +70,7 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
     stages.take()   # this call's stage totals start here
     planner = TownPlanner(scenario, limit)
     rendered = []           # the jobs handed to the renderers
-    first_ready = []        # when the first of them was ready
+    first_ready = []        # when the first of them could render
 
     def arrive(index: int, built) -> list:
         """A town is built: write its files, plan what it completes, and return the jobs not
@@ -84,7 +84,7 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
             jobs = make_jobs(scenario, planner.towns, planner.add(index, town))
             todo = [j for j in jobs if not (resume and writer.is_complete(j.plan.sample_id))]
         bar.update(len(jobs) - len(todo))
-        if todo and not first_ready:
+        if todo and not first_ready and pool is not None:
             first_ready.append(time.perf_counter())
         rendered.extend(todo)
         return todo
@@ -111,6 +111,7 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
                 with stages.stage("towns"):
                     built = build_with_files(town_config(scenario, slot.index), slot.seed, True)
                 todo += arrive(slot.index, built)
+            first_ready.append(time.perf_counter())   # here every town is built first
             run_jobs(todo, scenario, resolved, planner.towns, writer, str(out),
                      executor=executor, workers=workers, on_done=bar.update,
                      ray_address=ray_address)
@@ -120,7 +121,8 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
         bar.close()
         towns_bar.close()
     t_end = time.perf_counter()
-    # before the first job was ready nothing overlapped the towns; after it, rendering did
+    # before the first job could render nothing overlapped the towns; after it, in a pool,
+    # rendering did
     t_first = first_ready[0] if first_ready else t_end
     t_towns, t_render = t_first - t0, t_end - t_first
     plans, towns = planner.plans(), planner.towns
