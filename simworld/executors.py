@@ -1,6 +1,7 @@
 """Where `simworld generate` renders its samples: in this process (`--workers 1`), a local
 `ProcessPool` of spawned workers (`--executor process`, the default; it builds the towns too,
-overlapped with rendering) or Ray actors (`--executor ray`). Both hand jobs out through `TownAffineQueue`.
+overlapped with rendering) or Ray actors (`--executor ray`). Both hand jobs out through
+`TownAffineQueue`.
 
 Every executor runs the same deterministic `SampleJob`s with the same `SampleRenderer`
 (simworld/jobs.py) and writes each sample through `DatasetWriter`, so a dataset has
@@ -200,7 +201,8 @@ class ProcessPool:
         """Render and write `jobs` (their towns' render scenes in `scenes`) into `out`."""
         self.run([], None, scenario_dict, out, on_done, jobs, scenes)
 
-    def run(self, items: Sequence[tuple], on_town: Callable[[int, object], tuple[list, dict]] | None,
+    def run(self, items: Sequence[tuple],
+            on_town: Callable[[int, object], tuple[list, dict]] | None,
             scenario_dict: dict | None, out: str | None, on_done: Callable[[int], object],
             jobs: Sequence[SampleJob] = (), scenes: dict | None = None) -> None:
         """Build the towns of `items` (`build_with_files` arguments) and render + write sample
