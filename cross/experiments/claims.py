@@ -23,9 +23,13 @@ follows the measurements too. Nothing in docs/claims.md is typed by hand.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Optional
 
+import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 from pydantic import Field, model_validator
 
 from simworld.config import StrictModel, load_config
@@ -91,22 +95,95 @@ def _side(docs: dict[str, dict], m: Measure, side: Side) -> tuple[float, float, 
 
 def _figure(docs: dict[str, dict], m: Measure, label: str) -> tuple[float, float, int] | None:
     """(mean, std, seeds) of `m.metric` for row `label`, or None when not measured."""
+    out = mean_std(_values(docs, m, label))
+    return out if out[2] else None
+
+
+def _values(docs: dict[str, dict], m: Measure, label: str) -> list[float]:
+    """The per-seed values of `m.metric` for row `label` (none when not measured)."""
     doc = docs.get(m.experiment)
     if doc is None:
-        return None
+        return []
     if m.analysis is not None:
         per = grouped_analyses(records_of(doc)).get((m.dataset, m.analysis, m.split), {})
         vals = ((per.get(label) or {}).get(m.row or "") or {}).get(m.metric)
-        out = mean_std(vals or [])
-        return out if out[2] else None
+        return [v for v in vals or [] if v is not None]
     groups = grouped(records_of(doc))
     keys = [k for k in groups if k[0] == m.dataset and k[1] == m.split
             and (m.setting is None or k[2] == m.setting)]
     if not keys or label not in groups[keys[0]]:
-        return None
-    vals = [s.get(m.metric) for s in groups[keys[0]][label]]
-    out = mean_std(vals)
-    return out if out[2] else None
+        return []
+    return [v for v in (s.get(m.metric) for s in groups[keys[0]][label]) if v is not None]
+
+
+@dataclass
+class Rung:
+    """One row of a paper table on a ladder: the paper's figure and the testbed's seeds."""
+    name: str
+    paper: float
+    values: list[float]
+
+
+def ladders(claims: ClaimsFile, docs: dict[str, dict]) -> dict[str, list[tuple[str, list[Rung]]]]:
+    """{table: [(what, rungs)]}: the claims of one table that compare rows on one measure
+    (experiment, dataset, split, setting, analysis, row, metric) chained into one ladder, its
+    rows in the claims' order (tab:ablation's baseline -> +3DGA -> +SAM -> CROSS), each with
+    the paper's figure and the testbed's per-seed values; only ladders with a measured row."""
+    chains: dict[tuple, list[Rung]] = {}
+    seen: dict[tuple, set] = {}
+    for c in claims.claims:
+        for side in (c.before, c.after):
+            m = c.measure.model_copy(update={k: v for k, v in (("setting", side.setting),
+                                                               ("row", side.row)) if v})
+            key = (c.table, m.experiment, m.dataset, m.split, m.setting, m.analysis, m.row,
+                   m.metric, c.unit)
+            if (side.label, side.name) in seen.setdefault(key, set()):
+                continue
+            seen[key].add((side.label, side.name))
+            chains.setdefault(key, []).append(Rung(side.name, side.paper,
+                                                   _values(docs, m, side.label)))
+    out: dict[str, list] = {}
+    for key, rungs in chains.items():
+        table, exp, ds, split, setting, analysis, row, metric, unit = key
+        if len(rungs) < 2 or not any(r.values for r in rungs):
+            continue
+        where = " · ".join(str(x) for x in (exp, ds, split, setting or analysis, row) if x)
+        out.setdefault(table, []).append((f"{metric}{f' ({unit})' if unit else ''}: {where}",
+                                          rungs))
+    return out
+
+
+def _seeds(n: int) -> str:
+    return "not run" if n == 0 else "1 seed" if n == 1 else f"{n} seeds"
+
+
+def plot_ladders(table: str, chains: list[tuple[str, list[Rung]]], path: Path) -> Path:
+    """One panel per ladder of `table`: the paper's figure per row (diamonds, dashed) against
+    the testbed's mean ± std over seeds (error bars, solid) and each seed (dots)."""
+    matplotlib.use("Agg")
+    fig, axes = plt.subplots(1, len(chains), figsize=(4.6 * len(chains), 3.8), dpi=100,
+                             squeeze=False)
+    for ax, (what, rungs) in zip(axes[0], chains):
+        x = np.arange(len(rungs))
+        ax.plot(x, [r.paper for r in rungs], "D--", color="0.25", mfc="white", label="paper")
+        stats = [mean_std(r.values) for r in rungs]
+        have = [i for i, st in enumerate(stats) if st[2]]
+        ax.errorbar([x[i] for i in have], [stats[i][0] for i in have],
+                    yerr=[stats[i][1] for i in have], fmt="o-", color="tab:blue", capsize=4,
+                    label="testbed, mean ± std")
+        for i in have:
+            ax.plot(np.full(len(rungs[i].values), x[i] + 0.08), rungs[i].values, ".",
+                    color="tab:blue", alpha=0.5)
+        ax.set_xticks(x, [f"{r.name}\n({_seeds(len(r.values))})" for r in rungs], fontsize=8)
+        ax.set_title(what, fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{table}: the paper's rows against the testbed's", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
 
 
 def verdict(before: tuple[float, float, int], after: tuple[float, float, int],
@@ -128,9 +205,10 @@ def _fmt(x: tuple[float, float, int] | None, unit: str) -> str:
 
 
 def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
-                    command: str | None = None) -> str:
+                    command: str | None = None, figures: list[tuple[str, str]] = ()) -> str:
     """The claims table; `docs`: {experiment name: results.json} of the given folders;
-    `command`: the `cross summarize` call that wrote it, named in the header."""
+    `command`: the `cross summarize` call that wrote it, named in the header; `figures`:
+    (table, relative path) of each table's ladder picture (`plot_ladders`), shown below."""
     lines = ["| claim (the paper's words) | table | paper | testbed (mean ± std, seeds) | verdict "
              "| why |", "|---|---|---|---|---|---|"]
     counts: dict[str, int] = {}
@@ -157,4 +235,11 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
             "change), holds in order, not in size, does not hold (opposite direction beyond the "
             "spread), inconclusive (within the spread, or one seed), not run (cross/experiments/claims.py).",
             "", "Tally: " + ", ".join(f"{k}: {n}" for k, n in sorted(counts.items())), ""]
-    return "\n".join(head + lines) + "\n"
+    tail = []
+    if figures:
+        tail = ["", "## Ladders", "", "Each of the paper's tables with claims chained on one "
+                "measure: the paper's rows (diamonds) against the testbed's mean ± std over "
+                "seeds (error bars) and each seed (dots).", ""]
+        for table, rel in figures:
+            tail += [f"![{table}]({rel})", ""]
+    return "\n".join(head + lines + tail).rstrip("\n") + "\n"

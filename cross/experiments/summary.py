@@ -27,7 +27,7 @@ from pathlib import Path
 from simworld.config import ConfigError
 from simworld.dataset.io import atomic_write_text
 
-from cross.experiments.claims import claims_markdown, load_claims
+from cross.experiments.claims import claims_markdown, ladders, load_claims, plot_ladders
 from cross.experiments.record import records_of
 from cross.experiments.results import results_markdown
 
@@ -135,7 +135,14 @@ def summarize_claims(exp_dirs: list[str | Path], claims_path: str | Path,
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     command = summarize_command(exp_dirs, out, f" --claims {claims_path}")
-    atomic_write_text(out, claims_markdown(claims, docs, str(claims_path), command))
+    fig_root = out.parent / out.stem       # docs/claims.md -> docs/claims/<table>.png
+    if fig_root.is_dir():                  # stale pictures of an earlier summary
+        shutil.rmtree(fig_root)
+    figures = [(table, os.path.relpath(plot_ladders(table, chains,
+                                                    fig_root / f"{_safe(table)}.png"),
+                                       out.parent))
+               for table, chains in ladders(claims, docs).items()]
+    atomic_write_text(out, claims_markdown(claims, docs, str(claims_path), command, figures))
     return out
 
 
