@@ -139,6 +139,12 @@ def test_paper_experiments_have_their_rows(tmp_path):
         c = cfgs(n)[row]
         assert same_training(c, ab["cross"]) and c.optim.max_steps == ab["cross"].optim.max_steps, n
         assert plans[n].datasets[0].root.name == plans["ablation"].datasets[0].root.name, n
+    # and the kitti-like analyses' CROSS rows as recipe-kitti's runs
+    rk = plan_experiment(EXPERIMENTS / "recipe-kitti.yaml", tmp_path / "rk")
+    for n, row in (("geometry", "cross"), ("structure", "full")):
+        c, ref = cfgs(n)[row], rk.runs[0].config
+        assert same_training(c, ref) and c.optim.max_steps == ref.optim.max_steps, n
+        assert plans[n].datasets[0].root.name == rk.datasets[0].root.name, n
     geo = cfgs("geometry")
     assert geo["cross"].model.objective.kind == "ranking"
     assert geo["wo-hr"].model.objective.kind == "regression"

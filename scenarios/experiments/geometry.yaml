@@ -4,15 +4,21 @@
 # localizes the same cross-area query frames against their satellite tiles and, zero-shot,
 # against the previous frame of their drive (rows ground_to_satellite / ground_to_ground:
 # SPEC metrics, e.g. loc_median_m, ori_median_deg).
-# Datasets: kitti-like, 600 samples (400 train / 40 val / 80 test_same / 80 test_cross).
+# On the recipe (docs/recipe.md): recipe-kitti's dataset, schedule and evaluation (the whole
+# kitti-like scenario, 2000 steps, one torch thread, 150 test samples of each split spread
+# over it), so "cross" trains exactly as recipe-kitti's runs: `--reuse-runs` that folder and
+# only wo-hr trains.
+# Datasets: kitti-like, the whole scenario, 4500 samples (shared with recipe-kitti).
 # Runs: 2 variants x 3 seeds = 6, 2000 steps each (scenarios/train/kitti-full.yaml).
-# Estimated CPU time on 2 idle cores: ~2 min generation + 6 x ~38 min = ~3.8 h.
+# Estimated CPU time on 2 idle cores: 6 x ~65 min training (3 of them reused) + 6 x ~10 min
+# evaluation and analysis.
 name: geometry
 datasets:
   - name: kitti-like
     scenario: scenarios/kitti-like.yaml
-    limit: 600
     train_config: scenarios/train/kitti-full.yaml
+overrides: {threads: 1, optim.max_steps: 2000}     # one thread: two processes share 2 cores
+max_eval_samples: 150
 variants:
   - name: cross
     overrides: {model.objective: {kind: ranking}}

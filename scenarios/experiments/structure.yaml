@@ -5,15 +5,21 @@
 # compares the structure head's metric depth with the true depth (rows model /
 # model_median_scaled / mono_prior: AbsRel, delta1..3); the simulated mono prior row plays
 # the paper's DA3 row.
-# Datasets: kitti-like, 600 samples (400 train / 40 val / 80 test_same / 80 test_cross).
-# Runs: 4 variants x 3 seeds = 12, 1000 steps each (scenarios/train/kitti-{full,weak_2dof}.yaml).
-# Estimated CPU time on 2 idle cores: ~2 min generation + 12 x ~18 min = ~3.6 h.
+# On the recipe (docs/recipe.md): recipe-kitti's dataset, schedule and evaluation (the whole
+# kitti-like scenario, 2000 steps for every variant, one torch thread, 150 test samples of
+# each split spread over it), so "full" trains exactly as recipe-kitti's runs: `--reuse-runs`
+# that folder and the other three variants train.
+# Datasets: kitti-like, the whole scenario, 4500 samples (shared with recipe-kitti).
+# Runs: 4 variants x 3 seeds = 12, 2000 steps each (scenarios/train/kitti-{full,weak_2dof}.yaml).
+# Estimated CPU time on 2 idle cores: 12 x ~65 min training (3 of them reused) + 12 x ~10 min
+# evaluation and analysis.
 name: structure
 datasets:
   - name: kitti-like
     scenario: scenarios/kitti-like.yaml
-    limit: 600
     train_config: "scenarios/train/kitti-{supervision}.yaml"
+overrides: {threads: 1, optim.max_steps: 2000}     # one thread: two processes share 2 cores
+max_eval_samples: 150
 variants:
   - name: full
     overrides: {loss.supervision: full}
