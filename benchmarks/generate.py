@@ -11,7 +11,9 @@ folder (--limit samples equal the full run's, so any subset is representative). 
 the first towns built, their files written and planned: what nothing overlaps);
 `render+write s` is the rest, rendering and writing the samples (with two or more workers
 the later towns are built alongside); `samples/s` is rendered samples per render+write
-second, `end-to-end` per total second.
+second, `end-to-end` per total second; `cores busy` is the CPU seconds of the driver and its
+pool workers per wall second (process executor; near the core count: CPU-bound, where
+overlapping stages cannot help, only less work).
 Runs with different worker counts / executors must give one fingerprint (checked).
 
 `vs render.py`: right after a scenario's runs, `benchmarks/render.py`'s full-res pair of that
@@ -33,6 +35,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import resource
 import shutil
 import sys
 import tempfile
@@ -59,6 +62,14 @@ def _bench(name: str):
     if str(ROOT / "benchmarks") not in sys.path:
         sys.path.insert(0, str(ROOT / "benchmarks"))
     return importlib.import_module(name)
+
+
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its children that have ended (a process pool's
+    workers, reaped when generate() closes it)."""
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def _csv(text: str, cast=str) -> list:
@@ -109,12 +120,14 @@ def main() -> None:
                 for w in args.workers:
                     out = tmp / f"{scen}-{executor}-w{w}"
                     shutil.rmtree(out, ignore_errors=True)
+                    cpu0 = _cpu_s()
                     doc = generate(path, out, workers=w, limit=limit, progress=False,
                                    executor=executor)
                     t = doc["_timing"]
                     total = t["towns_s"] + t["render_s"]
+                    busy = (_cpu_s() - cpu0) / total if executor == "process" else float("nan")
                     gen_rows.append((scen, executor, w, t["rendered"], t["towns_s"], t["render_s"],
-                                     t["rendered"] / t["render_s"], t["rendered"] / total))
+                                     t["rendered"] / t["render_s"], t["rendered"] / total, busy))
                     stage_rows.append((scen, executor, w, t["rendered"], t["stages"],
                                        t["rendered"] / t["render_s"]))
                     prints.add(doc["fingerprint"])
@@ -182,7 +195,7 @@ def main() -> None:
 
 
 _GEN_HEAD = (f"{'scenario':<11} {'executor':<8} {'workers':>7} {'samples':>7} {'towns+plan s':>12} "
-             f"{'render+write s':>14} {'samples/s':>9} {'end-to-end':>10}")
+             f"{'render+write s':>14} {'samples/s':>9} {'end-to-end':>10} {'cores busy':>10}")
 _LOAD_HEAD = (f"{'scenario':<11} {'samples':>7} {'size':<13} {'source':<7} {'workers':>7} "
               f"{'samples/s':>9}")
 
@@ -213,9 +226,9 @@ def _fmt_pair(r) -> str:
 
 
 def _fmt_gen(r) -> str:
-    scen, ex, w, n, ts, tr, sps, e2e = r
+    scen, ex, w, n, ts, tr, sps, e2e, busy = r
     return (f"{scen:<11} {ex:<8} {w:>7} {n:>7} {ts:>12.1f} {tr:>14.1f} {sps:>9.2f} "
-            f"{e2e:>10.2f}")
+            f"{e2e:>10.2f} {busy:>10.2f}")
 
 
 def _fmt_load(r) -> str:
