@@ -10,7 +10,7 @@ claims:
     measure: {experiment: ablation, dataset: vigor-like, setting: ori180_t20_exhaustive, metric: loc_mean_m}
     before: {label: baseline, name: baseline, paper: 10.70}
     after: {label: 3dga, name: +3DGA, paper: 8.20}
-    why: "the oracle's exact-depth swap gives {explain}: how much the 3D grounding has left to gain"
+    why: "CROSS with its node depth swapped for the exact depth (oracle, no retraining) has a median of {explain}; its own is the oracle's 'none' row (docs/results.md)"
     explain: {experiment: oracle, dataset: vigor-like, analysis: oracle, row: depth, metric: loc_median_m, label: default}
   - id: ablation-sam
     words: "Adding structure-aware matching further improves the mean localization error to 4.09 m"
@@ -18,7 +18,7 @@ claims:
     measure: {experiment: ablation, dataset: vigor-like, setting: ori180_t20_exhaustive, metric: loc_mean_m}
     before: {label: 3dga, name: +3DGA, paper: 8.20}
     after: {label: 3dga+sam, name: +SAM, paper: 4.09}
-    why: "the oracle's exact-class swap gives {explain}: the ceiling of the semantic term"
+    why: "CROSS with its embeddings swapped for one-hot exact classes (oracle, no retraining) has a median of {explain}; its own is the oracle's 'none' row (docs/results.md)"
     explain: {experiment: oracle, dataset: vigor-like, analysis: oracle, row: semantics, metric: loc_median_m, label: default}
   - id: ablation-hr
     words: "[Hypothesis ranking] further reduces the mean localization error to 2.34 m"
