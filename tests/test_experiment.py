@@ -150,10 +150,11 @@ def test_paper_experiments_have_their_rows(tmp_path):
     assert geo["wo-hr"].model.objective.kind == "regression"
     rob = next(iter(cfgs("robustness").values()))
     assert sorted({s.translation_noise_m for s in rob.eval.settings}) == [10, 20, 30, 40]
-    # exhaustive robustness settings keep one grid step (1.25 m) at every noise level
-    for s in rob.eval.settings:
-        if s.search == "exhaustive":
-            assert 2 * s.translation_noise_m / (s.n_xy - 1) == pytest.approx(1.25)
+    # exhaustive robustness settings: 33 steps per axis at every noise level (the authors'
+    # evaluation grid), so both searches cover every noise level
+    ex = [s for s in rob.eval.settings if s.search == "exhaustive"]
+    assert sorted(s.translation_noise_m for s in ex) == [10, 20, 30, 40]
+    assert {s.n_xy for s in ex} == {33}
     eff = cfgs("efficiency")
     assert sorted(tuple(c.data.ground_size) for c in eff.values()) == [(64, 32), (96, 48),
                                                                         (128, 64)]

@@ -106,6 +106,6 @@ claims:
     words: "The mean localization error increases only mildly from 1.91 m to 2.92 m [from ±10 to ±40 m]"
     table: tab:noise
     measure: {experiment: robustness, dataset: vigor-like, metric: loc_mean_m}
-    before: {label: default, setting: ori180_t10_c2f, name: "±10 m", paper: 1.91}
-    after: {label: default, setting: ori180_t40_c2f, name: "±40 m", paper: 2.92}
+    before: {label: default, setting: ori180_t10_exhaustive, name: "±10 m", paper: 1.91}
+    after: {label: default, setting: ori180_t40_exhaustive, name: "±40 m", paper: 2.92}
     why: "a wider initial box holds more look-alike places for the search to confuse"

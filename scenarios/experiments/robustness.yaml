@@ -1,19 +1,21 @@
 # robustness: robustness to the initial translation noise (paper tab:noise) on vigor-like
 # same-area: one CROSS model per seed (full supervision, trained with the +-20 m box),
 # evaluated with initial translation noise +-10 / 20 / 30 / 40 m and unknown orientation
-# (+-180 deg) with c2f (its coarse 17 x 17 grid spans the noise box, so its step grows with
-# the noise), and with the exhaustive search at a 1.25 m step for +-10 / 20 m (17 / 33 per
-# axis), which says whether a loss at a wider box is the search's or the score's. The
-# exhaustive +-30 / 40 m rows (49 / 65 per axis: 2.2x / 3.9x the +-20 m row's 69696
-# hypotheses per sample, ~1.5 h per seed on 2 cores) are left out. No retraining per noise.
+# (+-180 deg), with two searches per noise level:
+# - exhaustive with 33 steps per axis whatever the box, as the authors' code evaluates (one
+#   dense grid, xy always 33 steps; ../shared/notes/cross-reference-code.md), so the step
+#   grows with the noise (0.63 / 1.25 / 1.88 / 2.5 m); 33 x 33 x 64 = 69696 hypotheses per
+#   sample at every level. docs/claims.md reads these rows (the paper's protocol).
+# - c2f, the testbed's search: its coarse 17 x 17 grid spans the box too (1.25 ... 5 m steps).
+# No retraining per noise level.
 # On the recipe (docs/recipe.md): the dataset, schedule and evaluation of recipe-full /
 # ablation (2000 vigor-like samples, 2000 steps, one torch thread, the first 150 samples of
 # test_same), so its runs train exactly as the ablation's CROSS row: `--reuse-runs` an
 # ablation folder and only the evaluation runs.
 # Datasets: vigor-like, 2000 samples (shared with recipe-full, ablation, recipe-weak).
 # Runs: 1 setting x 3 seeds = 3, 2000 steps each (scenarios/train/vigor-full.yaml).
-# Estimated CPU time on 2 idle cores: 3 x ~80 min training (none when reused) + 3 x ~20 min
-# evaluation.
+# Estimated CPU time on 2 idle cores: 3 x ~80 min training (none when reused) + 3 x ~30 min
+# evaluation (the four exhaustive rows ~6 min each).
 name: robustness
 datasets:
   - name: vigor-like
@@ -28,8 +30,10 @@ overrides:
     - {orientation_noise_deg: 180, translation_noise_m: 10, search: c2f}
     - {orientation_noise_deg: 180, translation_noise_m: 30, search: c2f}
     - {orientation_noise_deg: 180, translation_noise_m: 40, search: c2f}
-    - {orientation_noise_deg: 180, translation_noise_m: 10, search: exhaustive, n_xy: 17}
+    - {orientation_noise_deg: 180, translation_noise_m: 10, search: exhaustive, n_xy: 33}
     - {orientation_noise_deg: 180, translation_noise_m: 20, search: exhaustive, n_xy: 33}
+    - {orientation_noise_deg: 180, translation_noise_m: 30, search: exhaustive, n_xy: 33}
+    - {orientation_noise_deg: 180, translation_noise_m: 40, search: exhaustive, n_xy: 33}
 max_eval_samples: 150
 seeds: [0, 1, 2]
 splits: [test_same]
