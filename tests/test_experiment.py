@@ -531,6 +531,27 @@ def test_reuse_runs_adopts_the_evaluation_where_it_is_the_same(rich, tmp_path):
     assert "test_cross" not in donor["metrics"] and row["metrics"]["test_cross"]["by_setting"]
 
 
+def test_reuse_runs_adopts_the_analyses_whose_inputs_hold(rich, tmp_path):
+    """An adopted run brings its donor's analysis documents: the same analysis on the same
+    checkpoint, settings, dataset and max samples is not run again."""
+    _, src_out, doc = rich
+    if not doc["analyses"]:
+        pytest.skip("no analyses in the rich experiment")
+    from cross.experiments.experiment import run_experiment
+    src = src_out / "runs" / "tiny" / "mono_probability=0.0-seed0"
+    doc4 = dict(doc, name="reuse-analysis", variants=[doc["variants"][0]])
+    out = tmp_path / "out"
+    run_experiment(_write(tmp_path, doc4), out, progress=False,
+                   datasets_dir=src_out / "datasets", reuse_runs=[src_out])
+    row = json.loads((out / "results.json").read_text())["rows"][0]
+    assert row["reused_from"] == str(src.resolve())
+    name = "depth-test_same.json"
+    mine, theirs = out / row["run_rel"] / "analysis" / name, src / "analysis" / name
+    assert mine.read_bytes() == theirs.read_bytes()
+    assert mine.stat().st_mtime_ns == theirs.stat().st_mtime_ns   # copied, not run again
+    assert row["analyses"]["depth"]["test_same"]["rows"] == json.loads(theirs.read_text())["rows"]
+
+
 def test_a_part_of_an_experiment_runs_alone_and_says_so(rich, tmp_path):
     """run_experiment(settings=...): only that setting's run (here adopted from the rich
     experiment), a complete part, and the command that made it."""

@@ -10,7 +10,9 @@ optim.max_steps, and the donor must be finished (done.json, and its latest.pt at
 schedule ends) on a dataset with the same fingerprint. The adopted run's run.json names its
 donor (`reused_from`). A donor folder whose config no longer validates is skipped (warned).
 Where the donor was evaluated exactly as this experiment evaluates (`adopt_evaluation`), its
-test metrics are adopted too; otherwise the adopted run is evaluated here.
+test metrics are adopted too; otherwise the adopted run is evaluated here. Its analysis
+documents are copied as well: each records its inputs (checkpoint step, evaluation settings,
+dataset, max samples), so `analyze(skip_existing=True)` reuses one only where they still hold.
 """
 
 from __future__ import annotations
@@ -86,6 +88,8 @@ def adopt_run(donor: FinishedRun, cfg: TrainConfig, run_dir: Path, data_root: Pa
             shutil.copy2(src / log, run_dir / log)
     if (src / "tb").is_dir():
         shutil.copytree(src / "tb", run_dir / "tb", dirs_exist_ok=True)
+    if (src / "analysis").is_dir():   # reused by `analyze` only where its inputs still hold
+        shutil.copytree(src / "analysis", run_dir / "analysis", dirs_exist_ok=True)
     (run_dir / "config.json").write_text(text)
     run = json.loads((src / "run.json").read_text())
     run.update(data=str(data_root.resolve()), reused_from=str(src.resolve()))
