@@ -47,7 +47,7 @@ from simworld.config import ConfigError
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.writer import DatasetWriter
-from simworld.jobs import SampleJob, SampleRenderer, build_with_files, render_scene
+from simworld.jobs import SampleJob, SampleRenderer, build_with_files, render_scenes
 from simworld.scenario import Scenario
 
 EXECUTORS = ("process", "ray")
@@ -75,22 +75,16 @@ def run_jobs(jobs: Sequence[SampleJob], scenario: Scenario, scenario_dict: dict,
     "ray") or in this process. `on_done(1)` per sample. (A local process pool renders
     through `ProcessPool.run`, which builds the towns as well.)"""
     if executor == "ray":
-        run_ray(jobs, scenario_dict, _scenes(towns, jobs), out, workers=workers,
+        run_ray(jobs, scenario_dict, render_scenes(towns, jobs), out, workers=workers,
                 on_done=on_done, address=ray_address)
         return
-    renderer = SampleRenderer(scenario, _scenes(towns, jobs))
+    renderer = SampleRenderer(scenario, render_scenes(towns, jobs))
     try:
         for job in jobs:
             writer.write_sample(renderer.render(job))
             on_done(1)
     finally:
         renderer.close()
-
-
-def _scenes(towns: list, jobs: Sequence[SampleJob]) -> dict:
-    """The render scenes of the towns that `jobs` need (what each worker receives)."""
-    needed = {j.town_id for j in jobs}
-    return {t.town_id: render_scene(t) for t in towns if t is not None and t.town_id in needed}
 
 
 class TownAffineQueue:

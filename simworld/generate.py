@@ -26,7 +26,7 @@ from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.reader import read_dataset_json
 from simworld.dataset.writer import DatasetWriter, scenario_digest
 from simworld.executors import ProcessPool, check_executor, run_jobs
-from simworld.jobs import build_with_files, make_jobs, render_scene
+from simworld.jobs import build_with_files, make_jobs, render_scenes
 from simworld.sampling import TownPlanner, check_tiles_fit, town_config, town_slots
 from simworld.scenario import SPLITS, load_scenario
 from simworld.version import __version__
@@ -91,9 +91,7 @@ def generate(scenario_path: str | Path, out: str | Path, *, workers: int = 1, re
 
     def arrive_with_scenes(index: int, built) -> tuple[list, dict]:
         todo = arrive(index, built)
-        needed = {j.town_id for j in todo}
-        return todo, {t.town_id: render_scene(t) for t in planner.towns
-                      if t is not None and t.town_id in needed}
+        return todo, render_scenes(planner.towns, todo)
 
     towns_bar = tqdm(total=len(planner.slots), desc="towns", unit="town", disable=not progress,
                      leave=False, position=1, dynamic_ncols=True)

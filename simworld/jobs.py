@@ -10,7 +10,7 @@ only plans and writes, and `simworld.api` / `simworld.export.satmap` render with
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,6 +113,13 @@ def render_scene(town) -> RenderScene:
     sat_ids = {o.instance_id for o in sat}
     every = sat + [o for o in pool if o.instance_id not in sat_ids]
     return RenderScene(town.scene.with_transients(every), sat)
+
+
+def render_scenes(towns: list, jobs: Sequence[SampleJob]) -> dict[str, RenderScene]:
+    """{town id: render scene} of the towns that `jobs` need, from `towns` (slot order; None
+    for a town not built yet): what a renderer of those jobs receives."""
+    needed = {j.town_id for j in jobs}
+    return {t.town_id: render_scene(t) for t in towns if t is not None and t.town_id in needed}
 
 
 def capture_renderer(rs: RenderScene, backend: str, size: int, extra: list[SceneObject] = ()):

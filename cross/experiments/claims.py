@@ -88,9 +88,14 @@ def load_claims(path: str | Path) -> ClaimsFile:
     return load_config(ClaimsFile, path)
 
 
-def _side(docs: dict[str, dict], m: Measure, side: Side) -> tuple[float, float, int] | None:
+def _side_measure(m: Measure, side: Side) -> Measure:
+    """The claim's measure with the side's own setting / row where it gives one."""
     upd = {k: v for k, v in (("setting", side.setting), ("row", side.row)) if v is not None}
-    return _figure(docs, m.model_copy(update=upd), side.label)
+    return m.model_copy(update=upd)
+
+
+def _side(docs: dict[str, dict], m: Measure, side: Side) -> tuple[float, float, int] | None:
+    return _figure(docs, _side_measure(m, side), side.label)
 
 
 def _figure(docs: dict[str, dict], m: Measure, label: str) -> tuple[float, float, int] | None:
@@ -133,8 +138,7 @@ def ladders(claims: ClaimsFile, docs: dict[str, dict]) -> dict[str, list[tuple[s
     seen: dict[tuple, set] = {}
     for c in claims.claims:
         for side in (c.before, c.after):
-            m = c.measure.model_copy(update={k: v for k, v in (("setting", side.setting),
-                                                               ("row", side.row)) if v})
+            m = _side_measure(c.measure, side)
             key = (c.table, m.experiment, m.dataset, m.split, m.setting, m.analysis, m.row,
                    m.metric, c.unit)
             if (side.label, side.name) in seen.setdefault(key, set()):
