@@ -9,7 +9,8 @@ import sys
 
 import pytest
 
-from cross.experiments.claims import ClaimsFile, claims_markdown, load_claims, verdict
+from cross.experiments.claims import (ClaimsFile, bound_verdict, claims_markdown, load_claims,
+                                      verdict)
 
 from conftest import ROOT
 
@@ -24,6 +25,24 @@ from conftest import ROOT
 ])
 def test_verdicts(before, after, paper, want):
     assert verdict(before, after, *paper) == want
+
+
+@pytest.mark.parametrize("before,after,paper,better,want", [
+    # paper 2.86 -> 3.24: +13.3 %, bound 26.6 %
+    ((6.0, 0.3, 3), (7.5, 0.3, 3), (2.86, 3.24), "lower", "holds"),            # +25 %
+    ((6.0, 0.3, 3), (5.0, 0.3, 3), (2.86, 3.24), "lower", "holds"),            # an improvement
+    ((6.0, 0.3, 3), (9.0, 0.3, 3), (2.86, 3.24), "lower", "does not hold"),    # +50 % - 10 % > 26.6 %
+    ((6.0, 0.6, 3), (8.0, 0.6, 3), (2.86, 3.24), "lower", "inconclusive (spread overlaps)"),  # 33-20 %
+    ((6.0, 0.3, 1), (9.0, 0.3, 3), (2.86, 3.24), "lower", "inconclusive (one seed)"),
+    # the paper's change is an improvement (2.34 -> 2.25): the 10 % floor is the bound
+    ((4.0, 0.1, 3), (4.3, 0.1, 3), (2.34, 2.25), "lower", "holds"),            # +7.5 %
+    ((4.0, 0.1, 3), (5.0, 0.1, 3), (2.34, 2.25), "lower", "does not hold"),    # +25 % - 5 %
+    # higher is better (a recall): 80 -> 76 is a 5 % cost, bound 10 %; 80 -> 60 is 25 %
+    ((80.0, 1.0, 3), (76.0, 1.0, 3), (80.0, 78.0), "higher", "holds"),
+    ((80.0, 1.0, 3), (60.0, 1.0, 3), (80.0, 78.0), "higher", "does not hold"),
+])
+def test_bound_verdicts(before, after, paper, better, want):
+    assert bound_verdict(before, after, *paper, better) == want
 
 
 def _row(label, seed, loc_mean, analyses=None):
@@ -153,5 +172,42 @@ def test_duplicate_claim_ids_are_one_sentence(tmp_path):
     doc["claims"].append(doc["claims"][0])
     p = tmp_path / "c.yaml"
     p.write_text(yaml.safe_dump(doc))
-    with pytest.raises(ConfigError, match="claim id 'ablation-3dga' appears twice"):
+    with pytest.raises(ConfigError, match=f"claim id '{doc['claims'][0]['id']}' appears twice"):
         load_claims(p)
+
+
+def test_same_runs_at_two_settings_are_judged_on_the_per_seed_change():
+    """Known vs unknown orientation of one row: seeds 4 / 6 / 8 m known and 5 / 7 / 9 m
+    unknown differ by exactly +1 m each, so the spread is that change's std (0), not the sum
+    of the sides' stds (4 m): +1 m on 6 m is +16.7 %, within twice the paper's +12.5 %."""
+    rows = []
+    for s, (known, unknown) in enumerate([(4.0, 5.0), (6.0, 7.0), (8.0, 9.0)]):
+        rows.append({"name": f"default-seed{s}", "label": "default", "settings": {},
+                     "dataset": "vigor-like", "seed": s, "analyses": {},
+                     "metrics": {"test_cross": {"by_setting": [
+                         {"setting": "ori180_t20_c2f", "loc_mean_m": unknown},
+                         {"setting": "ori0_t20_c2f", "loc_mean_m": known}]}}})
+    claim = {"id": "k", "words": "orientation costs little", "table": "tab:vigor-full",
+             "kind": "bound",
+             "measure": {"experiment": "recipe-full", "dataset": "vigor-like",
+                         "split": "test_cross", "metric": "loc_mean_m"},
+             "before": {"label": "default", "setting": "ori0_t20_c2f", "name": "known",
+                        "paper": 2.0},
+             "after": {"label": "default", "setting": "ori180_t20_c2f", "name": "unknown",
+                       "paper": 2.25}}
+    md = claims_markdown(ClaimsFile.model_validate({"claims": [claim]}),
+                         {"recipe-full": {"rows": rows}}, "c.yaml")
+    assert "known 6.000 ± 2.000 (3) m → unknown 7.000 ± 2.000 (3) m; change per seed +1 ± 0 m" in md
+    assert "**holds**" in md and "*(bound)*" in md
+    # as a direction claim: paired, +1 m is beyond its spread (0) and 4x the paper's +0.25 m;
+    # the same figures as two different rows (not paired) are within the stds' sum (4 m)
+    change = dict(claim, kind="change")
+    md = claims_markdown(ClaimsFile.model_validate({"claims": [change]}),
+                         {"recipe-full": {"rows": rows}}, "c.yaml")
+    assert "**holds in order, not in size**" in md
+    rows2 = [dict(r, label="a" if i < 3 else "b") for i, r in enumerate(rows + rows)]
+    claim2 = dict(change, before=dict(claim["before"], label="a"),
+                  after=dict(claim["after"], label="b"))
+    md2 = claims_markdown(ClaimsFile.model_validate({"claims": [claim2]}),
+                          {"recipe-full": {"rows": rows2}}, "c.yaml")
+    assert "**inconclusive (spread overlaps)**" in md2 and "change per seed" not in md2

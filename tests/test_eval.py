@@ -125,3 +125,64 @@ def test_subset_spread_takes_evenly_spaced_samples(tiny_run, tiny_dataset):
         ev = cfg.eval.model_copy(update={"subset": how})
         recs = predict(model, ds, ev, setting, "train", torch.device("cpu"), max_samples=2)
         assert [r["sample_id"] for r in recs] == want
+
+
+def test_an_interrupted_evaluation_resumes_from_its_last_batch(tiny_run, tiny_dataset, tmp_path,
+                                                              monkeypatch):
+    """`cross eval` stopped after 4 of its 9 batches (3 settings x 3 batches of the 6 train
+    samples) keeps those 8 records in predictions-train.partial.jsonl; the rerun predicts only
+    the other 10 and writes the same predictions as an uninterrupted evaluation. A partial file
+    of other inputs (another sample cut) is not used."""
+    import shutil
+
+    import cross.train.run_folder as rf
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("predictions-*", "metrics-*"))
+    whole = rf.evaluate_run(run, tiny_dataset, "train", progress=False)
+    want = read_predictions(run / "predictions-train.jsonl")
+    assert len(want) == 18
+    (run / "predictions-train.jsonl").unlink()
+
+    real_predict, batches = rf.predict, []
+
+    def interrupted_predict(*a, on_batch, **kw):
+        def sink(records):
+            if len(batches) == 4:
+                raise KeyboardInterrupt   # the session ends here
+            batches.append(len(records))
+            on_batch(records)
+        return real_predict(*a, on_batch=sink, **kw)
+
+    monkeypatch.setattr(rf, "predict", interrupted_predict)
+    with pytest.raises(KeyboardInterrupt):
+        rf.evaluate_run(run, tiny_dataset, "train", progress=False)
+    partial = run / "predictions-train.partial.jsonl"
+    lines = partial.read_text().splitlines()
+    assert len(lines) == 1 + 8 and not (run / "predictions-train.jsonl").exists()
+    # Mark the kept records (a real rerun would recompute them with the same values) and
+    # tear the last line as a crash mid-write would: that batch is predicted again.
+    kept = [dict(json.loads(l), infer_s=-1.0) for l in lines[1:]]
+    partial.write_text("".join(l + "\n" for l in lines[:1])
+                       + "".join(json.dumps(r) + "\n" for r in kept[:6]) + '{"sample_id": "tor')
+
+    made = []
+    def counting_predict(*a, on_batch, **kw):
+        out = real_predict(*a, on_batch=on_batch, **kw)
+        made.extend(out)
+        return out
+    monkeypatch.setattr(rf, "predict", counting_predict)
+    again = rf.evaluate_run(run, tiny_dataset, "train", progress=False)
+    got = read_predictions(run / "predictions-train.jsonl")
+    assert len(made) == 12 and not partial.exists()
+    assert [r["infer_s"] for r in got[:6]] == [-1.0] * 6
+    strip = lambda recs: [{k: v for k, v in r.items() if k != "infer_s"} for r in recs]
+    assert strip(got) == strip(want)
+    assert [again[k] for k in METRIC_KEYS if k != "fps"] == [whole[k] for k in METRIC_KEYS if k != "fps"]
+
+    # A partial file written for another sample cut starts over.
+    partial.write_text("".join(l + "\n" for l in lines[:1])
+                       + "".join(json.dumps(r) + "\n" for r in kept))
+    made.clear()
+    rf.evaluate_run(run, tiny_dataset, "train", max_samples=4, progress=False)
+    assert len(made) == 12 and not partial.exists()
+    assert all(r["infer_s"] >= 0 for r in read_predictions(run / "predictions-train.jsonl"))

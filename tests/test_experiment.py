@@ -110,7 +110,7 @@ def test_every_shipped_experiment_plans(name, tmp_path):
 def test_paper_experiments_have_their_rows(tmp_path):
     assert set(PAPER) <= set(SHIPPED)
     plans = {n: plan_experiment(EXPERIMENTS / f"{n}.yaml", tmp_path / n) for n in PAPER}
-    for n in ("semantics", "structure", "geometry", "ablation", "robustness"):
+    for n in ("semantics", "structure", "geometry", "ablation", "robustness", "efficiency"):
         assert len(plans[n].exp.seeds) == 3, n     # headline comparisons: 3 seeds
     for n in PAPER:
         if n.startswith("sweep-"):
@@ -135,7 +135,9 @@ def test_paper_experiments_have_their_rows(tmp_path):
     # the analyses on the recipe train exactly as the ablation's CROSS row, on its dataset, so
     # `--reuse-runs` an ablation folder leaves them only their evaluation and analyses
     from cross.train.config import same_training
-    for n, row in (("oracle", "default"), ("robustness", "default"), ("semantics", "full")):
+    eff128 = next(k for k, c in cfgs("efficiency").items() if tuple(c.data.ground_size) == (128, 64))
+    for n, row in (("oracle", "default"), ("robustness", "default"), ("semantics", "full"),
+                   ("efficiency", eff128)):
         c = cfgs(n)[row]
         assert same_training(c, ab["cross"]) and c.optim.max_steps == ab["cross"].optim.max_steps, n
         assert plans[n].datasets[0].root.name == plans["ablation"].datasets[0].root.name, n

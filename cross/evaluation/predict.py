@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Callable
 
 import torch
 from torch.utils.data import DataLoader, Subset
@@ -65,13 +66,21 @@ def subset_indices(n: int, k: int, how: str = "first") -> list[int]:
 @torch.no_grad()
 def predict(model, ds, evaluation: EvalConfig, setting: EvalSetting, split: str,
             device: torch.device, max_samples: int | None = None,
-            progress: bool = False, num_workers: int = 0) -> list[dict]:
+            progress: bool = False, num_workers: int = 0, start: int = 0,
+            on_batch: Callable[[list[dict]], None] | None = None) -> list[dict]:
     """Localize every sample of `ds` (or max_samples of them, `evaluation.subset` says which)
     under `setting`, batches of evaluation.batch_size loaded by `num_workers` DataLoader
-    workers."""
+    workers. `start`: skip the first `start` of those samples (a resumed evaluation that
+    holds their records; a multiple of the batch size keeps every batch as it was);
+    `on_batch` receives each batch's records as they are made."""
     scfg = search_config(evaluation.search, setting)
+    positions = list(range(len(ds)))
     if max_samples is not None and max_samples < len(ds):
-        ds = Subset(ds, subset_indices(len(ds), max_samples, evaluation.subset))
+        positions = subset_indices(len(ds), max_samples, evaluation.subset)
+    if start:
+        positions = positions[start:]
+    if len(positions) < len(ds):
+        ds = Subset(ds, positions)
     loader = DataLoader(ds, batch_size=evaluation.batch_size, shuffle=False, collate_fn=collate,
                         num_workers=num_workers)
     was_training = model.training
@@ -93,8 +102,9 @@ def predict(model, ds, evaluation: EvalConfig, setting: EvalSetting, split: str,
         centre = batch.sat_center.double().cpu().numpy()
         err = pose_errors(pred, true)
         B = len(pred)
+        made = []
         for i in range(B):
-            records.append({
+            made.append({
                 "sample_id": batch.sample_id[i], "split": split, "setting": setting.name,
                 **setting.key(),
                 "pred": _pose_dict(pred[i]), "true": _pose_dict(true[i]),
@@ -104,5 +114,8 @@ def predict(model, ds, evaluation: EvalConfig, setting: EvalSetting, split: str,
                 **{k: float(v[i]) for k, v in err.items()},
                 "infer_s": dt / B,
             })
+        records += made
+        if on_batch is not None:
+            on_batch(made)
     model.train(was_training)
     return records

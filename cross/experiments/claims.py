@@ -13,7 +13,20 @@ rows and gives each claim the testbed's figures (mean ± std over seeds) and a v
   off the paper's change;
 - **does not hold**: the opposite direction, beyond the spread;
 - **inconclusive**: the change is within the spread, or a side has fewer than 2 seeds;
+
+where the spread is the sum of the two sides' stds over seeds, except when both sides are the
+same runs (one row read at two settings, splits or analysis rows: known vs unknown
+orientation, same-area vs cross-area, exhaustive vs c2f): then it is the std of the per-seed
+change, since the seeds' common spread cancels;
 - **not run**: the experiment is not among the given folders (or lacks the rows).
+
+A claim of `kind: bound` says a change costs little ("only mildly", "a smaller gap",
+"remains robust"), so its verdict is about the size of the cost, measured relative to the
+row it starts from (the testbed's errors are larger than the paper's, so absolute metres would
+judge the testbed's scale, not the claim): with the paper's relative cost p = (after - before)
+/ before and the bound b = max(2 p, 10 %), it **holds** when the testbed's relative cost is at
+most b (an improvement included), **does not hold** when it exceeds b by more than the spread,
+and is **inconclusive** in between (or with one seed).
 
 Each claim's `why` is a sentence of the claims file in which `{explain}` is replaced by a
 figure read the same way from another experiment (an oracle swap, a sweep), so the explanation
@@ -35,7 +48,7 @@ from pydantic import Field, model_validator
 from simworld.config import StrictModel, load_config
 
 from cross.experiments.record import records_of
-from cross.experiments.results import _cell, grouped, grouped_analyses, mean_std
+from cross.experiments.results import _cell, mean_std, row_label
 
 
 class Measure(StrictModel):
@@ -57,6 +70,7 @@ class Side(StrictModel):
     name: str                          # how the paper names the row ("+3DGA")
     setting: Optional[str] = None      # overrides the measure's (sides at two noise levels)
     row: Optional[str] = None          # overrides the measure's (two rows of one analysis)
+    split: Optional[str] = None        # overrides the measure's (same-area vs cross-area)
 
 
 class Claim(StrictModel):
@@ -67,13 +81,23 @@ class Claim(StrictModel):
     before: Side
     after: Side
     better: Literal["lower", "higher"] = "lower"
+    kind: Literal["change", "bound"] = "change"   # bound: the claim is that the cost is small
     unit: str = "m"
     why: str = ""                      # may hold {explain}
     explain: Optional[Measure] = None
 
 
+class Untested(StrictModel):
+    """A claim of the paper the testbed does not test, and why (e.g. it compares CROSS with
+    another method, which is out of the testbed's scope)."""
+    words: str
+    table: str
+    reason: str
+
+
 class ClaimsFile(StrictModel):
     claims: list[Claim] = Field(min_length=1)
+    untested: list[Untested] = []
 
     @model_validator(mode="after")
     def _unique_ids(self):
@@ -89,8 +113,9 @@ def load_claims(path: str | Path) -> ClaimsFile:
 
 
 def _side_measure(m: Measure, side: Side) -> Measure:
-    """The claim's measure with the side's own setting / row where it gives one."""
-    upd = {k: v for k, v in (("setting", side.setting), ("row", side.row)) if v is not None}
+    """The claim's measure with the side's own setting / row / split where it gives one."""
+    upd = {k: v for k, v in (("setting", side.setting), ("row", side.row), ("split", side.split))
+           if v is not None}
     return m.model_copy(update=upd)
 
 
@@ -106,19 +131,40 @@ def _figure(docs: dict[str, dict], m: Measure, label: str) -> tuple[float, float
 
 def _values(docs: dict[str, dict], m: Measure, label: str) -> list[float]:
     """The per-seed values of `m.metric` for row `label` (none when not measured)."""
+    return list(_seed_values(docs, m, label).values())
+
+
+def _seed_values(docs: dict[str, dict], m: Measure, label: str) -> dict[int, float]:
+    """{seed: value of `m.metric`} for the runs of row `label` (empty when not measured); a
+    measure without a setting reads each run's first one."""
     doc = docs.get(m.experiment)
-    if doc is None:
-        return []
-    if m.analysis is not None:
-        per = grouped_analyses(records_of(doc)).get((m.dataset, m.analysis, m.split), {})
-        vals = ((per.get(label) or {}).get(m.row or "") or {}).get(m.metric)
-        return [v for v in vals or [] if v is not None]
-    groups = grouped(records_of(doc))
-    keys = [k for k in groups if k[0] == m.dataset and k[1] == m.split
-            and (m.setting is None or k[2] == m.setting)]
-    if not keys or label not in groups[keys[0]]:
-        return []
-    return [v for v in (s.get(m.metric) for s in groups[keys[0]][label]) if v is not None]
+    out: dict[int, float] = {}
+    for r in records_of(doc) if doc is not None else []:
+        if r.dataset != m.dataset or row_label(r) != label:
+            continue
+        if m.analysis is not None:
+            doc_a = (r.analyses.get(m.analysis) or {}).get(m.split) or {}
+            v = ((doc_a.get("rows") or {}).get(m.row or "") or {}).get(m.metric)
+        else:
+            by = (r.metrics.get(m.split) or {}).get("by_setting") or []
+            s = next((x for x in by if m.setting is None or x["setting"] == m.setting), None)
+            v = None if s is None else s.get(m.metric)
+        if v is not None:
+            out[r.seed] = float(v)
+    return out
+
+
+def _paired(docs: dict[str, dict], c: "Claim") -> tuple[float, float, int] | None:
+    """(mean, std, seeds) of the per-seed change after - before when both sides are the same
+    runs (one row label read at two settings, splits or analysis rows), else None: then the
+    seeds' own spread cancels and the change's std is the spread that judges it."""
+    if c.before.label != c.after.label:
+        return None
+    a = _seed_values(docs, _side_measure(c.measure, c.before), c.before.label)
+    b = _seed_values(docs, _side_measure(c.measure, c.after), c.after.label)
+    common = sorted(set(a) & set(b))
+    out = mean_std([b[k] - a[k] for k in common])
+    return out if out[2] else None
 
 
 @dataclass
@@ -141,9 +187,9 @@ def ladders(claims: ClaimsFile, docs: dict[str, dict]) -> dict[str, list[tuple[s
             m = _side_measure(c.measure, side)
             key = (c.table, m.experiment, m.dataset, m.split, m.setting, m.analysis, m.row,
                    m.metric, c.unit)
-            if (side.label, side.name) in seen.setdefault(key, set()):
+            if side.label in seen.setdefault(key, set()):   # one row, one rung
                 continue
-            seen[key].add((side.label, side.name))
+            seen[key].add(side.label)
             chains.setdefault(key, []).append(Rung(side.name, side.paper,
                                                    _values(docs, m, side.label)))
     out: dict[str, list] = {}
@@ -191,17 +237,43 @@ def plot_ladders(table: str, chains: list[tuple[str, list[Rung]]], path: Path) -
 
 
 def verdict(before: tuple[float, float, int], after: tuple[float, float, int],
-            paper_before: float, paper_after: float) -> str:
-    """See the module docstring (direction and size against the paper's change)."""
+            paper_before: float, paper_after: float, spread: float | None = None) -> str:
+    """See the module docstring (direction and size against the paper's change); `spread`:
+    the change's own std when both sides are the same runs (default: the sum of the stds)."""
     if min(before[2], after[2]) < 2:
         return "inconclusive (one seed)"
     d, D = after[0] - before[0], paper_after - paper_before
-    if abs(d) <= before[1] + after[1]:
+    if abs(d) <= (before[1] + after[1] if spread is None else spread):
         return "inconclusive (spread overlaps)"
     if D == 0 or math.copysign(1, d) != math.copysign(1, D):
         return "does not hold"
     ratio = abs(d) / abs(D)
     return "holds" if 0.5 <= ratio <= 2.0 else "holds in order, not in size"
+
+
+BOUND_FLOOR = 0.10   # a bound claim's smallest allowed relative cost (the paper's may be ~0)
+
+
+def bound_verdict(before: tuple[float, float, int], after: tuple[float, float, int],
+                  paper_before: float, paper_after: float, better: str = "lower",
+                  spread: float | None = None) -> str:
+    """A `kind: bound` claim's verdict (module docstring): the testbed's relative cost
+    against max(2 x the paper's, 10 %); `spread` as for `verdict`."""
+    if min(before[2], after[2]) < 2:
+        return "inconclusive (one seed)"
+    sign = 1.0 if better == "lower" else -1.0           # cost = a worse figure
+    cost = sign * (after[0] - before[0]) / abs(before[0])
+    spread = (before[1] + after[1] if spread is None else spread) / abs(before[0])
+    bound = max(2.0 * sign * (paper_after - paper_before) / abs(paper_before), BOUND_FLOOR)
+    if cost <= bound:
+        return "holds"
+    return "does not hold" if cost - spread > bound else "inconclusive (spread overlaps)"
+
+
+def _fmt_pair(pair: tuple[float, float, int] | None, unit: str) -> str:
+    if pair is None or pair[2] < 2:
+        return ""
+    return f"; change per seed {pair[0]:+.3g} ± {pair[1]:.2g} {unit}".rstrip()
 
 
 def _fmt(x: tuple[float, float, int] | None, unit: str) -> str:
@@ -218,7 +290,14 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
     counts: dict[str, int] = {}
     for c in claims.claims:
         a, b = _side(docs, c.measure, c.before), _side(docs, c.measure, c.after)
-        v = "not run" if a is None or b is None else verdict(a, b, c.before.paper, c.after.paper)
+        pair = _paired(docs, c)
+        spread = pair[1] if pair is not None and pair[2] >= 2 else None
+        if a is None or b is None:
+            v = "not run"
+        elif c.kind == "bound":
+            v = bound_verdict(a, b, c.before.paper, c.after.paper, c.better, spread)
+        else:
+            v = verdict(a, b, c.before.paper, c.after.paper, spread)
         counts[v] = counts.get(v, 0) + 1
         explain = "n/a"
         if c.explain is not None:
@@ -227,9 +306,9 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
         why = c.why.replace("{explain}", explain) if v != "not run" else \
             f"run `{c.measure.experiment}` (scenarios/experiments/{c.measure.experiment}.yaml)"
         lines.append(
-            f"| {c.words} | {c.table} | {c.before.name} {c.before.paper:g} → {c.after.name} "
+            f"| {c.words}{' *(bound)*' if c.kind == 'bound' else ''} | {c.table} | {c.before.name} {c.before.paper:g} → {c.after.name} "
             f"{c.after.paper:g} {c.unit} | {c.before.name} {_fmt(a, c.unit)} → {c.after.name} "
-            f"{_fmt(b, c.unit)} | **{v}** | {why} |")
+            f"{_fmt(b, c.unit)}{_fmt_pair(pair, c.unit)} | **{v}** | {why} |")
     head = ["# The paper's claims, tested", "",
             f"Generated by `{command or f'cross summarize ... --claims {source}'}` from the "
             "experiment folders; "
@@ -237,11 +316,18 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
             "the same two configurations on the testbed (test splits, mean ± std over seeds). "
             "Verdicts: holds (same direction, beyond the spread, within 2x of the paper's "
             "change), holds in order, not in size, does not hold (opposite direction beyond the "
-            "spread), inconclusive (within the spread, or one seed), not run (cross/experiments/claims.py).",
+            "spread), inconclusive (within the spread, or one seed), not run. Rows marked "
+            "*(bound)* claim that a cost is small: they hold when the testbed's relative cost "
+            "is at most twice the paper's (at least 10 %), do not hold when it is larger beyond "
+            "the spread (cross/experiments/claims.py).",
             "", "Tally: " + ", ".join(f"{k}: {n}" for k, n in sorted(counts.items())), ""]
     tail = []
+    if claims.untested:
+        tail = ["", "## Claims the testbed does not test", "",
+                "| claim (the paper's words) | table | why not |", "|---|---|---|"]
+        tail += [f"| {u.words} | {u.table} | {u.reason} |" for u in claims.untested]
     if figures:
-        tail = ["", "## Ladders", "", "Each of the paper's tables with claims chained on one "
+        tail += ["", "## Ladders", "", "Each of the paper's tables with claims chained on one "
                 "measure: the paper's rows (diamonds) against the testbed's mean ± std over "
                 "seeds (error bars) and each seed (dots).", ""]
         for table, rel in figures:

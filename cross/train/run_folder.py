@@ -2,7 +2,8 @@
 
 Writes RUN/predictions-SPLIT.jsonl (one record per sample and setting, `predict`) and
 RUN/metrics-SPLIT.json (`metrics.metrics_file`: the first setting's SPEC keys at the top
-level, `by_setting` with one object per setting), both atomically.
+level, `by_setting` with one object per setting), both atomically. An interrupted evaluation
+resumes from its last finished batch (cross/evaluation/resume.py).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from simworld.dataset.reader import read_dataset_json, split_ids
 from cross.evaluation.config import EvalSetting
 from cross.evaluation.metrics import metrics_file
 from cross.evaluation.predict import eval_dataset, predict
+from cross.evaluation.resume import PartialPredictions, file_sha256
 from cross.models.cross_model import CrossModel
 from cross.train import checkpoint as ckpt
 from cross.train.config import TrainConfig, config_from_json
@@ -102,14 +104,21 @@ def tensorboard_writer(run_dir: Path, enabled: bool):
     return SummaryWriter(str(run_dir / "tb"))
 
 
-def load_run(run_dir: Path, which: str = "best", device: str | None = None):
-    """(config, model in eval mode, checkpoint dict) of a run folder."""
+def checkpoint_file(run_dir: Path, which: str = "best") -> Path:
+    """The checkpoint `load_run` reads: best.pt (or latest.pt) when `which` is 'best', else
+    latest.pt."""
     run_dir = Path(run_dir)
     path = run_dir / (ckpt.BEST if which == "best" else ckpt.LATEST)
     if not path.is_file():
         path = run_dir / ckpt.LATEST
     if not path.is_file():
         raise ConfigError(f"{run_dir}: no checkpoint (best.pt / latest.pt); train it first.")
+    return path
+
+
+def load_run(run_dir: Path, which: str = "best", device: str | None = None):
+    """(config, model in eval mode, checkpoint dict) of a run folder."""
+    path = checkpoint_file(run_dir, which)
     state = ckpt.load(path, check_finite=True)
     cfg = config_from_json(state["config"], str(path))
     dev = select_device(device or cfg.device, DistInfo())
@@ -150,17 +159,29 @@ def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
         settings = [s for s in settings if s.search == search]
         if not settings:
             raise ConfigError(f"{run_dir}: the config lists no '{search}' evaluation setting.")
-    records = []
-    for s in settings:
-        try:
-            ds = eval_dataset(cfg.data, cfg.eval, data_root, split, s,
-                              run_dir if cfg.data.cache else None)
-        except DatasetError as e:
-            raise ConfigError(str(e)) from None
-        records += predict(model, ds, cfg.eval, s, split, device, max_samples, progress,
-                           cfg.data.num_workers)
-    atomic_write_text(run_dir / f"predictions-{split}.jsonl",
-                 "".join(json.dumps(r) + "\n" for r in records))
+    partial = PartialPredictions(run_dir / f"predictions-{split}.partial.jsonl", {
+        "split": split, "checkpoint_sha256": file_sha256(checkpoint_file(run_dir, checkpoint)),
+        "dataset_fingerprint": doc.get("fingerprint"), "max_samples": max_samples,
+        "eval": cfg.eval.model_dump(mode="json", exclude={"settings"}),
+        "settings": [s.model_dump(mode="json") for s in settings]})
+    records, finished = [], False
+    partial.open()
+    try:
+        for s in settings:
+            kept = [r for r in partial.kept if r["setting"] == s.name]
+            try:
+                ds = eval_dataset(cfg.data, cfg.eval, data_root, split, s,
+                                  run_dir if cfg.data.cache else None)
+            except DatasetError as e:
+                raise ConfigError(str(e)) from None
+            records += kept + predict(model, ds, cfg.eval, s, split, device, max_samples,
+                                      progress, cfg.data.num_workers, start=len(kept),
+                                      on_batch=partial.append)
+        atomic_write_text(run_dir / f"predictions-{split}.jsonl",
+                          "".join(json.dumps(r) + "\n" for r in records))
+        finished = True
+    finally:
+        partial.close(finished)
     out = metrics_file(records, split, extra={
         "checkpoint_step": int(state["step"]), "dataset_fingerprint": doc.get("fingerprint"),
         "supervision": cfg.loss.supervision, "device": str(device)})

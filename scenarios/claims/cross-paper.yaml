@@ -2,7 +2,54 @@
 # of one of the paper's tables, measured on the testbed with the same two configurations.
 # `cross summarize EXP_DIR ... --claims scenarios/claims/cross-paper.yaml --out docs/claims.md` fills in the
 # testbed's figures and verdicts from the finished experiment folders (issue 12).
+# `kind: bound` marks a claim that a cost is small ("only mildly", "remains robust"): judged on
+# the testbed's relative cost against twice the paper's (at least 10 %), not on its direction.
 claims:
+  # tab:kitti-full (KITTI, CROSS-DINOv2 rows; the testbed's backbone is its CPU CNN)
+  - id: kitti-full-area-gap
+    kind: bound
+    words: "the smaller gap achieved by CROSS [between the same-area and cross-area settings] suggests that it learns a more transferable localization mechanism"
+    table: tab:kitti-full
+    measure: {experiment: recipe-kitti, dataset: kitti-like, setting: ori10_t20_c2f, metric: loc_mean_m}
+    before: {label: default, split: test_same, name: "same-area ±10°", paper: 2.86}
+    after: {label: default, split: test_cross, name: "cross-area ±10°", paper: 3.24}
+    why: "kitti-like's cross-area town is a village, a style its training towns do not have, where KITTI's cross-area split is other roads of the same city (docs/recipe.md)"
+  - id: kitti-full-orientation
+    kind: bound
+    words: "CROSS is more robust to severe orientation ambiguity (cross-area mean 3.24 m at ±10° → 3.50 m at ±180°)"
+    table: tab:kitti-full
+    measure: {experiment: recipe-kitti, dataset: kitti-like, split: test_cross, metric: loc_mean_m}
+    before: {label: default, setting: ori10_t20_c2f, name: "±10°", paper: 3.24}
+    after: {label: default, setting: ori180_t20_c2f, name: "±180°", paper: 3.50}
+    why: "the median at ±180° is {explain} (±10°: docs/results.md, recipe-kitti), so most samples pay for the wider yaw search, not only those that take the reverse heading of a straight road"
+    explain: {experiment: recipe-kitti, dataset: kitti-like, split: test_cross, setting: ori180_t20_c2f, metric: loc_median_m, label: default}
+  # tab:vigor-full (VIGOR, CROSS-DINOv2 rows)
+  - id: vigor-full-orientation-cross-area
+    kind: bound
+    words: "When orientation is known, CROSS remains superior, obtaining a mean/median localization error of 2.00/1.19 m [against 2.25/1.22 m unknown, cross-area]"
+    table: tab:vigor-full
+    measure: {experiment: recipe-full, dataset: vigor-like, split: test_cross, metric: loc_mean_m}
+    before: {label: default, setting: ori0_t20_c2f, name: known, paper: 2.00}
+    after: {label: default, setting: ori180_t20_c2f, name: unknown, paper: 2.25}
+    why: "the median at ±180° is {explain}: the mean's cost comes from a minority of samples, the 180° flips of symmetric streets (an exact class score is ambiguous on 5-25 % of samples, docs/recipe.md)"
+    explain: {experiment: recipe-full, dataset: vigor-like, split: test_cross, setting: ori180_t20_c2f, metric: loc_median_m, label: default}
+  - id: vigor-full-orientation-same-area
+    kind: bound
+    words: "Similar trends are observed in the same-area setting (known 2.13 m → unknown 2.34 m mean)"
+    table: tab:vigor-full
+    measure: {experiment: recipe-full, dataset: vigor-like, split: test_same, metric: loc_mean_m}
+    before: {label: default, setting: ori0_t20_c2f, name: known, paper: 2.13}
+    after: {label: default, setting: ori180_t20_c2f, name: unknown, paper: 2.34}
+    why: "the median at ±180° is {explain}; as on the cross-area split"
+    explain: {experiment: recipe-full, dataset: vigor-like, split: test_same, setting: ori180_t20_c2f, metric: loc_median_m, label: default}
+  - id: vigor-full-area-gap
+    kind: bound
+    words: "reliable generalization across different geographic regions (unknown orientation: same-area mean 2.34 m, cross-area 2.25 m)"
+    table: tab:vigor-full
+    measure: {experiment: recipe-full, dataset: vigor-like, setting: ori180_t20_c2f, metric: loc_mean_m}
+    before: {label: default, split: test_same, name: same-area, paper: 2.34}
+    after: {label: default, split: test_cross, name: cross-area, paper: 2.25}
+    why: "vigor-like's cross-area towns are other towns of the training styles, as VIGOR's cross-area cities are other cities of the same kind"
   # tab:ablation (VIGOR same-area; the paper's unknown-orientation protocol: exhaustive search)
   - id: ablation-3dga
     words: "Introducing 3D-grounded alignment reduces the mean localization error from 10.70 m to 8.20 m"
@@ -44,6 +91,7 @@ claims:
     why: "the three modules together against direct 2D matching with pose regression"
   # tab:vigor-weak (VIGOR, +-45 deg): what dropping the orientation label costs
   - id: weak-3dof-same-area
+    kind: bound
     words: "Even under this substantially weaker supervision [3-DoF weak], CROSS remains robust (same-area mean 3.09 m → 4.29 m at ±45°)"
     table: tab:vigor-weak
     measure: {experiment: recipe-weak, dataset: vigor-like, split: test_same, setting: ori45_t20_c2f, metric: loc_mean_m}
@@ -51,12 +99,47 @@ claims:
     after: {label: supervision=weak_3dof, name: 3-DoF weak, paper: 4.29}
     why: "the 3-DoF ranking compares whole pairs only; without the yaw label nothing ties the score to where the ground image lies in its tile (docs/recipe.md)"
   - id: weak-3dof-cross-area
+    kind: bound
     words: "... and across areas (cross-area mean 2.98 m → 3.88 m at ±45°)"
     table: tab:vigor-weak
     measure: {experiment: recipe-weak, dataset: vigor-like, split: test_cross, setting: ori45_t20_c2f, metric: loc_mean_m}
     before: {label: supervision=weak_2dof, name: 2-DoF weak, paper: 2.98}
     after: {label: supervision=weak_3dof, name: 3-DoF weak, paper: 3.88}
     why: "as on the same-area split"
+  # tab:vigor-weak / tab:kitti-weak: what a wider orientation range costs under 2-DoF weak training
+  - id: vigor-weak-2dof-orientation-cross-area
+    kind: bound
+    words: "Under ±180° orientation noise, CROSS reduces the mean localization error from about 15 m to around 3 m (2-DoF weak, cross-area: 2.98 m at ±45°, 3.19 m at ±180°)"
+    table: tab:vigor-weak
+    measure: {experiment: recipe-weak, dataset: vigor-like, split: test_cross, metric: loc_mean_m}
+    before: {label: supervision=weak_2dof, setting: ori45_t20_c2f, name: "±45°", paper: 2.98}
+    after: {label: supervision=weak_2dof, setting: ori180_t20_c2f, name: "±180°", paper: 3.19}
+    why: "the median at ±180° is {explain} (±45°: docs/results.md, recipe-weak), so the wider yaw search costs translation on most samples, not only on those that flip their heading"
+    explain: {experiment: recipe-weak, dataset: vigor-like, split: test_cross, setting: ori180_t20_c2f, metric: loc_median_m, label: supervision=weak_2dof}
+  - id: vigor-weak-2dof-orientation-same-area
+    kind: bound
+    words: "... (2-DoF weak, same-area: 3.09 m at ±45°, 3.24 m at ±180°)"
+    table: tab:vigor-weak
+    measure: {experiment: recipe-weak, dataset: vigor-like, split: test_same, metric: loc_mean_m}
+    before: {label: supervision=weak_2dof, setting: ori45_t20_c2f, name: "±45°", paper: 3.09}
+    after: {label: supervision=weak_2dof, setting: ori180_t20_c2f, name: "±180°", paper: 3.24}
+    why: "as on the cross-area split"
+  - id: kitti-weak-2dof-orientation
+    kind: bound
+    words: "On KITTI, CROSS reduces the mean localization error under ±180° orientation noise to 7.93 m and 7.19 m on the cross-area and same-area splits (same-area 6.84 m at ±10°)"
+    table: tab:kitti-weak
+    measure: {experiment: supervision, dataset: kitti-like, split: test_same, metric: loc_mean_m}
+    before: {label: supervision=weak_2dof, setting: ori10_t20_c2f, name: "±10°", paper: 6.84}
+    after: {label: supervision=weak_2dof, setting: ori180_t20_c2f, name: "±180°", paper: 7.19}
+    why: "one model searched over ±10° or over every yaw: the wider search adds the look-alike orientations of straight roads"
+  - id: kitti-weak-3dof
+    kind: bound
+    words: "CROSS naturally extends to the more challenging 3-DoF weakly supervised setting ... and still outperforms the 2-DoF weakly supervised baselines (cross-area ±10°: 2-DoF 7.04 m → 3-DoF 9.01 m mean)"
+    table: tab:kitti-weak
+    measure: {experiment: supervision, dataset: kitti-like, split: test_cross, setting: ori10_t20_c2f, metric: loc_mean_m}
+    before: {label: supervision=weak_2dof, name: 2-DoF weak, paper: 7.04}
+    after: {label: supervision=weak_3dof, name: 3-DoF weak, paper: 9.01}
+    why: "as on vigor-like: the 3-DoF ranking compares whole pairs only"
   # tab:ablation-semantic (VIGOR)
   - id: semantics-wo-sam
     words: "the cross-view semantic retrieval R@1 dropping from around 80 to below 50 [without SAM]"
@@ -103,9 +186,60 @@ claims:
     why: "a regressed pose is tied to the ground-to-satellite transformation seen in training"
   # tab:noise (VIGOR same-area)
   - id: robustness-noise
+    kind: bound
     words: "The mean localization error increases only mildly from 1.91 m to 2.92 m [from ±10 to ±40 m]"
     table: tab:noise
     measure: {experiment: robustness, dataset: vigor-like, metric: loc_mean_m}
     before: {label: default, setting: ori180_t10_exhaustive, name: "±10 m", paper: 1.91}
     after: {label: default, setting: ori180_t40_exhaustive, name: "±40 m", paper: 2.92}
     why: "a wider initial box holds more look-alike places for the search to confuse"
+  # tab:efficiency (VIGOR same-area): the coarse-to-fine search and the input resolution
+  - id: efficiency-c2f
+    kind: bound
+    words: "The coarse-to-fine search strategy significantly improves the inference efficiency of CROSS with only minor performance degradation (mean 2.34 m → 2.52 m)"
+    table: tab:efficiency
+    measure: {experiment: ablation, dataset: vigor-like, metric: loc_mean_m}
+    before: {label: cross, setting: ori180_t20_exhaustive, name: exhaustive, paper: 2.34}
+    after: {label: cross, setting: ori180_t20_c2f, name: c2f, paper: 2.52}
+    why: "the ablation's CROSS runs searched both ways: 69696 hypotheses per sample exhaustive (33 × 33 × 64), 12248 c2f (17 × 17 × 32 seeds at 8 local maxima, then 3 levels of 5³)"
+  - id: efficiency-c2f-orientation
+    kind: bound
+    words: "... and the mean orientation error from 4.28° to 4.96°"
+    table: tab:efficiency
+    unit: "°"
+    measure: {experiment: ablation, dataset: vigor-like, metric: ori_mean_deg}
+    before: {label: cross, setting: ori180_t20_exhaustive, name: exhaustive, paper: 4.28}
+    after: {label: cross, setting: ori180_t20_c2f, name: c2f, paper: 4.96}
+    why: "as for the translation"
+  - id: efficiency-resolution
+    kind: bound
+    words: "When the input resolution is reduced from 1022 to ... 504, ... the mean localization error only gradually increases from 2.52 m to ... 2.82 m"
+    table: tab:efficiency
+    measure: {experiment: efficiency, dataset: vigor-like, setting: ori180_t20_c2f, metric: loc_mean_m}
+    before: {label: ground_size=128x64, name: "128 × 64 (1022)", paper: 2.52}
+    after: {label: ground_size=64x32, name: "64 × 32 (504)", paper: 2.82}
+    why: "the satellite tile keeps its 128 px, so only the ground image's detail is halved"
+# The paper's claims that compare CROSS with other methods, or that the testbed cannot measure
+# in the paper's units: listed with the reason, so docs/claims.md covers every table.
+untested:
+  - words: "global matching methods such as SliceMatch and CCVPE generally achieve inferior performance ... CROSS consistently achieves stronger performance"
+    table: "tab:kitti-full, tab:vigor-full"
+    reason: "compares CROSS with other methods; the testbed implements CROSS only (its tables' other rows are out of scope)"
+  - words: "CROSS-DINOv2 obtains a mean/median localization error of 3.24/2.00 m, clearly outperforming Loc² with 5.60/3.01 m; ... CROSS-DINOv3 further improves localization accuracy"
+    table: tab:kitti-full
+    reason: "other methods, and DINOv2 / DINOv3 backbones: the testbed trains its CPU CNN from random initialisation offline (a DINOv2 checkpoint can be given by path, but none ships)"
+  - words: "the baselines ... break down under an initial orientation noise of ±180°, producing nearly random orientation errors around 90°"
+    table: "tab:kitti-weak, tab:vigor-weak"
+    reason: "G2SWeakly and GeoDistill are other methods"
+  - words: "CROSS substantially improves semantic segmentation performance over DINOv3 in both viewpoints"
+    table: tab:vigor-segmentation
+    reason: "DINOv3 is another model; the semantics experiment measures the testbed's own segmentation against the exact labels (docs/results.md) and the w/o SAM claim above"
+  - words: "CROSS substantially outperforms DINOv3 across all cross-view semantic consistency metrics"
+    table: tab:vigor-semantic
+    reason: "as for tab:vigor-segmentation"
+  - words: "CROSS achieves the best performance on the ground-to-satellite localization task ... CROSS also transfers well to ground-to-ground matching ... substantially outperforming Loc², ... DA3 obtains the best ground-to-ground performance"
+    table: tab:kitti-geometry
+    reason: "compares with other methods (Loc², Depth Anything 3); the geometry experiment measures the testbed's own ground-to-ground error and the CROSS-internal w/o HR claim above"
+  - words: "At an input resolution of 1022, it increases the speed from 6.6 FPS to 12.1 FPS; ... CROSS runs faster than Loc²"
+    table: tab:efficiency
+    reason: "frames per second on the paper's RTX 6000 Ada against 2 shared CPU cores are not one scale; each results.md gives the testbed's fps within one machine, and c2f's hypothesis count (12248 vs 69696) is the machine-free measure"

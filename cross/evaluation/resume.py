@@ -1,0 +1,72 @@
+"""Resumable evaluation: the records of an unfinished `cross eval` kept batch by batch.
+
+RUN/predictions-SPLIT.partial.jsonl holds a header line (what the records depend on: the
+checkpoint file's sha256, the dataset's fingerprint, the evaluation config, the settings, the
+sample cut) and then each finished batch's records, appended and flushed as they are made. A
+rerun with the same header keeps them and predicts only the rest, so an interrupted
+evaluation (a session's end, a crash) loses at most one batch; any other header starts over.
+The file is removed once predictions-SPLIT.jsonl is written.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections import Counter
+from pathlib import Path
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+class PartialPredictions:
+    """The partial file of one split: `kept` (records of the same header, in order), `done`
+    (per setting name, how many of its samples they hold) and `append` for new batches."""
+
+    def __init__(self, path: Path, header: dict):
+        self.path, self.header = Path(path), {"partial_predictions": header}
+        self.kept: list[dict] = self._read()
+        self.done = Counter(r["setting"] for r in self.kept)
+        self._file = None
+
+    def _read(self) -> list[dict]:
+        if not self.path.is_file():
+            return []
+        lines = self.path.read_text().splitlines()
+        try:
+            if not lines or json.loads(lines[0]) != self.header:
+                return []   # another checkpoint, dataset or setting list: start over
+        except json.JSONDecodeError:
+            return []
+        kept = []
+        for line in lines[1:]:
+            try:
+                kept.append(json.loads(line))
+            except json.JSONDecodeError:
+                break   # a torn last line: that batch is predicted again
+        return kept
+
+    def open(self) -> None:
+        """Rewrite the file as header + kept records (dropping a torn line), then append."""
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text("".join(json.dumps(d) + "\n" for d in [self.header, *self.kept]))
+        os.replace(tmp, self.path)
+        self._file = open(self.path, "a")
+
+    def append(self, records: list[dict]) -> None:
+        self._file.write("".join(json.dumps(r) + "\n" for r in records))
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self, finished: bool) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        if finished:
+            self.path.unlink(missing_ok=True)
