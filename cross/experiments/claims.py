@@ -306,7 +306,8 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
         why = c.why.replace("{explain}", explain) if v != "not run" else \
             f"run `{c.measure.experiment}` (scenarios/experiments/{c.measure.experiment}.yaml)"
         lines.append(
-            f"| {c.words}{' *(bound)*' if c.kind == 'bound' else ''} | {c.table} | {c.before.name} {c.before.paper:g} → {c.after.name} "
+            f"| {c.words}{' *(bound)*' if c.kind == 'bound' else ''} | {c.table} | "
+            f"{c.before.name} {c.before.paper:g} → {c.after.name} "
             f"{c.after.paper:g} {c.unit} | {c.before.name} {_fmt(a, c.unit)} → {c.after.name} "
             f"{_fmt(b, c.unit)}{_fmt_pair(pair, c.unit)} | **{v}** | {why} |")
     head = ["# The paper's claims, tested", "",
@@ -316,7 +317,9 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
             "the same two configurations on the testbed (test splits, mean ± std over seeds). "
             "Verdicts: holds (same direction, beyond the spread, within 2x of the paper's "
             "change), holds in order, not in size, does not hold (opposite direction beyond the "
-            "spread), inconclusive (within the spread, or one seed), not run. Rows marked "
+            "spread), inconclusive (within the spread, or one seed), not run; the spread is the "
+            "sum of the two sides' stds, or the std of the per-seed change where both sides are "
+            "the same runs (read at two settings or splits). Rows marked "
             "*(bound)* claim that a cost is small: they hold when the testbed's relative cost "
             "is at most twice the paper's (at least 10 %), do not hold when it is larger beyond "
             "the spread (cross/experiments/claims.py).",
