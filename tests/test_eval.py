@@ -128,7 +128,7 @@ def test_subset_spread_takes_evenly_spaced_samples(tiny_run, tiny_dataset):
 
 
 def test_an_interrupted_evaluation_resumes_from_its_last_batch(tiny_run, tiny_dataset, tmp_path,
-                                                              monkeypatch):
+                                                              monkeypatch, capsys):
     """`cross eval` stopped after 4 of its 9 batches (3 settings x 3 batches of the 6 train
     samples) keeps those 8 records in predictions-train.partial.jsonl; the rerun predicts only
     the other 10 and writes the same predictions as an uninterrupted evaluation. A partial file
@@ -172,6 +172,7 @@ def test_an_interrupted_evaluation_resumes_from_its_last_batch(tiny_run, tiny_da
         return out
     monkeypatch.setattr(rf, "predict", counting_predict)
     again = rf.evaluate_run(run, tiny_dataset, "train", progress=False)
+    assert "resuming the train evaluation (6 predictions kept" in capsys.readouterr().err
     got = read_predictions(run / "predictions-train.jsonl")
     assert len(made) == 12 and not partial.exists()
     assert [r["infer_s"] for r in got[:6]] == [-1.0] * 6

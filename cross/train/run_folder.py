@@ -9,6 +9,7 @@ resumes from its last finished batch (cross/evaluation/resume.py).
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import torch
@@ -165,6 +166,9 @@ def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
         "eval": cfg.eval.model_dump(mode="json", exclude={"settings"}),
         "settings": [s.model_dump(mode="json") for s in settings]})
     records, finished = [], False
+    if partial.kept:
+        print(f"{run_dir}: resuming the {split} evaluation ({len(partial.kept)} predictions "
+              f"kept from {partial.path.name})", file=sys.stderr)
     partial.open()
     try:
         for s in settings:
