@@ -187,3 +187,26 @@ def test_an_interrupted_evaluation_resumes_from_its_last_batch(tiny_run, tiny_da
     rf.evaluate_run(run, tiny_dataset, "train", max_samples=4, progress=False)
     assert len(made) == 12 and not partial.exists()
     assert all(r["infer_s"] >= 0 for r in read_predictions(run / "predictions-train.jsonl"))
+
+
+def test_a_finished_split_is_reused_only_for_the_same_inputs(tiny_run, tiny_dataset, tmp_path,
+                                                             monkeypatch):
+    """After an evaluation, predictions-SPLIT.key.json records its inputs; `reuse=True` (the
+    experiment runner's call, e.g. after a stop between two splits) returns the metrics without
+    predicting when they match, and predicts again when they do not."""
+    import shutil
+
+    import cross.train.run_folder as rf
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("predictions-*", "metrics-*"))
+    first = rf.evaluate_run(run, tiny_dataset, "test_same", progress=False)
+    key = json.loads((run / "predictions-test_same.key.json").read_text())["partial_predictions"]
+    assert key["split"] == "test_same" and len(key["checkpoint_sha256"]) == 64
+    real_predict, calls = rf.predict, []
+    monkeypatch.setattr(rf, "predict", lambda *a, **kw: calls.append(1) or real_predict(*a, **kw))
+    assert rf.evaluate_run(run, tiny_dataset, "test_same", progress=False, reuse=True) == first
+    assert calls == []
+    rf.evaluate_run(run, tiny_dataset, "test_same", max_samples=1, progress=False, reuse=True)
+    assert len(calls) == 3                                   # other inputs: the 3 settings again
+    rf.evaluate_run(run, tiny_dataset, "test_same", max_samples=1, progress=False)
+    assert len(calls) == 6                                   # without reuse: always predicted

@@ -5,7 +5,10 @@ checkpoint file's sha256, the dataset's fingerprint, the evaluation config, the 
 sample cut) and then each finished batch's records, appended and flushed as they are made. A
 rerun with the same header keeps them and predicts only the rest, so an interrupted
 evaluation (a session's end, a crash) loses at most one batch; any other header starts over.
-The file is removed once predictions-SPLIT.jsonl is written.
+The file is removed once predictions-SPLIT.jsonl is written; its header is then kept as
+RUN/predictions-SPLIT.key.json (what those predictions were computed from), so an experiment
+that asks again for the same evaluation reads the metrics instead of predicting again
+(`finished_matches`).
 """
 
 from __future__ import annotations
@@ -64,9 +67,23 @@ class PartialPredictions:
         self._file.flush()
         os.fsync(self._file.fileno())
 
+    @property
+    def key_path(self) -> Path:
+        return self.path.with_name(self.path.name.replace(".partial.jsonl", ".key.json"))
+
+    def finished_matches(self) -> bool:
+        """Whether the split's finished predictions were made from this header."""
+        try:
+            return json.loads(self.key_path.read_text()) == self.header
+        except (OSError, json.JSONDecodeError):
+            return False
+
     def close(self, finished: bool) -> None:
         if self._file is not None:
             self._file.close()
             self._file = None
         if finished:
+            tmp = self.key_path.with_name(self.key_path.name + ".tmp")
+            tmp.write_text(json.dumps(self.header, indent=1))
+            os.replace(tmp, self.key_path)
             self.path.unlink(missing_ok=True)

@@ -136,7 +136,7 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
     def evaluate(sp: str) -> dict:   # the experiment's settings, also for an adopted run
         return evaluate_run(r.run_dir, root, sp, settings=r.config.eval.settings,
                             max_samples=exp.max_eval_samples, search=exp.search,
-                            progress=progress)
+                            progress=progress, reuse=True)   # a split finished before a stop
 
     if not done.is_file():
         donor = donor_of(r, fp, finished)

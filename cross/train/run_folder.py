@@ -137,8 +137,10 @@ def run_data(run_dir: Path) -> str | None:
 def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
                  settings: list[EvalSetting] | None = None, max_samples: int | None = None,
                  checkpoint: str = "best", progress: bool = True,
-                 search: str | None = None) -> dict:
-    """Evaluate every setting on `split`; returns the metrics document (also written)."""
+                 search: str | None = None, reuse: bool = False) -> dict:
+    """Evaluate every setting on `split`; returns the metrics document (also written).
+    `reuse`: return the split's metrics file as it is when its predictions were made from the
+    same checkpoint, dataset and settings (predictions-SPLIT.key.json), without predicting."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise ConfigError(f"{run_dir}: no such run folder.")
@@ -165,10 +167,14 @@ def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
         "dataset_fingerprint": doc.get("fingerprint"), "max_samples": max_samples,
         "eval": cfg.eval.model_dump(mode="json", exclude={"settings"}),
         "settings": [s.model_dump(mode="json") for s in settings]})
+    metrics_path = run_dir / f"metrics-{split}.json"
+    if reuse and partial.finished_matches() and metrics_path.is_file():
+        return json.loads(metrics_path.read_text())
     records, finished = [], False
     if partial.kept:
         print(f"{run_dir}: resuming the {split} evaluation ({len(partial.kept)} predictions "
               f"kept from {partial.path.name})", file=sys.stderr)
+    partial.key_path.unlink(missing_ok=True)   # the files below are about to change
     partial.open()
     try:
         for s in settings:
@@ -183,11 +189,11 @@ def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
                                       on_batch=partial.append)
         atomic_write_text(run_dir / f"predictions-{split}.jsonl",
                           "".join(json.dumps(r) + "\n" for r in records))
-        finished = True
+        out = metrics_file(records, split, extra={
+            "checkpoint_step": int(state["step"]), "dataset_fingerprint": doc.get("fingerprint"),
+            "supervision": cfg.loss.supervision, "device": str(device)})
+        atomic_write_text(metrics_path, json.dumps(out, indent=2))
+        finished = True   # the key is written last: it vouches for both files
     finally:
         partial.close(finished)
-    out = metrics_file(records, split, extra={
-        "checkpoint_step": int(state["step"]), "dataset_fingerprint": doc.get("fingerprint"),
-        "supervision": cfg.loss.supervision, "device": str(device)})
-    atomic_write_text(run_dir / f"metrics-{split}.json", json.dumps(out, indent=2))
     return out
