@@ -158,12 +158,19 @@ def test_an_interrupted_evaluation_resumes_from_its_last_batch(tiny_run, tiny_da
         rf.evaluate_run(run, tiny_dataset, "train", progress=False)
     partial = run / "predictions-train.partial.jsonl"
     lines = partial.read_text().splitlines()
-    assert len(lines) == 1 + 8 and not (run / "predictions-train.jsonl").exists()
-    # Mark the kept records (a real rerun would recompute them with the same values) and
-    # tear the last line as a crash mid-write would: that batch is predicted again.
-    kept = [dict(json.loads(l), infer_s=-1.0) for l in lines[1:]]
-    partial.write_text("".join(l + "\n" for l in lines[:1])
-                       + "".join(json.dumps(r) + "\n" for r in kept[:6]) + '{"sample_id": "tor')
+    body = [json.loads(l) for l in lines[1:]]
+    assert [d for d in body if "end_of_batch" in d] == [{"end_of_batch": 2}] * 4
+    assert not (run / "predictions-train.jsonl").exists()
+    # Mark the kept records (a real rerun would recompute them with the same values); then
+    # a crash mid-write of batch 4: one of its records written, the next torn, no end line.
+    # That batch is predicted again, so the rest is batched as before.
+    kept = [dict(d, infer_s=-1.0) for d in body if "end_of_batch" not in d]
+    assert len(kept) == 8
+    def batches_text(recs):   # records in batches of 2, each closed by its end line
+        return "".join(json.dumps(r) + "\n" + ('{"end_of_batch": 2}\n' if i % 2 else "")
+                       for i, r in enumerate(recs))
+    partial.write_text(lines[0] + "\n" + batches_text(kept[:6]) + json.dumps(kept[6]) + "\n"
+                       + '{"sample_id": "tor')
 
     made = []
     def counting_predict(*a, on_batch, **kw):
@@ -178,11 +185,11 @@ def test_an_interrupted_evaluation_resumes_from_its_last_batch(tiny_run, tiny_da
     assert [r["infer_s"] for r in got[:6]] == [-1.0] * 6
     strip = lambda recs: [{k: v for k, v in r.items() if k != "infer_s"} for r in recs]
     assert strip(got) == strip(want)
-    assert [again[k] for k in METRIC_KEYS if k != "fps"] == [whole[k] for k in METRIC_KEYS if k != "fps"]
+    keys = [k for k in METRIC_KEYS if k != "fps"]
+    assert [again[k] for k in keys] == [whole[k] for k in keys]
 
     # A partial file written for another sample cut starts over.
-    partial.write_text("".join(l + "\n" for l in lines[:1])
-                       + "".join(json.dumps(r) + "\n" for r in kept))
+    partial.write_text(lines[0] + "\n" + batches_text(kept))
     made.clear()
     rf.evaluate_run(run, tiny_dataset, "train", max_samples=4, progress=False)
     assert len(made) == 12 and not partial.exists()

@@ -178,12 +178,12 @@ def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
     partial.open()
     try:
         for s in settings:
-            kept = [r for r in partial.kept if r["setting"] == s.name]
             try:
                 ds = eval_dataset(cfg.data, cfg.eval, data_root, split, s,
                                   run_dir if cfg.data.cache else None)
             except DatasetError as e:
                 raise ConfigError(str(e)) from None
+            kept = [r for r in partial.kept if r["setting"] == s.name]   # whole batches
             records += kept + predict(model, ds, cfg.eval, s, split, device, max_samples,
                                       progress, cfg.data.num_workers, start=len(kept),
                                       on_batch=partial.append)
