@@ -119,10 +119,6 @@ def _side_measure(m: Measure, side: Side) -> Measure:
     return m.model_copy(update=upd)
 
 
-def _side(docs: dict[str, dict], m: Measure, side: Side) -> tuple[float, float, int] | None:
-    return _figure(docs, _side_measure(m, side), side.label)
-
-
 def _figure(docs: dict[str, dict], m: Measure, label: str) -> tuple[float, float, int] | None:
     """(mean, std, seeds) of `m.metric` for row `label`, or None when not measured."""
     out = mean_std(_values(docs, m, label))
@@ -154,17 +150,14 @@ def _seed_values(docs: dict[str, dict], m: Measure, label: str) -> dict[int, flo
     return out
 
 
-def _paired(docs: dict[str, dict], c: "Claim") -> tuple[float, float, int] | None:
-    """(mean, std, seeds) of the per-seed change after - before when both sides are the same
-    runs (one row label read at two settings, splits or analysis rows), else None: then the
-    seeds' own spread cancels and the change's std is the spread that judges it."""
-    if c.before.label != c.after.label:
-        return None
-    a = _seed_values(docs, _side_measure(c.measure, c.before), c.before.label)
-    b = _seed_values(docs, _side_measure(c.measure, c.after), c.after.label)
-    common = sorted(set(a) & set(b))
-    out = mean_std([b[k] - a[k] for k in common])
-    return out if out[2] else None
+def _paired(before: dict[int, float], after: dict[int, float]) -> tuple[float, float, int] | None:
+    """(mean, std, seeds) of the per-seed change after - before over the seeds both sides have,
+    for two sides that are the same runs (one row label read at two settings, splits or
+    analysis rows): the seeds' own spread cancels and the change's std is the spread that
+    judges it. None with fewer than 2 such seeds."""
+    common = sorted(set(before) & set(after))
+    out = mean_std([after[k] - before[k] for k in common])
+    return out if out[2] >= 2 else None
 
 
 @dataclass
@@ -271,7 +264,7 @@ def bound_verdict(before: tuple[float, float, int], after: tuple[float, float, i
 
 
 def _fmt_pair(pair: tuple[float, float, int] | None, unit: str) -> str:
-    if pair is None or pair[2] < 2:
+    if pair is None:
         return ""
     return f"; change per seed {pair[0]:+.3g} ± {pair[1]:.2g} {unit}".rstrip()
 
@@ -289,9 +282,11 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
              "| why |", "|---|---|---|---|---|---|"]
     counts: dict[str, int] = {}
     for c in claims.claims:
-        a, b = _side(docs, c.measure, c.before), _side(docs, c.measure, c.after)
-        pair = _paired(docs, c)
-        spread = pair[1] if pair is not None and pair[2] >= 2 else None
+        sa, sb = (_seed_values(docs, _side_measure(c.measure, side), side.label)
+                  for side in (c.before, c.after))
+        a, b = (mean_std(v.values()) if v else None for v in (sa, sb))
+        pair = _paired(sa, sb) if c.before.label == c.after.label else None
+        spread = None if pair is None else pair[1]
         if a is None or b is None:
             v = "not run"
         elif c.kind == "bound":

@@ -105,27 +105,32 @@ def tensorboard_writer(run_dir: Path, enabled: bool):
     return SummaryWriter(str(run_dir / "tb"))
 
 
-def checkpoint_file(run_dir: Path, which: str = "best") -> Path:
-    """The checkpoint `load_run` reads: best.pt (or latest.pt) when `which` is 'best', else
-    latest.pt."""
+def read_checkpoint(run_dir: Path, which: str = "best") -> tuple[Path, dict, TrainConfig]:
+    """(file, checkpoint dict, config) of a run folder's best.pt (or latest.pt) when `which`
+    is 'best', else latest.pt; no model is built."""
     run_dir = Path(run_dir)
     path = run_dir / (ckpt.BEST if which == "best" else ckpt.LATEST)
     if not path.is_file():
         path = run_dir / ckpt.LATEST
     if not path.is_file():
         raise ConfigError(f"{run_dir}: no checkpoint (best.pt / latest.pt); train it first.")
-    return path
-
-
-def load_run(run_dir: Path, which: str = "best", device: str | None = None):
-    """(config, model in eval mode, checkpoint dict) of a run folder."""
-    path = checkpoint_file(run_dir, which)
     state = ckpt.load(path, check_finite=True)
-    cfg = config_from_json(state["config"], str(path))
+    return path, state, config_from_json(state["config"], str(path))
+
+
+def model_of(cfg: TrainConfig, state: dict, device: str | None = None):
+    """(model in eval mode, device) with a checkpoint's weights."""
     dev = select_device(device or cfg.device, DistInfo())
     model = build_model(cfg, dev)
     load_trainable_state(model, state["model"])
     model.eval()
+    return model, dev
+
+
+def load_run(run_dir: Path, which: str = "best", device: str | None = None):
+    """(config, model in eval mode, checkpoint dict) of a run folder."""
+    _, state, cfg = read_checkpoint(run_dir, which)
+    model, dev = model_of(cfg, state, device)
     return cfg, model, state, dev
 
 
@@ -154,22 +159,23 @@ def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
             raise ConfigError(f"{data_root}: split '{split}' has no samples.")
     except DatasetError as e:
         raise ConfigError(str(e)) from None
-    cfg, model, state, device = load_run(run_dir, checkpoint)
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
+    ckpt_path, state, cfg = read_checkpoint(run_dir, checkpoint)
     settings = settings or cfg.eval.settings
     if search is not None:
         settings = [s for s in settings if s.search == search]
         if not settings:
             raise ConfigError(f"{run_dir}: the config lists no '{search}' evaluation setting.")
     partial = PartialPredictions(run_dir / f"predictions-{split}.partial.jsonl", {
-        "split": split, "checkpoint_sha256": file_sha256(checkpoint_file(run_dir, checkpoint)),
+        "split": split, "checkpoint_sha256": file_sha256(ckpt_path),
         "dataset_fingerprint": doc.get("fingerprint"), "max_samples": max_samples,
         "eval": cfg.eval.model_dump(mode="json", exclude={"settings"}),
         "settings": [s.model_dump(mode="json") for s in settings]})
     metrics_path = run_dir / f"metrics-{split}.json"
     if reuse and partial.finished_matches() and metrics_path.is_file():
         return json.loads(metrics_path.read_text())
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    model, device = model_of(cfg, state)
     records, finished = [], False
     if partial.kept:
         print(f"{run_dir}: resuming the {split} evaluation ({len(partial.kept)} predictions "
