@@ -57,7 +57,8 @@ def test_median_alignment_makes_a_scaled_copy_exact():
 def test_run_end_to_end(tiny_run, tiny_dataset, tmp_path):
     out = D.run(tiny_run, tiny_dataset, "test_same", out_dir=tmp_path / "depth")
     json.dumps(out)
-    assert set(out["rows"]) == {"model", "model_median_scaled", "mono_prior"}
+    assert set(out["rows"]) == {"model", "model_median_scaled", "mono_prior_metric",
+                                "mono_prior"}
     for row in out["rows"].values():
         assert set(row) == {"abs_rel", "delta1", "delta2", "delta3"}
         assert row["abs_rel"] >= 0
@@ -71,15 +72,43 @@ def test_run_end_to_end(tiny_run, tiny_dataset, tmp_path):
     assert "median" in out["notes"]
 
 
-def test_model_row_matches_a_recomputation_from_the_features(tiny_run, tiny_dataset, tmp_path):
+def test_rows_match_a_recomputation_from_the_features(tiny_run, tiny_dataset, tmp_path):
+    """"model" is the prediction as it is; "mono_prior_metric" the prior as training derives
+    it (the run's config and seed); "mono_prior" that prior median-aligned per image."""
     from cross.analysis.features import iter_pairs, run_sources
+    from cross.data.derive import MonoPriorConfig
     cfg, dev, sources = run_sources(tiny_run, with_backbone=False, with_untrained=False)
     pairs = list(iter_pairs(cfg, tiny_dataset, "test_same", sources, dev, run_dir=tiny_run))
-    want = D.pool_depth_metrics([D.depth_metrics(p.sources["trained"].depth, p.ground_depth)
-                                 for p in pairs])
+    prior = [D.mono_prior_of(p, cfg.seed, cfg.data.mono_prior or MonoPriorConfig())
+             for p in pairs]
     out = D.run(tiny_run, tiny_dataset, "test_same", out_dir=tmp_path)
-    want.pop("n")
-    assert out["rows"]["model"] == pytest.approx(want)
+    for row, maps in (("model", [p.sources["trained"].depth for p in pairs]),
+                      ("mono_prior_metric", prior),
+                      ("mono_prior", [D.median_align(m, p.ground_depth)
+                                      for m, p in zip(prior, pairs)])):
+        want = D.pool_depth_metrics([D.depth_metrics(m, p.ground_depth)
+                                     for m, p in zip(maps, pairs)])
+        want.pop("n")
+        assert out["rows"][row] == pytest.approx(want), row
+
+
+def test_a_prior_off_by_scale_alone_fails_metric_and_passes_median_aligned(tiny_run,
+                                                                          tiny_dataset):
+    """A prior that is the truth times 2 (no gamma, edges or noise): at its own scale AbsRel
+    is exactly 1 and no pixel is within 1.25^3 = 1.95; median-aligned it is exact."""
+    from cross.analysis.features import iter_pairs, run_sources
+    from cross.data.derive import MonoPriorConfig
+    cfg, dev, sources = run_sources(tiny_run, with_backbone=False, with_untrained=False)
+    pair = next(iter(iter_pairs(cfg, tiny_dataset, "test_same", sources, dev,
+                                run_dir=tiny_run, max_samples=1)))
+    doubled = MonoPriorConfig(scale_min=2.0, scale_max=2.0, gamma_min=1.0, gamma_max=1.0,
+                              boundary_width_px=0, noise_std=0.0)
+    prior = D.mono_prior_of(pair, cfg.seed, doubled)
+    metric = D.depth_metrics(prior, pair.ground_depth)
+    assert metric["abs_rel"] == pytest.approx(1.0, abs=1e-6)
+    assert metric["delta3"] == 0.0
+    aligned = D.depth_metrics(D.median_align(prior, pair.ground_depth), pair.ground_depth)
+    assert aligned["abs_rel"] == pytest.approx(0.0, abs=1e-6) and aligned["delta1"] == 1.0
 
 
 def test_saved_analysis_is_reused_only_while_its_inputs_hold(tiny_run, tiny_dataset, tmp_path,
@@ -112,3 +141,9 @@ def test_saved_analysis_is_reused_only_while_its_inputs_hold(tiny_run, tiny_data
     legacy = {k: v for k, v in redone.items() if k not in ("eval", "dataset_fingerprint")}
     path.write_text(json.dumps(legacy))
     assert analyze() == legacy and len(calls) == 2
+    # ... but one of an older version of the analysis (or of none recorded: version 1) is
+    # redone: the depth document gained the row mono_prior_metric in version 2
+    assert redone["analysis_version"] == registry.VERSIONS["depth"] == 2
+    path.write_text(json.dumps({k: v for k, v in legacy.items() if k != "analysis_version"}))
+    again = analyze()
+    assert len(calls) == 3 and "mono_prior_metric" in again["rows"]

@@ -8,10 +8,13 @@ Rows:
 - "model": the predicted metric depth as it is (the paper's metric-scale evaluation).
 - "model_median_scaled": the same, scaled per image by median(true / predicted) over the
   evaluated pixels, which separates shape from scale errors.
-- "mono_prior": the simulated monocular prior (`cross.data.derive.mono_prior` with the
+- "mono_prior_metric": the simulated monocular prior (`cross.data.derive.mono_prior` with the
   run's `data.mono_prior`, or the default `MonoPriorConfig` when the run has none; experiment
-  seed cfg.seed, as training derives it). It has no metric scale, so it is median-aligned per
-  image in the same way.
+  seed cfg.seed, as training derives it) at its own scale, as training sees it: the row that
+  plays the paper's metric DA3 row (tab:kitti-depth). Its per-image scale is unknown to the
+  method (log-uniform in [scale_min, scale_max]), so this row mostly measures that scale.
+- "mono_prior": the same prior median-aligned per image as "model_median_scaled" is: its
+  shape errors alone (gamma, soft edges, noise).
 
 Metrics (`depth_metrics`): AbsRel = mean(|d - d*| / d*) and delta_k = fraction with
 max(d / d*, d* / d) < 1.25^k, k = 1, 2, 3, over pixels whose true depth lies in [1, 100] m,
@@ -35,7 +38,7 @@ from cross.data.derive import mono_prior as derive_mono_prior
 MIN_DEPTH_M, MAX_DEPTH_M = 1.0, 100.0
 FIGURE = "depth_maps.png"
 FIGURE_SAMPLES = 3
-ROWS = ("model", "model_median_scaled", "mono_prior")
+ROWS = ("model", "model_median_scaled", "mono_prior_metric", "mono_prior")
 
 
 def valid_mask(true: np.ndarray, min_depth: float = MIN_DEPTH_M,
@@ -141,8 +144,8 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
         max_samples: int | None = None, progress: bool = False) -> dict:
     """Depth metrics of the run's stride-1 prediction and of the mono prior on `split`.
 
-    Rows "model", "model_median_scaled", "mono_prior"; metrics abs_rel, delta1, delta2,
-    delta3 (pooled over all evaluated pixels of the split)."""
+    Rows "model", "model_median_scaled", "mono_prior_metric", "mono_prior"; metrics abs_rel,
+    delta1, delta2, delta3 (pooled over all evaluated pixels of the split)."""
     run_dir, data_root, out_dir = Path(run_dir), Path(data_root), Path(out_dir)
     cfg, device, sources = run_sources(run_dir, with_backbone=False, with_untrained=False)
     mono_cfg = cfg.data.mono_prior or MonoPriorConfig()
@@ -154,9 +157,11 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
         camera = pair.ground_camera
         true = pair.ground_depth
         pred = pair.sources["trained"].depth
-        prior = median_align(mono_prior_of(pair, cfg.seed, mono_cfg), true)
+        raw_prior = mono_prior_of(pair, cfg.seed, mono_cfg)
+        prior = median_align(raw_prior, true)
         parts["model"].append(depth_metrics(pred, true))
         parts["model_median_scaled"].append(depth_metrics(median_align(pred, true), true))
+        parts["mono_prior_metric"].append(depth_metrics(raw_prior, true))
         parts["mono_prior"].append(depth_metrics(prior, true))
         if len(shown) < FIGURE_SAMPLES:
             shown.append((pair, pred, prior))
@@ -177,6 +182,7 @@ def run(run_dir: Path, data_root: Path, split: str, *, out_dir: Path,
         "notes": (f"Stride-1 predicted metric depth ('model'; {camera.model} {kind}, the dataset's "
                   f"convention) and the simulated mono prior ({prior_src}) against exact depth "
                   f"over {n_pix} pixels with true depth in [1, 100] m of {len(parts['model'])} "
-                  f"'{split}' images; the prior ('mono_prior') and 'model_median_scaled' are "
-                  "scaled per image by median(true / prediction)."),
+                  f"'{split}' images; 'mono_prior_metric' is the prior at its own scale, "
+                  "'mono_prior' and 'model_median_scaled' are scaled per image by "
+                  "median(true / prediction)."),
     }

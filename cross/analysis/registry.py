@@ -6,10 +6,11 @@ Every module `cross/analysis/<name>.py` exposes (the shared interface)
 
 returning {"rows": {row: {metric: float}}, "figures": [file names in out_dir], "notes": str}.
 `analyze` runs one and saves OUT/<name>-<split>.json (the returned document plus "analysis",
-"split", "max_samples", "checkpoint_step", "eval" (the checkpoint's evaluation settings),
-"dataset_fingerprint" and "time_s") with its figures in OUT/<name>-<split>/; with
-`skip_existing` a saved document of the same inputs is reused instead (experiments resume this
-way; a changed checkpoint, evaluation setting or dataset redoes it).
+"analysis_version" (`VERSIONS`), "split", "max_samples", "checkpoint_step", "eval" (the
+checkpoint's evaluation settings), "dataset_fingerprint" and "time_s") with its figures in
+OUT/<name>-<split>/; with `skip_existing` a saved document of the same inputs is reused
+instead (experiments resume this way; a changed checkpoint, evaluation setting, dataset or
+analysis version redoes it).
 """
 
 from __future__ import annotations
@@ -33,6 +34,12 @@ ANALYSES: dict[str, str] = {
     "depth": "cross.analysis.depth",           # metric depth of the structure head vs the prior
     "geometry": "cross.analysis.geometry",     # ground-to-satellite vs zero-shot ground-to-ground
     "oracle": "cross.analysis.oracle",         # components replaced by their ground truth
+}
+
+# Raised when an analysis's document changes what it holds, so a saved document of another
+# version is redone, not reused (documents saved before versions were recorded are version 1).
+VERSIONS: dict[str, int] = {
+    "depth": 2,   # 2: the row mono_prior_metric (the prior at its own scale)
 }
 
 
@@ -114,10 +121,12 @@ def analyze(name: str, run_dir: str | Path, data_root: str | Path, split: str,
     run_dir, out_dir = Path(run_dir), Path(out_dir)
     path = doc_path(out_dir, name, split)
     inputs = _inputs(run_dir, Path(data_root))
+    version = VERSIONS.get(name, 1)
     if skip_existing and path.is_file():
         old = json.loads(path.read_text())
         # documents saved before a key was recorded are taken to match on it
         if old.get("max_samples") == max_samples and \
+                old.get("analysis_version", 1) == version and \
                 all(old.get(k, v) == v for k, v in inputs.items()):
             return old
     fn = load(name)
@@ -125,7 +134,8 @@ def analyze(name: str, run_dir: str | Path, data_root: str | Path, split: str,
     t0 = time.perf_counter()
     res = check_result(fn(run_dir, Path(data_root), split, out_dir=figure_dir(out_dir, name, split),
                           max_samples=max_samples, progress=progress), name)
-    doc = {"analysis": name, "split": split, "max_samples": max_samples, **inputs, **res,
+    doc = {"analysis": name, "analysis_version": version, "split": split,
+           "max_samples": max_samples, **inputs, **res,
            "time_s": time.perf_counter() - t0}
     atomic_write_text(path, json.dumps(doc, indent=2))
     return doc

@@ -173,9 +173,10 @@ claims:
     table: tab:kitti-depth
     unit: ""
     measure: {experiment: structure, dataset: kitti-like, analysis: depth, metric: abs_rel}
-    before: {label: weak_2dof, row: mono_prior, name: mono prior, paper: 0.285}
+    before: {label: weak_2dof, row: mono_prior_metric, name: mono prior, paper: 0.285}
     after: {label: weak_2dof, row: model, name: CROSS 2-DoF weak, paper: 0.235}
-    why: "the simulated prior's per-image scale error is what the ranking corrects"
+    why: "both at their own metric scale (the paper's DA3 row is metric too); the simulated prior's per-image scale, log-uniform in [0.3, 3], is what the training corrects: median-aligned per image the prior's AbsRel is {explain}, better than the model's"
+    explain: {experiment: structure, dataset: kitti-like, analysis: depth, label: weak_2dof, row: mono_prior, metric: abs_rel}
   # tab:ablation-geometry (KITTI, zero-shot ground-to-ground)
   - id: geometry-wo-hr
     words: "its zero-shot ground-to-ground localization error increasing from 1.01 m to 4.09 m [without hypothesis ranking]"

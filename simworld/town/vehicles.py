@@ -289,12 +289,22 @@ def vehicle_object(identity: VehicleSlot, at: VehicleSlot, textured: bool = Fals
     ones use the scene texture car_<colour> (see car_texture)."""
     model = identity.car_model
     if model not in _MESHES:
-        _MESHES[model] = model.mesh()
+        # one read-only mesh per model, shared by every vehicle of it: a capture has ~100
+        # vehicles, and shared arrays also pickle once per sample job (~1 MB -> ~0.1 MB)
+        v, f, uv = model.mesh()
+        _MESHES[model] = (_read_only(np.asarray(v, np.float64)),
+                          _read_only(np.asarray(f, np.int32)),
+                          _read_only(np.asarray(uv, np.float64)))
     v, f, uv = _MESHES[model]
-    return SceneObject(identity.name, VEHICLE, identity.instance_id, v.copy(), f.copy(),
+    return SceneObject(identity.name, VEHICLE, identity.instance_id, v, f,
                        rgb=identity.rgb, texture=f"car_{identity.colour}" if textured else None,
-                       texcoords=uv.copy() if textured else None,
+                       texcoords=uv if textured else None,
                        T_world_obj=at.T_world_obj.copy())
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
 
 
 def satellite_occupancy(slots: list[VehicleSlot], parking_density: float, lane_density: float,
