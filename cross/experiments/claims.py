@@ -270,7 +270,7 @@ def _fmt_pair(pair: tuple[float, float, int] | None, unit: str) -> str:
 
 
 def _fmt(x: tuple[float, float, int] | None, unit: str) -> str:
-    return "n/a" if x is None else f"{_cell(*x)} {unit}"
+    return "n/a" if x is None else f"{_cell(*x)} {unit}".rstrip()
 
 
 def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,

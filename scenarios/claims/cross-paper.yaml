@@ -131,7 +131,8 @@ claims:
     measure: {experiment: supervision, dataset: kitti-like, split: test_same, metric: loc_mean_m}
     before: {label: supervision=weak_2dof, setting: ori10_t20_c2f, name: "±10°", paper: 6.84}
     after: {label: supervision=weak_2dof, setting: ori180_t20_c2f, name: "±180°", paper: 7.19}
-    why: "one model searched over ±10° or over every yaw: the wider search adds the look-alike orientations of straight roads"
+    why: "kitti-like's 2-DoF weak models barely localize even at ±10° (median {explain} against the tile-centre prior's ~17 m; one seed in three never learned translation: docs/results.md, supervision), so the change is measured on models that mostly guess; the levers were ported from vigor-like, not tuned here"
+    explain: {experiment: supervision, dataset: kitti-like, split: test_same, setting: ori10_t20_c2f, metric: loc_median_m, label: supervision=weak_2dof}
   - id: kitti-weak-3dof
     kind: bound
     words: "CROSS naturally extends to the more challenging 3-DoF weakly supervised setting ... and still outperforms the 2-DoF weakly supervised baselines (cross-area ±10°: 2-DoF 7.04 m → 3-DoF 9.01 m mean)"
