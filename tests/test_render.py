@@ -385,3 +385,27 @@ except RuntimeError as e:
     out = subprocess.run([sys.executable, "-c", code, gl_py], env=env, capture_output=True,
                          text=True, timeout=60).stdout.strip()
     assert out.startswith("No off-screen OpenGL platform works here") and out.count(".") <= 2
+
+
+def test_color_shift_is_a_per_channel_table_and_sky_fills_the_void():
+    """apply_color_shift against its definition pixel by pixel: channel c of every pixel goes
+    to clip(floor(v * gain_c + 255 offset_c + 0.5)), void pixels get round(255 sky_rgb),
+    whatever the mask's memory layout."""
+    from simworld.render.appearance import apply_color_shift
+    rng = np.random.default_rng(3)
+    rgb = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    void = rng.random((37, 53)) < 0.4
+    app = Appearance(0.0, 0.5, 1.0, 0.3, (1.3, 0.8, 1.0), (0.05, -0.1, 0.0), "summer", True,
+                     False, (0.6, 0.7, 0.9))
+    table = np.empty_like(rgb)
+    for c, (g, o) in enumerate(zip(app.rgb_gain, app.rgb_offset)):
+        table[..., c] = np.clip(np.floor(rgb[..., c] * g + 255.0 * o + 0.5), 0, 255)
+    want = table.copy()
+    want[void] = (153, 178, 230)   # round(255 * (0.6, 0.7, 0.9))
+    for mask in (void, np.asfortranarray(void), void[:, ::-1][:, ::-1]):
+        out = apply_color_shift(rgb, app, mask)
+        assert out.dtype == np.uint8 and np.array_equal(out, want)
+    assert np.array_equal(apply_color_shift(rgb, app, np.zeros_like(void)), table)
+    before = rgb.copy()
+    apply_color_shift(rgb, app, void)
+    assert np.array_equal(rgb, before)   # the input is left as it was
