@@ -286,7 +286,8 @@ _MESHES: dict[CarModel | MeshCarModel, tuple] = {}
 
 def vehicle_object(identity: VehicleSlot, at: VehicleSlot, textured: bool = False) -> SceneObject:
     """The SceneObject of vehicle `identity` standing in slot `at` (same model); textured
-    ones use the scene texture car_<colour> (see car_texture)."""
+    ones use the scene texture car_<colour> (see car_texture). Its vertices, faces and
+    texcoords are the model's shared read-only arrays: copy them before editing."""
     model = identity.car_model
     if model not in _MESHES:
         # one read-only mesh per model, shared by every vehicle of it: a capture has ~100
