@@ -402,7 +402,7 @@ def test_color_shift_is_a_per_channel_table_and_sky_fills_the_void():
         table[..., c] = np.clip(np.floor(rgb[..., c] * g + 255.0 * o + 0.5), 0, 255)
     want = table.copy()
     want[void] = (153, 178, 230)   # round(255 * (0.6, 0.7, 0.9))
-    for mask in (void, np.asfortranarray(void), void[:, ::-1][:, ::-1]):
+    for mask in (void, np.asfortranarray(void), np.repeat(void, 2, axis=1)[:, ::2]):
         out = apply_color_shift(rgb, app, mask)
         assert out.dtype == np.uint8 and np.array_equal(out, want)
     assert np.array_equal(apply_color_shift(rgb, app, np.zeros_like(void)), table)

@@ -119,10 +119,14 @@ def _side_measure(m: Measure, side: Side) -> Measure:
     return m.model_copy(update=upd)
 
 
+def _summary(values: dict[int, float]) -> tuple[float, float, int] | None:
+    """(mean, std, seeds) of per-seed values, or None when there are none."""
+    return mean_std(values.values()) if values else None
+
+
 def _figure(docs: dict[str, dict], m: Measure, label: str) -> tuple[float, float, int] | None:
     """(mean, std, seeds) of `m.metric` for row `label`, or None when not measured."""
-    out = mean_std(_values(docs, m, label))
-    return out if out[2] else None
+    return _summary(_seed_values(docs, m, label))
 
 
 def _values(docs: dict[str, dict], m: Measure, label: str) -> list[float]:
@@ -284,7 +288,7 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
     for c in claims.claims:
         sa, sb = (_seed_values(docs, _side_measure(c.measure, side), side.label)
                   for side in (c.before, c.after))
-        a, b = (mean_std(v.values()) if v else None for v in (sa, sb))
+        a, b = _summary(sa), _summary(sb)
         pair = _paired(sa, sb) if c.before.label == c.after.label else None
         spread = None if pair is None else pair[1]
         if a is None or b is None:
