@@ -246,8 +246,10 @@ class LossConfig(StrictModel):
     # steps), which a score that is flat in translation beats at any roughly right position;
     # a yaw a few degrees off is beaten only where the nodes land within a metre or two
     # (docs/recipe.md). Uses only the yaw label, as the paper's 2-DoF setting allows (its K_ori
-    # candidates are sampled). From `weak_near_from_step` on (before: the grid alone, which
-    # lets the ranking start). 0: none.
+    # candidates are sampled). With `weak_refine_levels` each near column's translation is
+    # searched as the grid's columns are, so a near yaw loses only where the score resolves a
+    # rotation of a few degrees, i.e. places nodes within a metre. From `weak_near_from_step`
+    # on (before: the grid alone, which lets the ranking start). 0: none.
     weak_near_yaws: int = Field(0, ge=0, le=64)
     weak_near_yaw_deg: tuple[float, float] = (5.0, 20.0)
     weak_near_from_step: int = Field(0, ge=0)
@@ -333,12 +335,10 @@ class LossConfig(StrictModel):
         if not 0 < lo <= hi <= 180:
             raise ValueError(f"weak_near_yaw_deg must be (lo, hi) with 0 < lo <= hi <= 180 deg, "
                              f"got {self.weak_near_yaw_deg}")
-        if self.weak_near_yaws and (self.supervision != "weak_2dof" or self.hypotheses.mode != "grid"
-                                    or self.weak_refine_levels):
-            raise ValueError("weak_near_yaws needs supervision 'weak_2dof' with grid hypotheses "
-                             f"and no weak_refine_levels, got supervision {self.supervision!r}, "
-                             f"hypotheses mode {self.hypotheses.mode!r}, weak_refine_levels "
-                             f"{self.weak_refine_levels}")
+        if self.weak_near_yaws and (self.supervision != "weak_2dof" or self.hypotheses.mode != "grid"):
+            raise ValueError("weak_near_yaws needs supervision 'weak_2dof' with grid hypotheses, "
+                             f"got supervision {self.supervision!r}, hypotheses mode "
+                             f"{self.hypotheses.mode!r}")
         if self.weak_near_from_step and not self.weak_near_yaws:
             raise ValueError("weak_near_from_step needs weak_near_yaws > 0")
         return self

@@ -578,8 +578,22 @@ def test_weak_near_yaws_add_max_pooled_columns_a_few_degrees_off_the_true_yaw():
         logits = m.view(B, 9, 7).max(1).values * model.logit_scale()
         want = float((torch.logsumexp(logits, 1) - logits[:, 2]).mean())    # label: offset 0
     assert got == pytest.approx(want, rel=1e-5) and got > plain
-    for bad in ({"supervision": "full"}, {"hypotheses": {"mode": "random"}},
-                {"weak_refine_levels": 2}):
+
+    # with weak_refine_levels every column, the near ones too, is max-pooled over its own
+    # translation search (the same draws: the search takes none)
+    from cross.models.inference import search_c2f
+    cfg_r = cfg.model_copy(update={"weak_refine_levels": 1, "weak_near_from_step": 0})
+    got = float(training_loss(model, b, cfg_r, torch.Generator().manual_seed(4))["rank"])
+    with torch.no_grad():
+        cols = torch.cat([grid[:, 4], near[:, 4]], 1)          # (B, 7, 3) at the noisy (x, y)
+        rows = torch.arange(B).repeat_interleave(7)
+        pairs = prep.pair(rows, rows)
+        res = search_c2f(lambda p: model.score(pairs, p)[0], cols.reshape(-1, 3), 6.0, 0.0,
+                         3, 1, 5, 5, 1, 2, peaks=True)
+        logits = res.scores.max(1).values.view(B, 7) * model.logit_scale()
+        want = float((torch.logsumexp(logits, 1) - logits[:, 2]).mean())
+    assert got == pytest.approx(want, rel=1e-5)
+    for bad in ({"supervision": "full"}, {"hypotheses": {"mode": "random"}}):
         with pytest.raises(ValidationError, match="weak_near_yaws"):
             LossConfig(**{"supervision": "weak_2dof", "weak_near_yaws": 2, **bad})
     with pytest.raises(ValidationError, match="weak_near_yaw_deg"):

@@ -362,9 +362,13 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
             raise ValueError("2-DoF weak supervision needs pose_init and the true yaw")
         if cfg.weak_refine_levels:   # each yaw column's best translation, searched
             yaw = yaw_offsets(h.n_yaw, h.max_yaw_rad, centre.device, centre.dtype)
-            B, Kt, Ky = centre.shape[0], 1, yaw.shape[0]
             columns = apply_offsets(centre, torch.stack(
-                [torch.zeros_like(yaw), torch.zeros_like(yaw), yaw], -1)).reshape(B * Ky, 3)
+                [torch.zeros_like(yaw), torch.zeros_like(yaw), yaw], -1))  # (B, Ky, 3)
+            if cfg.weak_near_yaws:   # each searched too: beaten only by a precise alignment
+                columns = torch.cat(
+                    [columns, near_yaw_columns(columns[:, None, label], cfg, generator)[:, 0]], 1)
+            B, Kt, Ky = centre.shape[0], 1, columns.shape[1]
+            columns = columns.reshape(B * Ky, 3)
             rows = torch.arange(B, device=centre.device).repeat_interleave(Ky)
             pairs = prep.pair(rows, rows)
             best = refined_best(lambda p: model.score(pairs, p, cfg.chunk_size)[0], columns,
