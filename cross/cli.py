@@ -80,6 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--settings", nargs="+", default=None, metavar="NAME",
                    help="run only these settings (their run folder names, as --dry-run lists "
                         "them, e.g. supervision=weak_3dof or a variant's name)")
+    x.add_argument("--no-train", action="store_true",
+                   help="leave out the runs that would have to train (neither finished in "
+                        "--out nor adoptable from --reuse-runs); the others are evaluated and "
+                        "summarised, the document names the ones left out")
     x.add_argument("--executor", choices=["local", "ray"], default="local",
                    help="local: one run after another here; ray: every run a Ray task with its "
                         "threads as CPUs (a GPU for cuda runs); --out must be on a filesystem "
@@ -154,7 +158,8 @@ def _run(args) -> int:
                              datasets_dir=args.datasets and Path(args.datasets).resolve(),
                              reuse_runs=args.reuse_runs,
                              executor=args.executor, ray_address=args.ray_address,
-                             seeds=args.seeds, settings=args.settings)
+                             seeds=args.seeds, settings=args.settings,
+                             no_train=args.no_train)
         print(f"wrote {out}/results.json and {out}/results.md")
         return 0
     if args.command == "analyze":

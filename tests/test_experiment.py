@@ -571,6 +571,29 @@ def test_a_part_of_an_experiment_runs_alone_and_says_so(rich, tmp_path):
         "nomono_probability=0.0-seed0"]
 
 
+def test_no_train_leaves_out_the_runs_that_would_train(rich, tmp_path):
+    """--no-train: the runs adoptable from --reuse-runs are adopted and evaluated, a setting
+    with no finished run is left out untrained and named; the folder is a complete summary."""
+    from cross.experiments.experiment import run_experiment
+    from cross.experiments.summary import summarize
+    _, src_out, doc = rich
+    extra = {"name": "mono3", "x": 0.3, "overrides": {"loss.mono_weight": 0.3}}
+    path = _write(tmp_path, dict(doc, variants=doc["variants"] + [extra]))
+    out = tmp_path / "out"
+    run_experiment(path, out, progress=False, datasets_dir=src_out / "datasets",
+                   reuse_runs=[src_out], no_train=True)
+    res = json.loads((out / "results.json").read_text())
+    assert [r["variant"] for r in res["rows"]] == ["mono", "nomono"]
+    assert all(r["reused_from"] for r in res["rows"])
+    assert res["not_trained"] == ["tiny/mono3_probability=0.0-seed0"]
+    assert res["complete"] and res["n_planned"] == 2 and res["command"].endswith(" --no-train")
+    left = out / "runs" / "tiny" / "mono3_probability=0.0-seed0"
+    assert not (left / "latest.pt").exists() and not (left / "done.json").exists()
+    assert "left out (--no-train): `tiny/mono3_probability=0.0-seed0`" in (
+        out / "results.md").read_text()
+    assert "## Experiment tiny-rich" in summarize([out], tmp_path / "doc.md").read_text()
+
+
 def test_summarize_builds_one_document(rich, tmp_path):
     from cross.experiments.summary import summarize
     _, out, doc = rich

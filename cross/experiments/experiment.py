@@ -193,7 +193,7 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
         analyses=analyses)
 
 
-def _command(plan: ExperimentPlan, seeds=None, settings=None) -> str:
+def _command(plan: ExperimentPlan, seeds=None, settings=None, no_train: bool = False) -> str:
     ds = plan.out / "datasets"
     shared = {d.root.parent for d in plan.datasets if d.key is not None} - {ds}
     extra = f" --datasets {next(iter(shared))}" if shared else ""
@@ -201,6 +201,8 @@ def _command(plan: ExperimentPlan, seeds=None, settings=None) -> str:
         extra += " --seeds " + " ".join(str(s) for s in plan.exp.seeds)
     if settings is not None:
         extra += " --settings " + " ".join(s.name for s in plan.settings)
+    if no_train:
+        extra += " --no-train"
     return f"cross experiment {_rel(plan.source, ROOT)} --out {plan.out}{extra}"
 
 
@@ -244,13 +246,16 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                    progress: bool = True, datasets_dir: str | Path | None = None,
                    reuse_runs: list[str | Path] = (), executor: str = "local",
                    ray_address: str | None = None, seeds: list[int] | None = None,
-                   settings: list[str] | None = None) -> Path:
+                   settings: list[str] | None = None, no_train: bool = False) -> Path:
     """Run (or resume) experiment `path` into `out`; `reuse_runs`: experiment folders whose
     finished runs are adopted where a run here would train identically (cross/experiments/reuse.py);
     `executor`: 'local' (one run after another here) or 'ray' (every run a Ray task on the
     cluster `ray_address` / RAY_ADDRESS, or a local Ray instance; `out` must then be a path
     every node sees). Datasets are prepared here first either way. `seeds` / `settings`: run
-    only those of the file's runs (cross/experiments/plan.py's `plan_experiment`)."""
+    only those of the file's runs (cross/experiments/plan.py's `plan_experiment`). `no_train`:
+    leave out every run that would have to train (neither finished here nor adoptable from
+    `reuse_runs`); the others are evaluated and analysed as usual and the document names the
+    ones left out, so a long experiment can be summarised while its runs still train."""
     if executor not in RUN_EXECUTORS:
         raise ConfigError(f"--executor must be one of {', '.join(RUN_EXECUTORS)}, got "
                           f"{executor!r}.")
@@ -269,7 +274,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
     prev = out / "results.json"
     if prev.is_file():   # until this invocation finishes, the folder holds an unfinished result
         _atomic_json(prev, dict(_read_json(prev, {}), complete=False, n_planned=len(plan.runs)))
-    rows, datasets, jobs = [], [], []
+    rows, datasets, jobs, not_trained = [], [], [], []
     for d in plan.datasets:
         t0 = time.perf_counter()
         root = prepare_dataset(d, workers, progress)
@@ -280,23 +285,28 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                          "scenario_overrides": d.scenario_overrides, "fingerprint": fp,
                          "prepare_s": time.perf_counter() - t0})
         for r in plan.runs:
-            if r.dataset is d and executor == "ray":
+            if r.dataset is not d:
+                continue
+            if no_train and not r.done and donor_of(r, fp, finished) is None:
+                not_trained.append(r.name)
+            elif executor == "ray":
                 jobs.append((r, root, fp))
-            elif r.dataset is d:
+            else:
                 rows.append(_execute(plan, r, root, fp, progress, finished))
     if jobs:
         rows = _execute_on_ray(plan, jobs, finished, ray_address, progress)
     runs_s = sum(r.time.train_s + r.time.eval_s + r.time.analysis_s for r in rows)
     doc = {"experiment": exp.name, "experiment_file": _rel(plan.source, ROOT),
-           "command": _command(plan, seeds, settings), "seeds": list(exp.seeds),
+           "command": _command(plan, seeds, settings, no_train), "seeds": list(exp.seeds),
            "splits": list(exp.splits),
            "search": exp.search, "analyses": list(exp.analyses),
            "analysis_splits": plan.analysis_splits if exp.analyses else [],
            "x_key": exp.x_key,
            "settings": [{"name": s.name, "label": s.label, "variant": s.variant,
                          "overrides": s.overrides, "x": s.x} for s in plan.settings],
-           "datasets": datasets, "n_planned": len(plan.runs),
-           "complete": len(rows) == len(plan.runs),
+           "datasets": datasets, "n_planned": len(plan.runs) - len(not_trained),
+           "complete": len(rows) == len(plan.runs) - len(not_trained),
+           "not_trained": not_trained,
            "time": {"runs_s": runs_s, "invocation_s": time.perf_counter() - t_start},
            "rows": [r.to_json() for r in rows]}
     _atomic_json(out / "results.json", doc)

@@ -234,6 +234,9 @@ def results_markdown(doc: dict, *, level: int = 1,
     if "n_planned" in doc:
         meta.append(f"{len(rows)} of {doc['n_planned']} planned runs"
                     + ("" if doc.get("complete") else " (INCOMPLETE)"))
+    if doc.get("not_trained"):   # --no-train: a summary while the rest still trains
+        meta.append(f"not trained yet and left out (--no-train): "
+                    + ", ".join(f"`{n}`" for n in doc["not_trained"]))
     tot = {k: sum(getattr(r.time, k) for r in rows) for k in ("train_s", "eval_s", "analysis_s")}
     if any(tot.values()):
         meta.append(f"run time {_hours(sum(tot.values()))} in all (train "
