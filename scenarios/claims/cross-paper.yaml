@@ -167,7 +167,7 @@ claims:
     measure: {experiment: structure, dataset: kitti-like, analysis: depth, row: model, metric: abs_rel}
     before: {label: full, name: CROSS, paper: 0.183}
     after: {label: wo-mono, name: w/o mono, paper: 0.315}
-    why: "the ranking alone sets depth where nodes are scored; the prior fills the rest"
+    why: "without the monocular term only the ranking trains the depth, and only at the nodes it scores; the analysis scores every pixel with exact depth"
   # tab:kitti-depth (KITTI, 2-DoF weak): the trained depth against the monocular prior
   - id: structure-weak-beats-prior
     words: "CROSS ... learns metric depth better than its monocular prior (AbsRel 0.285 → 0.235)"
