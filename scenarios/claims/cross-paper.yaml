@@ -145,11 +145,11 @@ claims:
   - id: semantics-wo-sam
     words: "the cross-view semantic retrieval R@1 dropping from around 80 to below 50 [without SAM]"
     table: tab:ablation-semantic
-    unit: "%"
+    unit: ""                         # R@1 as a fraction (the paper's 76.89 % is 0.7689)
     better: higher
     measure: {experiment: semantics, dataset: vigor-like, analysis: semantics, row: trained, metric: r1_g2s}
-    before: {label: full, name: CROSS, paper: 76.89}
-    after: {label: wo-sam, name: w/o SAM, paper: 41.96}
+    before: {label: full, name: CROSS, paper: 0.7689}
+    after: {label: wo-sam, name: w/o SAM, paper: 0.4196}
     why: "point-wise matching penalises same-class matches at other places (the semantics analysis, docs/results.md)"
   # tab:ablation-structure (KITTI)
   - id: structure-wo-3dga
@@ -182,7 +182,7 @@ claims:
   - id: geometry-wo-hr
     words: "its zero-shot ground-to-ground localization error increasing from 1.01 m to 4.09 m [without hypothesis ranking]"
     table: tab:ablation-geometry
-    measure: {experiment: geometry, dataset: kitti-like, analysis: geometry, row: ground_to_ground, metric: loc_mean_m}
+    measure: {experiment: geometry, dataset: kitti-like, split: test_cross, analysis: geometry, row: ground_to_ground, metric: loc_mean_m}
     before: {label: cross, name: CROSS, paper: 1.01}
     after: {label: wo-hr, name: w/o HR, paper: 4.09}
     why: "a regressed pose is tied to the ground-to-satellite transformation seen in training"
