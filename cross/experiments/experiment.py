@@ -296,6 +296,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
     if jobs:
         rows = _execute_on_ray(plan, jobs, finished, ray_address, progress)
     runs_s = sum(r.time.train_s + r.time.eval_s + r.time.analysis_s for r in rows)
+    planned = len(plan.runs) - len(not_trained)
     doc = {"experiment": exp.name, "experiment_file": _rel(plan.source, ROOT),
            "command": _command(plan, seeds, settings, no_train), "seeds": list(exp.seeds),
            "splits": list(exp.splits),
@@ -304,8 +305,7 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
            "x_key": exp.x_key,
            "settings": [{"name": s.name, "label": s.label, "variant": s.variant,
                          "overrides": s.overrides, "x": s.x} for s in plan.settings],
-           "datasets": datasets, "n_planned": len(plan.runs) - len(not_trained),
-           "complete": len(rows) == len(plan.runs) - len(not_trained),
+           "datasets": datasets, "n_planned": planned, "complete": len(rows) == planned,
            "not_trained": not_trained,
            "time": {"runs_s": runs_s, "invocation_s": time.perf_counter() - t_start},
            "rows": [r.to_json() for r in rows]}
