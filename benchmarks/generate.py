@@ -21,7 +21,10 @@ scenario (vigor-like: `vigor-full`, a 1024x512 panorama and a 640² tile; kitti-
 is timed with the same backend, shadows and worker count (`--pair-seconds`), so both rates see
 the same machine load; `ratio` = samples/s (render + write, as `simworld generate` prints it;
 `end-to-end` includes the towns) / pairs/s. Issue goals: vigor-like >= 0.3, kitti-like >= 0.5.
-A vigor-like sample is a pair plus VIGOR's 3 semi-positive 640² tiles.
+A vigor-like sample is a pair plus VIGOR's 3 semi-positive 640² tiles. The same pair is also
+timed in the scenario's first town (`own-town`): render.py's town (`TownConfig()`, ~12k
+triangles) is lighter than a scenario's, so that ratio says how far the samples are from what
+rendering their own scenes costs, apart from the heavier scenes.
 
 The loader part times `CrossViewDataset` (cross.data.loader) over the train split of each
 scenario's dataset at a training resolution, from the PNG folders and from its HDF5 cache, with
@@ -96,6 +99,7 @@ def main() -> None:
     import torch
 
     from simworld.generate import generate
+    from simworld.sampling import town_config, town_slots
     from simworld.scenario import load_scenario
 
     from cross.data.loader import CrossViewDataset
@@ -138,12 +142,15 @@ def main() -> None:
             if scen in RENDER_PAIR and args.pair_seconds > 0 and "process" in args.executors:
                 pair, goal = RENDER_PAIR[scen]
                 scenario = load_scenario(path)
+                slot = town_slots(scenario)[0]
+                own = (town_config(scenario, slot.index), slot.seed)
                 for w in args.workers:
-                    rate = _bench("render").run(scenario.render.backend, pair,
-                                                scenario.appearance.shadows, w,
-                                                args.pair_seconds)[0]
+                    rate, own_rate = (_bench("render").run(scenario.render.backend, pair,
+                                                           scenario.appearance.shadows, w,
+                                                           args.pair_seconds, town)[0]
+                                      for town in (None, own))
                     row = next(r for r in gen_rows if r[:3] == (scen, "process", w))
-                    pair_rows.append((scen, w, row[6], row[7], pair, rate, goal))
+                    pair_rows.append((scen, w, row[6], row[7], pair, rate, goal, own_rate))
                     print("  " + _fmt_pair(pair_rows[-1]), flush=True)
             if args.no_loader:
                 continue
@@ -182,7 +189,9 @@ def main() -> None:
         print(_fmt_stages(r))
     if pair_rows:
         print("\nvs benchmarks/render.py (its full-res pair, same backend, shadows and workers, "
-              "timed right after the scenario's runs); ratio = samples/s / pairs/s")
+              "timed right after the scenario's runs); ratio = samples/s / pairs/s; own-town: "
+              "the same pair in the scenario's first town instead of render.py's TownConfig() "
+              "town (what the GL work of this scenario's scenes costs)")
         print(_PAIR_HEAD)
         for r in pair_rows:
             print(_fmt_pair(r))
@@ -215,14 +224,16 @@ def _fmt_stages(r) -> str:
 
 
 _PAIR_HEAD = (f"{'scenario':<11} {'workers':>7} {'samples/s':>9} {'end-to-end':>10} {'pair':<11} "
-              f"{'pairs/s':>8} {'ratio':>6} {'e2e ratio':>9} {'goal':>5}")
+              f"{'pairs/s':>8} {'ratio':>6} {'e2e ratio':>9} {'goal':>5} {'':<6} "
+              f"{'own-town pairs/s':>16} {'ratio':>6}")
 
 
 def _fmt_pair(r) -> str:
-    scen, w, sps, e2e, pair, rate, goal = r
+    scen, w, sps, e2e, pair, rate, goal, own = r
     ok = "met" if sps / rate >= goal else "MISSED"
     return (f"{scen:<11} {w:>7} {sps:>9.2f} {e2e:>10.2f} {pair:<11} {rate:>8.2f} "
-            f"{sps / rate:>6.2f} {e2e / rate:>9.2f} {goal:>5.2f} {ok}")
+            f"{sps / rate:>6.2f} {e2e / rate:>9.2f} {goal:>5.2f} {ok:<6} {own:>16.2f} "
+            f"{sps / own:>6.2f}")
 
 
 def _fmt_gen(r) -> str:

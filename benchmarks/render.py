@@ -28,21 +28,25 @@ PAIRS = {
 }
 
 
-def _scene():
+def _scene(town=None):
+    """(scene, ground height, description) of `build_town(TownConfig(), 0)`, or of
+    `build_town(*town)` for a (TownConfig, seed) pair (a scenario's own town)."""
     from simworld.town.build import build_town
     from simworld.town.config import TownConfig
-    town = build_town(TownConfig(), 0)
-    return town.scene, town.ground_height, "build_town(TownConfig(), seed=0)"
+    config, seed = town if town is not None else (TownConfig(), 0)
+    built = build_town(config, seed)
+    what = "build_town(TownConfig(), seed=0)" if town is None else \
+        f"build_town({config.style} town of {config.size_m:g} m, seed={seed})"
+    return built.scene, built.ground_height, what
 
 
 def _worker(args):
-    backend, pair, shadows, seconds, seed, q = args
-    # one llvmpipe thread per worker process: processes, not GL threads, use the cores
-    os.environ.setdefault("LP_NUM_THREADS", "1")
+    backend, pair, shadows, seconds, seed, q, town = args
     import simworld.render as R
+    R.gl.one_raster_thread()   # as simworld generate's workers do
     from simworld.geometry import OrthoCamera, ground_camera_from_fov, ground_T_world_cam
     from simworld.render import AppearanceConfig, make_renderer, sample_appearance
-    scene, ground_h, _ = _scene()
+    scene, ground_h, _ = _scene(town)
     model, (w, h), osz, mpp = PAIRS[pair]
     gcam = ground_camera_from_fov(model, w, h, 81.0)
     cfg = AppearanceConfig(shadows=shadows)
@@ -72,10 +76,13 @@ def _worker(args):
     q.put((n, dt, peak, stats, R.PLATFORM.name + "/" + R.PLATFORM.device, cpu))
 
 
-def run(backend, pair, shadows, workers, seconds):
+def run(backend, pair, shadows, workers, seconds, town=None):
+    """(pairs/s, peak MiB per worker, renderer stats, GL platform, CPU s per pair) of
+    `workers` processes rendering `pair` for `seconds`, in `build_town(TownConfig(), 0)` or in
+    `town` = (TownConfig, seed)."""
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
-    ps = [ctx.Process(target=_worker, args=((backend, pair, shadows, seconds, 100 + k, q),))
+    ps = [ctx.Process(target=_worker, args=((backend, pair, shadows, seconds, 100 + k, q, town),))
           for k in range(workers)]
     for p in ps:
         p.start()

@@ -48,6 +48,7 @@ from simworld.dataset.errors import DatasetError
 from simworld.dataset.manifest import WRITING_MARKER
 from simworld.dataset.writer import DatasetWriter
 from simworld.jobs import SampleJob, SampleRenderer, build_with_files, render_scenes
+from simworld.render import gl
 from simworld.scenario import Scenario
 
 EXECUTORS = ("process", "ray")
@@ -127,7 +128,7 @@ class ProcessPool:
     render), or either alone (`build_towns`, `render`).
 
     Each worker holds one SampleRenderer (a renderer per town, built on first use) and one
-    DatasetWriter, and writes a sample (encode, hash, fsync'd files) in a second thread while
+    DatasetWriter, and writes a sample (encode, hash, atomic files) in a second thread while
     it renders the next, so the disk waits overlap rendering; jobs go out through
     `TownAffineQueue`, two in flight per worker (the one rendering, the one writing). A worker's
     exception is re-raised here (its traceback as a note); a worker that dies (a crash in GL)
@@ -269,6 +270,7 @@ def _pool_worker(tasks, results, wid: int) -> None:
     sample while the next job renders; at most one write in flight, so at most two samples in
     memory); a set-up or a scene reports only its error."""
     _exit_with_driver()
+    gl.one_raster_thread()
     renderer = writer = writing = None
     io = ThreadPoolExecutor(1, thread_name_prefix="simworld-write")
 
@@ -346,6 +348,7 @@ class _RenderWorker:
     """Body of a Ray actor: one SampleRenderer and one DatasetWriter for the whole run."""
 
     def __init__(self, scenario_dict: dict, scenes: dict, out: str):
+        gl.one_raster_thread()
         self.scenario_dict, self.scenes, self.out = scenario_dict, scenes, out
         self.renderer = self.writer = None
 

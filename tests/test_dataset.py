@@ -67,6 +67,52 @@ def test_png_round_trip_and_deterministic_bytes():
         encode_png(np.zeros((4, 4), np.float32))
 
 
+def test_png_rows_use_the_fixed_filter_of_their_kind():
+    """RGB rows are stored unfiltered, label rows (class / instance ids) Up-filtered
+    (PNG_DEFLATE), every row with the same filter byte, and the rows inflate back to the image
+    under that filter's definition."""
+    import struct
+    import zlib
+
+    from simworld.dataset.io import PNG_DEFLATE
+    assert (PNG_DEFLATE["rgb"]["filter"], PNG_DEFLATE["labels"]["filter"]) == ("none", "up")
+    rng = np.random.default_rng(5)
+    for a, kind, bpp in ((rng.integers(0, 256, (9, 11, 3), dtype=np.uint8), 0, 3),
+                         (rng.integers(0, 7, (9, 11), dtype=np.uint8), 2, 1),
+                         (rng.integers(0, 65536, (9, 11), dtype=np.uint16), 2, 2)):
+        b = encode_png(a)
+        n = struct.unpack(">I", b[33:37])[0]
+        assert b[37:41] == b"IDAT"
+        rows = np.frombuffer(zlib.decompress(b[41:41 + n]), np.uint8).reshape(9, -1)
+        assert (rows[:, 0] == kind).all()
+        raw = (a.astype(">u2").view(np.uint8) if a.dtype == np.uint16 else a).reshape(9, -1)
+        body = rows[:, 1:]
+        back = body if kind == 0 else np.cumsum(body, axis=0, dtype=np.uint8)  # Up: add the row above
+        assert np.array_equal(back, raw) and raw.shape[1] == 11 * bpp
+
+
+def test_finalize_makes_the_samples_durable_before_dataset_json(tmp_path, monkeypatch):
+    """Samples are written without an fsync each (a lost or truncated file fails its hash:
+    test_partial_samples_are_detected_and_redone); finalize syncs the filesystem once, and
+    before dataset.json, the marker that says the dataset is done, exists."""
+    import simworld.dataset.writer as writer_mod
+    root = tmp_path / "ds"
+    w = DatasetWriter.create(root, SCENARIO)
+    sample = make_sample("d0", split="train")
+    fsyncs = []
+    monkeypatch.setattr(os, "fsync", lambda fd: fsyncs.append(fd))
+    w.write_sample(sample)
+    assert fsyncs == []
+    monkeypatch.undo()
+    synced = []
+    real = writer_mod.sync_filesystem
+    monkeypatch.setattr(writer_mod, "sync_filesystem",
+                        lambda path: synced.append((root / "dataset.json").exists()) or real(path))
+    write_towns(w, [sample])
+    w.finalize(SCENARIO, {"train": ["d0"]}, "0.1.0")
+    assert synced == [False] and (root / "dataset.json").is_file() and verify(root) == []
+
+
 def test_npy_bytes_deterministic():
     a = np.linspace(0, 1, 30, dtype=np.float64).reshape(5, 6)
     assert encode_npy(a) == encode_npy(a.astype(np.float32))

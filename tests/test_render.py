@@ -387,6 +387,36 @@ except RuntimeError as e:
     assert out.startswith("No off-screen OpenGL platform works here") and out.count(".") <= 2
 
 
+def test_mujoco_label_lookup_decodes_every_id_colour():
+    """MujocoRenderer._labels against its definition: each pixel's id colour (red + green << 8
+    [+ blue << 16]) indexes the per-drawn-geom label tables, ids beyond them clamped to the
+    last entry, rows flipped from GL's bottom-first order; the same on the one-byte fast path
+    (fewer than 255 geoms drawn) and the general one."""
+    from simworld.render.mujoco_backend import MujocoRenderer
+    rng = np.random.default_rng(11)
+    for n, wide in ((3, False), (253, False), (254, False), (300, False), (70000, True)):
+        # a few ids beyond the tables (a colour needs a green byte only past 255 geoms)
+        ids = rng.integers(0, n + 6 if n + 2 > 256 else min(n + 6, 256), (13, 17))
+        seg = np.stack([ids & 255, (ids >> 8) & 255, (ids >> 16) & 255], -1).astype(np.uint8)
+        lut_i = rng.integers(0, 60000, n + 2).astype(np.uint16)
+        lut_c = rng.integers(0, 9, n + 2).astype(np.uint8)
+        inst, cls = MujocoRenderer._labels(seg, lut_i, lut_c, wide)
+        k = np.minimum(ids[::-1], n + 1)
+        if not wide:   # the general path reads red and green only below 65535 geoms
+            k = np.minimum(ids[::-1] & 0xFFFF, n + 1)
+        assert inst.dtype == np.uint16 and cls.dtype == np.uint8
+        assert np.array_equal(inst, lut_i[k]) and np.array_equal(cls, lut_c[k]), n
+
+
+def test_one_raster_thread_defaults_llvmpipe_to_one_thread(monkeypatch):
+    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
+    R.gl.one_raster_thread()
+    assert os.environ["LP_NUM_THREADS"] == "1"
+    monkeypatch.setenv("LP_NUM_THREADS", "3")   # the user's choice stands
+    R.gl.one_raster_thread()
+    assert os.environ["LP_NUM_THREADS"] == "3"
+
+
 def test_color_shift_is_a_per_channel_table_and_sky_fills_the_void():
     """apply_color_shift against its definition pixel by pixel: channel c of every pixel goes
     to clip(floor(v * gain_c + 255 offset_c + 0.5)), void pixels get round(255 sky_rgb),

@@ -8,12 +8,17 @@ zlib's deflate output at a fixed level has been stable for decades). `.npy` file
 
 Atomicity: `atomic_write_bytes` writes to a hidden temporary name in the same folder
 (`.NAME.tmp-PID-RANDOM`), fsyncs it, then `os.replace`s it onto the final name and fsyncs the
-folder. A crash at any point leaves either no file under the final name or the complete one;
-what a crash can leave is a temporary file, which `is_temp_name` recognises.
+folder (durable=False skips both fsyncs: atomic against a crash of the process, and for a
+crash of the machine only where a hash check catches a lost file, as the dataset writer's
+samples do; `sync_filesystem` is then the one durability point). A crash at any point leaves
+either no file under the final name or the complete one; what a crash can leave is a
+temporary file, which `is_temp_name` recognises.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import hashlib
 import io
 import json
@@ -31,12 +36,19 @@ import numpy as np
 from simworld.dataset.errors import DatasetError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-# Every PNG's IDAT is compressed by libdeflate (imagecodecs.deflate_encode, zlib format) at
-# level 1: lossless at any level, and on a vigor-like sample's 9 PNGs 40 ms and 1.44 MB against
-# Python's zlib at level 2 (the choice until 2026-12-22) 72 ms and 1.54 MB. The bytes depend on
-# the libdeflate release, which is why pyproject pins imagecodecs; any zlib inflater reads them.
-# Datasets written with zlib (level 6 before 2026-12-15, 2 after) have other bytes and
-# fingerprints, and still verify and load.
+# Every PNG's IDAT is compressed by libdeflate (imagecodecs.deflate_encode, zlib format), with
+# one fixed row filter and level per kind of image (PNG_DEFLATE; lossless at any choice):
+# RGB rows unfiltered at level 1, label rows (class / instance ids) Up-filtered at level 2.
+# Measured on 10 kitti-like and 12 vigor-like samples (2026-12-24) against the Sub filter at
+# level 1 for all (2026-12-22 to 2026-12-24): RGB 20-30 % faster, tiles 11 % smaller, panoramas
+# 9 % larger (a kitti-like view 2 % larger); labels twice as fast (libdeflate's level 1 is
+# slower than its level 2 on long runs) and smaller. Per sample, kitti-like's 6 PNGs 15.3 ->
+# 9.6 ms, vigor-like's 10 PNGs 35.6 -> 25.2 ms. Before that: libdeflate's Sub / level 1 against
+# Python's zlib at level 2 (the choice until 2026-12-22), 40 against 72 ms on a vigor-like
+# sample. The bytes depend on the libdeflate release, which is why pyproject pins imagecodecs;
+# any zlib inflater reads them. Datasets of the older encodings (zlib level 6 before
+# 2026-12-15, 2 after; libdeflate with Sub rows) have other bytes and fingerprints, and still
+# verify and load.
 # `ENCODING` goes into dataset.json and the in-progress marker, so an unfinished dataset is
 # never resumed by a generator that writes other bytes; it also records how the renders are
 # made: the semi-positive tiles (since 2026-12-21) and the positive tile's RGB (since
@@ -46,10 +58,18 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # simworld/render/cubemap.py), and large static meshes split into 48 m cells for view culling
 # (2026-12-22, simworld/render/mujoco_backend.py: labels unchanged, depth within 3 mm, RGB
 # within a level or two on a few hundred edge pixels).
-PNG_DEFLATE = {"library": "libdeflate", "version": "1.25", "level": 1}
+PNG_DEFLATE = {"library": "libdeflate", "version": "1.25",
+               "rgb": {"filter": "none", "level": 1}, "labels": {"filter": "up", "level": 2}}
+_PNG_FILTER = {"none": 0, "sub": 1, "up": 2}   # PNG row filter types
 ENCODING = {"png_deflate": PNG_DEFLATE, "semi_tiles": "cropped", "satellite_rgb": "cropped",
             "cube_depth": "guarded", "mesh_chunks_m": 48}
 TEMP_MARK = ".tmp-"
+
+try:   # syncfs(2), for sync_filesystem
+    _LIBC = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+    _LIBC.syncfs.argtypes = [ctypes.c_int]
+except (OSError, AttributeError):
+    _LIBC = None
 
 # ---------------------------------------------------------------------------------------------
 # hashing
@@ -101,9 +121,9 @@ def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
 # encoders
 
 
-def _deflate(data: np.ndarray) -> bytes:
-    """zlib-format DEFLATE stream of `data` (PNG_DEFLATE: libdeflate at its level)."""
-    return imagecodecs.deflate_encode(data, level=PNG_DEFLATE["level"])
+def _deflate(data: np.ndarray, level: int) -> bytes:
+    """zlib-format DEFLATE stream of `data` (libdeflate at `level`)."""
+    return imagecodecs.deflate_encode(data, level=level)
 
 
 def check_deflate_version() -> None:
@@ -125,8 +145,8 @@ def encode_png(array: np.ndarray) -> bytes:
     """PNG bytes of an image array, identical for identical arrays.
 
     array: (H, W, 3) uint8 RGB, (H, W) uint8 grey (class ids) or (H, W) uint16 grey (instance
-    ids, stored big-endian as PNG requires). Every row uses the Sub filter (good on rendered
-    images and label maps, and a fixed choice unlike adaptive filtering).
+    ids, stored big-endian as PNG requires). Every row of an image uses one fixed filter
+    (PNG_DEFLATE: none for RGB, Up for labels; a fixed choice unlike adaptive filtering).
     """
     a = np.asarray(array)
     if a.ndim == 3 and a.shape[2] == 3 and a.dtype == np.uint8:
@@ -145,13 +165,20 @@ def encode_png(array: np.ndarray) -> bytes:
     if h == 0 or w == 0:
         raise ValueError(f"encode_png got an empty image {a.shape}")
     raw = np.ascontiguousarray(raw)
+    choice = PNG_DEFLATE["rgb" if color == 2 else "labels"]
     filtered = np.empty((h, raw.shape[1] + 1), np.uint8)
-    filtered[:, 0] = 1  # filter type Sub
-    filtered[:, 1:bpp + 1] = raw[:, :bpp]
-    filtered[:, bpp + 1:] = raw[:, bpp:] - raw[:, :-bpp]  # uint8 arithmetic wraps mod 256
+    filtered[:, 0] = _PNG_FILTER[choice["filter"]]
+    if choice["filter"] == "none":
+        filtered[:, 1:] = raw
+    elif choice["filter"] == "up":
+        filtered[0, 1:] = raw[0]
+        np.subtract(raw[1:], raw[:-1], out=filtered[1:, 1:])  # uint8 arithmetic wraps mod 256
+    else:  # sub
+        filtered[:, 1:bpp + 1] = raw[:, :bpp]
+        np.subtract(raw[:, bpp:], raw[:, :-bpp], out=filtered[:, bpp + 1:])
     ihdr = struct.pack(">IIBBBBB", w, h, depth, color, 0, 0, 0)
     return (PNG_SIGNATURE + _png_chunk(b"IHDR", ihdr)
-            + _png_chunk(b"IDAT", _deflate(filtered))
+            + _png_chunk(b"IDAT", _deflate(filtered, choice["level"]))
             + _png_chunk(b"IEND", b""))
 
 
@@ -186,6 +213,19 @@ def fsync_dir(folder: Path) -> None:
         os.fsync(fd)
     except OSError:
         pass
+    finally:
+        os.close(fd)
+
+
+def sync_filesystem(path: str | Path) -> None:
+    """Flush every written file of the filesystem holding `path` to disk (Linux `syncfs`;
+    `os.sync` where it is missing): one durability point for many files written without
+    fsyncs."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        if _LIBC is not None and _LIBC.syncfs(fd) == 0:
+            return
+        os.sync()
     finally:
         os.close(fd)
 

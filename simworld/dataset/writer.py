@@ -6,7 +6,9 @@ written last and lists the sha256 of every other file of the sample under `files
 - a crash before meta.json leaves a sample without meta.json: incomplete, redone by --resume;
 - `is_complete` also re-hashes the files against meta.json, so a sample whose files were
   damaged or half-replaced afterwards is redone too;
-- dataset.json is written last of all by `finalize`, after every file is hashed.
+- so a sample's files are written atomically but not fsync'd one by one (a machine crash
+  that loses or truncates one is caught by that hash); `finalize` syncs the filesystem once,
+  then writes dataset.json last of all, after every file is hashed.
 
 While a dataset is being written its root holds the hidden marker `.simworld-writing.json`
 (the scenario digest), which identifies a resumable folder before dataset.json exists; it is
@@ -32,7 +34,7 @@ from simworld.classes import CLASSES
 from simworld.dataset.errors import DatasetError
 from simworld.dataset.io import (
     ENCODING, atomic_write_bytes, atomic_write_json, check_deflate_version, encode_json,
-    encode_npy, encode_png, fsync_dir, is_temp_name, read_json, sha256_bytes, sha256_file,
+    encode_npy, encode_png, is_temp_name, read_json, sha256_bytes, sha256_file, sync_filesystem,
 )
 from simworld.dataset.layout import (
     DATASET_JSON, FORMAT_VERSION, META_JSON, SAMPLES_DIR, SPLITS, TOWN_FILES, SampleData, check_id,
@@ -213,13 +215,14 @@ class DatasetWriter:
                 shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
         for name, data in files.items():  # dict order: meta.json comes last
             path = d / name
-            if name == META_JSON:
-                fsync_dir(d)  # the data files' renames are durable before the marker's
             # --resume redoing a partial sample: files already there with the right bytes stay
-            elif path.is_file() and path.stat().st_size == len(data) \
+            if name != META_JSON and path.is_file() and path.stat().st_size == len(data) \
                     and sha256_file(path) == sha256_bytes(data):
                 continue
-            atomic_write_bytes(path, data, sync_dir=name == META_JSON)
+            # no fsyncs per sample: what a machine crash loses or truncates fails its hash in
+            # meta.json, so --resume (is_complete) and finalize redo or refuse it; the dataset
+            # is made durable once, before dataset.json (finalize)
+            atomic_write_bytes(path, data, durable=False)
         return sid
 
     def is_complete(self, sample_id: str) -> bool:
@@ -326,6 +329,7 @@ class DatasetWriter:
                     if town_relpath(meta["town_id"], tf) not in files:
                         raise DatasetError(f"{self.root / town_relpath(meta['town_id'], tf)}: is "
                                            f"missing (sample {sid!r} is in this town).")
+        sync_filesystem(self.root)   # every sample on disk before the marker that says done
         doc = {
             "format_version": FORMAT_VERSION,
             "generator": {"name": GENERATOR_NAME, "version": str(generator_version)},

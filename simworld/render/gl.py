@@ -35,6 +35,15 @@ class GLPlatform:
     source: str          # 'environment' or 'probe'
 
 
+def one_raster_thread() -> None:
+    """Let Mesa's llvmpipe rasterize in one thread in this process (`LP_NUM_THREADS=1`, unless
+    the user set it), for processes that are each one of many renderers on the cores (the
+    generation pool's workers, Ray actors, benchmarks/render.py's workers): the processes use
+    the cores, and a worker's extra raster threads would only contend with the other workers.
+    The pixels do not depend on it. Call it before the process creates a GL context."""
+    os.environ.setdefault("LP_NUM_THREADS", "1")
+
+
 # ----------------------------------------------------------------------------------- probes
 
 def _egl_devices() -> list[str] | None:

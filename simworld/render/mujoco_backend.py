@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from simworld.render import gl
@@ -292,6 +293,26 @@ class MujocoRenderer(Renderer):
             self._seg_cache = (key, lut_i, lut_c)
         return self._seg_cache[1], self._seg_cache[2]
 
+    @staticmethod
+    def _labels(seg: np.ndarray, lut_i: np.ndarray, lut_c: np.ndarray, wide: bool):
+        """(inst (H, W) uint16, cls (H, W) uint8) of a segmentation read-back `seg` (H, W, 3)
+        uint8, bottom row first: each pixel's id colour (red + green << 8 [+ blue << 16], the
+        drawn geom's index + 1, 0 for none) looked up in the labels of `_seg_lut`, ids beyond
+        it clamped to its last entry."""
+        seg = seg[::-1]
+        if len(lut_i) <= 256:
+            # fewer than 255 geoms drawn (the usual view after culling): every id is the red
+            # byte, so two cv2.LUT calls on it (0.26 against 1.4 ms on a 1240x376 view)
+            pad = lambda lut: np.concatenate([lut, np.full(256 - len(lut), lut[-1], lut.dtype)])
+            red = np.ascontiguousarray(seg[..., 0])
+            return cv2.LUT(red, pad(lut_i)), cv2.LUT(red, pad(lut_c))
+        segid = seg[..., 0].astype(np.int32)
+        segid |= seg[..., 1].astype(np.int32) << 8
+        if wide:
+            segid |= seg[..., 2].astype(np.int32) << 16
+        np.minimum(segid, len(lut_i) - 1, out=segid)
+        return lut_i[segid], lut_c[segid]
+
     def _update_scene(self, width: int, height: int, app: Appearance | None):
         """Make the context current and copy the model's state (and `app`'s lights) into the
         scene; returns the viewport rectangle of a `width` x `height` render."""
@@ -334,14 +355,7 @@ class MujocoRenderer(Renderer):
         flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
         flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
         rgb = None if app is None else self._lit_pass(rect, app)
-        seg = seg[::-1]
-        segid = seg[..., 0].astype(np.int32)
-        segid |= seg[..., 1].astype(np.int32) << 8
-        if self._vscene.ngeom >= 65535:
-            segid |= seg[..., 2].astype(np.int32) << 16
-        lut_i, lut_c = self._seg_lut()
-        np.minimum(segid, len(lut_i) - 1, out=segid)
-        inst, cls = lut_i[segid], lut_c[segid]
+        inst, cls = self._labels(seg, *self._seg_lut(), wide=self._vscene.ngeom >= 65535)
         # reverse-Z depth buffer back to metres (float32 is exact enough: no cancellation here,
         # the buffer itself is float32)
         znear = np.float32(m.vis.map.znear * m.stat.extent)
