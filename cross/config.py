@@ -253,6 +253,20 @@ class LossConfig(StrictModel):
     weak_near_yaws: int = Field(0, ge=0, le=64)
     weak_near_yaw_deg: tuple[float, float] = (5.0, 20.0)
     weak_near_from_step: int = Field(0, ge=0)
+    # Weak supervision: each ground image also ranks its own tile at `weak_outside_negatives`
+    # poses drawn uniformly over the tile outside the +-hypotheses.max_xy_m square around the
+    # noisy translation (any yaw for 3-DoF, the true yaw for 2-DoF), max-pooled as one more
+    # candidate beside the misaligned tiles (3-DoF) or the negative yaw columns (2-DoF). The
+    # protocol's noise bound says the truth lies inside that square, so these are sure
+    # negatives: the aligned tile's own features at the wrong place, which no score that
+    # ignores the position (a bag of features, docs/recipe.md "The weak max-pool") tells from
+    # the truth. Uses only the noisy pose and its bound, as the weak settings allow. Not in
+    # the paper. Measured (docs/recipe.md, "Sure negatives outside the noise square"): 2-DoF
+    # weak with 192 of them (shipped in vigor-weak_2dof.yaml) localizes on every seed; 3-DoF
+    # weak with 588 still does not. From `weak_outside_from_step` on (before it: the paper's
+    # ranking). 0: none.
+    weak_outside_negatives: int = Field(0, ge=0, le=4096)
+    weak_outside_from_step: int = Field(0, ge=0)
     # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
     # Full supervision only: a Gaussian soft target over the candidates instead of the paper's
@@ -313,6 +327,15 @@ class LossConfig(StrictModel):
         return self
 
     @model_validator(mode="after")
+    def _check_weak_outside(self) -> "LossConfig":
+        if self.weak_outside_negatives and self.supervision == "full":
+            raise ValueError("weak_outside_negatives needs supervision 'weak_2dof' or "
+                             "'weak_3dof' (full supervision has the true pose's own negatives)")
+        if self.weak_outside_from_step and not self.weak_outside_negatives:
+            raise ValueError("weak_outside_from_step needs weak_outside_negatives > 0")
+        return self
+
+    @model_validator(mode="after")
     def _check_weak_pool(self) -> "LossConfig":
         if self.weak_pool != "max" and self.supervision == "full":
             raise ValueError(f"weak_pool {self.weak_pool!r} needs supervision 'weak_2dof' or "
@@ -351,7 +374,8 @@ class LossConfig(StrictModel):
         """The objective of training step `step` (0-based): within the structure warm-up the
         ranking does not train depth; within the weak translation warm-up the 2-DoF ranking
         scores the noisy translation alone; before `weak_refine_from_step` the weak max-pool
-        is the grid's own, before `weak_near_from_step` there are no near yaw columns."""
+        is the grid's own, before `weak_near_from_step` there are no near yaw columns, before
+        `weak_outside_from_step` no negatives outside the noise square."""
         cfg = self
         if step < self.structure_warmup_steps and self.rank_trains_depth:
             cfg = cfg.model_copy(update={"rank_trains_depth": False})
@@ -359,6 +383,8 @@ class LossConfig(StrictModel):
             cfg = cfg.model_copy(update={"weak_refine_levels": 0})
         if step < self.weak_near_from_step:
             cfg = cfg.model_copy(update={"weak_near_yaws": 0, "weak_near_from_step": 0})
+        if step < self.weak_outside_from_step:
+            cfg = cfg.model_copy(update={"weak_outside_negatives": 0, "weak_outside_from_step": 0})
         if step < self.weak_xy_warmup_steps and self.hypotheses.n_xy > 1:
             cfg = cfg.model_copy(update={"hypotheses": cfg.hypotheses.model_copy(
                 update={"n_xy": 1, "jitter_xy": False})})

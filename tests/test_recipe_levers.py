@@ -638,3 +638,69 @@ def test_plot_runs_script_on_a_trained_run(tiny_run, tmp_path):
     assert out.stat().st_size > 1000
     with pytest.raises(SystemExit):
         mod.main([str(tmp_path), "--out", str(tmp_path / "d.png")])
+
+
+def test_outside_box_hypotheses_lie_on_the_tile_outside_the_noise_square():
+    """Every drawn pose is on its tile, farther than box_m (Chebyshev) from the noisy
+    translation, with a yaw in [-pi, pi); rows of a global draw equal the draw of their slice;
+    a tile inside the square has no such place (ok False)."""
+    from cross.models.hypotheses import RowSlice, outside_box_hypotheses
+    centre = torch.tensor([[3.0, -5.0, 0.4], [-10.0, 12.0, -2.0], [0.0, 0.0, 0.0]])
+    tile_c = torch.tensor([[0.0, 0.0], [-2.0, 4.0], [100.0, 100.0]])
+    half = torch.tensor([18.0, 20.0, 3.0])
+    centre[2, :2] = tile_c[2]           # a 6 m tile inside the 20 m square: nowhere outside
+    poses, ok = outside_box_hypotheses(centre, tile_c, half, 8.0, 50, torch.Generator().manual_seed(3))
+    assert poses.shape == (3, 50, 3) and ok.tolist() == [True, True, False]
+    p, c, t, hh = poses[:2], centre[:2], tile_c[:2], half[:2]
+    assert ((p[..., :2] - t[:, None]).abs() <= hh[:, None, None] + 1e-5).all()
+    assert ((p[..., :2] - c[:, None, :2]).abs() > 8.0).any(-1).all()
+    assert (p[..., 2] >= -math.pi).all() and (p[..., 2] < math.pi).all()
+    assert len({tuple(r) for r in p[0].tolist()}) == 50            # distinct draws, not cycled
+    whole, _ = outside_box_hypotheses(centre, tile_c, half, 8.0, 50, RowSlice(torch.Generator().manual_seed(3), 0, 3))
+    part, _ = outside_box_hypotheses(centre[1:2], tile_c[1:2], half[1:2], 8.0, 50,
+                                     RowSlice(torch.Generator().manual_seed(3), 1, 3))
+    assert torch.equal(whole, poses) and torch.equal(part, poses[1:2])
+
+
+def test_weak_outside_negatives_add_the_own_tile_outside_the_square_by_hand():
+    """weak_outside_negatives: each row of the 3-DoF (2-DoF) loss gets one more candidate, its
+    own tile max-pooled over the poses drawn outside the +-max_xy_m square around the noisy
+    pose (at the true yaw for 2-DoF); by hand from model.score with the draws replayed."""
+    from cross.models.losses import prepare_for_loss
+    from cross.models.hypotheses import grid_hypotheses, outside_box_hypotheses
+    from cross.data.batch import hide_unsupervised
+    base = HypothesisConfig(n_xy=3, n_yaw=4, max_xy_m=6.0)
+    model, b = _tiny_model_and_batch()
+    b = dataclasses.replace(b, pose_init=b.pose_true + torch.tensor([[3.0, -2.0, 0.7]]))
+    B, half = b.pose_init.shape[0], b.sat_mpp * 32
+    for sup in ("weak_3dof", "weak_2dof"):
+        cfg = LossConfig(supervision=sup, hypotheses=base, mono_weight=0, weak_outside_negatives=20)
+        got = float(training_loss(model, b, cfg, torch.Generator().manual_seed(5))["rank"])
+        plain = float(training_loss(model, b, cfg.model_copy(update={"weak_outside_negatives": 0}))["rank"])
+        with torch.no_grad():
+            prep = prepare_for_loss(model, hide_unsupervised(b, sup), cfg)
+            scale = model.logit_scale()
+            if sup == "weak_3dof":
+                centre = b.pose_init
+                gi, tj = torch.arange(B).repeat_interleave(B), torch.arange(B).repeat(B)
+                grid = grid_hypotheses(centre, 3, 4, 6.0, math.pi)
+                inner = model.score(prep.pair(gi, tj), grid[tj])[0].max(1).values.view(B, B)
+                label = torch.arange(B)
+            else:
+                centre = torch.cat([b.pose_init[:, :2], b.pose_true[:, 2:]], -1)
+                grid = grid_hypotheses(centre, 3, 4, 6.0, math.pi)   # yaw inner: (B, 9, 4)
+                inner = model.score(prep, grid)[0].view(B, 9, 4).max(1).values
+                label = torch.full((B,), 2)
+            poses, ok = outside_box_hypotheses(centre, b.sat_center, half, 6.0, 20,
+                                               torch.Generator().manual_seed(5))
+            assert ok.all()
+            if sup == "weak_2dof":
+                poses[..., 2] = centre[:, None, 2]
+            out = model.score(prep, poses)[0].max(1).values
+            logits = torch.cat([inner, out[:, None]], 1) * scale
+            want = float((torch.logsumexp(logits, 1) - logits[torch.arange(B), label]).mean())
+        assert got == pytest.approx(want, rel=1e-5) and got > plain, sup
+    assert LossConfig(supervision="weak_3dof", weak_outside_negatives=8,
+                      weak_outside_from_step=100).at_step(99).weak_outside_negatives == 0
+    with pytest.raises(ValidationError, match="weak_outside_negatives"):
+        LossConfig(supervision="full", weak_outside_negatives=8)

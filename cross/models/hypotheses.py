@@ -88,6 +88,31 @@ def mirror_pose(pose: torch.Tensor, center: torch.Tensor) -> torch.Tensor:
                         wrap_rad(math.pi - pose[:, 2])], -1)
 
 
+def outside_box_hypotheses(centre: torch.Tensor, tile_center: torch.Tensor,
+                           tile_half_m: torch.Tensor, box_m: float, k: int,
+                           generator: "torch.Generator | RowSlice",
+                           oversample: int = 4) -> tuple[torch.Tensor, torch.Tensor]:
+    """Poses on a tile that lie outside the +-box_m square around a noisy translation.
+
+    centre (B, 3) noisy poses; tile_center (B, 2) world (x, y) of each tile's centre;
+    tile_half_m (B,) half its side in metres. Returns poses (B, k, 3), (x, y) uniform over the
+    tile outside the square (Chebyshev distance from the centre's translation > box_m) and yaw
+    uniform in [-pi, pi), and ok (B,) bool, False for a row whose tile holds no such place
+    (its poses are then meaningless). Drawn by rejection: `oversample` k uniform draws per row,
+    the first k outside the square kept (cycled where fewer are).
+    """
+    B, M = centre.shape[0], oversample * k
+    u = uniform_rows(generator, B, M, 3).to(centre.device)                   # float64
+    xy = tile_center.double()[:, None] + (2.0 * u[..., :2] - 1.0) * tile_half_m.double()[:, None, None]
+    outside = ((xy - centre.double()[:, None, :2]).abs() > box_m).any(-1)   # (B, M)
+    first = torch.sort((~outside).to(torch.int8), dim=1, stable=True).indices   # outside first
+    count = outside.sum(1)
+    pick = first.gather(1, torch.arange(k, device=centre.device)[None] % count.clamp_min(1)[:, None])
+    poses = torch.cat([xy, ((2.0 * u[..., 2:] - 1.0) * math.pi)], -1)
+    poses = poses.gather(1, pick[..., None].expand(B, k, 3))
+    return poses.to(centre.dtype), count > 0
+
+
 def uniform_rows(generator: "torch.Generator | RowSlice", B: int, *shape: int) -> torch.Tensor:
     """(B, *shape) float64 uniform [0, 1) draws: this process's rows of the global draw."""
     if isinstance(generator, RowSlice):

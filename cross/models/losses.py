@@ -44,7 +44,8 @@ from cross.data.batch import Batch, hide_unsupervised
 from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 from cross.models.hypotheses import (
     FULL_CIRCLE, RowSlice, apply_offsets, axis_offsets, centre_index, grid_hypotheses,
-    grid_offsets, grid_step, mirror_pose, random_hypotheses, uniform_rows, yaw_offsets,
+    grid_offsets, grid_step, mirror_pose, outside_box_hypotheses, random_hypotheses,
+    uniform_rows, yaw_offsets,
 )
 from cross.models.inference import search_c2f
 from simworld.geometry import wrap_rad
@@ -87,21 +88,23 @@ def pool_logits(m: torch.Tensor, scale, dim: int, pool: str = "max") -> torch.Te
     raise ValueError(f"unknown weak pool {pool!r}: expected 'max' or 'marginal'")
 
 
-def rank_2dof(m: torch.Tensor, label: int, scale, reduction: str = "mean", pool: str = "max"):
+def rank_2dof(m: torch.Tensor, label: int, scale, reduction: str = "mean", pool: str = "max",
+              extra: list[torch.Tensor] = ()):
     """2-DoF weak: m (B, K_trans, K_yaw); pooled over translation (`pool_logits`), label =
-    true-yaw column."""
+    true-yaw column. extra: (B, K') scores, each pooled into one more negative candidate."""
     target = torch.full((m.shape[0],), label, dtype=torch.long, device=m.device)
-    return nll_rank(pool_logits(m, scale, 1, pool), target, reduction)
+    logits = torch.cat([pool_logits(m, scale, 1, pool)]
+                       + [pool_logits(e, scale, -1, pool)[:, None] for e in extra], 1)
+    return nll_rank(logits, target, reduction)
 
 
-def rank_3dof(m: torch.Tensor, scale, reduction: str = "mean", extra: torch.Tensor | None = None,
-              pool: str = "max"):
+def rank_3dof(m: torch.Tensor, scale, reduction: str = "mean",
+              extra: list[torch.Tensor] = (), pool: str = "max"):
     """3-DoF weak: m (B_ground, B_sat, K); m_ij pooled over k (`pool_logits`); row i's label is
-    the aligned pair i. extra (B_ground, M, K'), optional: M more misaligned candidates per row
-    (pooled too)."""
-    logits = pool_logits(m, scale, -1, pool)
-    if extra is not None:
-        logits = torch.cat([logits, pool_logits(extra, scale, -1, pool)], 1)
+    the aligned pair i. extra: [(B_ground, M, K')], more misaligned candidates per row (pooled
+    too)."""
+    logits = torch.cat([pool_logits(m, scale, -1, pool)]
+                       + [pool_logits(e, scale, -1, pool) for e in extra], 1)
     target = torch.arange(m.shape[0], device=m.device)
     return nll_rank(logits, target, reduction)
 
@@ -219,6 +222,27 @@ def translation_yaw_hypotheses(centre: torch.Tensor, h: HypothesisConfig,
     off = torch.cat([t[:, :, None].expand(B, Kt, Ky, 2),
                      yaw.view(1, 1, Ky, 1).expand(B, Kt, Ky, 1)], -1)
     return apply_offsets(centre, off.reshape(B, Kt * Ky, 3)).view(B, Kt, Ky, 3)
+
+
+def outside_scores(model, prep, centre: torch.Tensor, cfg: LossConfig,
+                   generator: "torch.Generator | RowSlice | None", true_yaw: bool):
+    """The aligned pairs' scores at `cfg.weak_outside_negatives` poses on their own tile
+    outside the +-hypotheses.max_xy_m square around centre (B, 3) (`outside_box_hypotheses`;
+    true_yaw: at centre's yaw, the 2-DoF label, instead of any yaw): ([(B, K')], [(B, K', L)]),
+    -inf for a row whose tile has no such place; empty lists when the option is off."""
+    k = cfg.weak_outside_negatives
+    if not k:
+        return [], []
+    if generator is None:
+        raise ValueError("weak_outside_negatives needs a seeded generator for its draws")
+    t = prep.target
+    poses, ok = outside_box_hypotheses(centre, t.center, t.mpp * (t.size / 2.0),
+                                       cfg.hypotheses.max_xy_m, k, generator)
+    if true_yaw:
+        poses = torch.cat([poses[..., :2], centre[:, None, 2:].expand(-1, k, 1)], -1)
+    m, ml = model.score(prep, poses, cfg.chunk_size, cfg.checkpoint_chunks)
+    none = torch.tensor(float("-inf"), dtype=m.dtype, device=m.device)
+    return [torch.where(ok[:, None], m, none)], [torch.where(ok[:, None, None], ml, none)]
 
 
 def hypotheses_around(centre: torch.Tensor, h, generator: torch.Generator | None) -> torch.Tensor:
@@ -381,9 +405,11 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
                 poses = torch.cat([poses, near_yaw_columns(poses[:, :, label], cfg, generator)], 2)
             B, Kt, Ky, _ = poses.shape
             m, ml = score(prep, poses.reshape(B, Kt * Ky, 3))
-        terms = [rank_2dof(m.view(B, Kt, Ky), label, scale, red, cfg.weak_pool)]
+        mo, mol = outside_scores(model, prep, centre, cfg, generator, true_yaw=True)
+        terms = [rank_2dof(m.view(B, Kt, Ky), label, scale, red, cfg.weak_pool, mo)]
         if cfg.per_scale_terms:
-            terms += [rank_2dof(ml[..., l].reshape(B, Kt, Ky), label, scale, red, cfg.weak_pool)
+            terms += [rank_2dof(ml[..., l].reshape(B, Kt, Ky), label, scale, red, cfg.weak_pool,
+                                [e[..., l] for e in mol])
                       for l in range(ml.shape[-1])]
 
     elif cfg.supervision == "weak_3dof":
@@ -403,15 +429,18 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
         poses = hypotheses_around(init, h, generator)
         m, ml = pair_scores(prep.pair(gi, tj), init[tj], poses[tj])   # (B B, K), (B B, K, L)
         m, ml = m.view(B, B, *m.shape[1:]), ml.view(B, B, *ml.shape[1:])
-        mm = mml = None
+        extra, extra_l = [], []   # (B, 1, K') and (B, 1, K', L) more candidates per row
         if cfg.weak_mirror_negatives:   # ground i against its own tile mirrored east-west
             mirrored = dataclasses.replace(prep, target=prep.target.mirrored())
             mirror_init = mirror_pose(init, prep.target.center)
             mm, mml = pair_scores(mirrored, mirror_init, hypotheses_around(mirror_init, h, generator))
-            mm, mml = mm[:, None], mml[:, None]
-        terms = [rank_3dof(m, scale, red, mm, cfg.weak_pool)]
+            extra, extra_l = [mm[:, None]], [mml[:, None]]
+        mo, mol = outside_scores(model, prep, init, cfg, generator, true_yaw=False)
+        extra += [e[:, None] for e in mo]
+        extra_l += [e[:, None] for e in mol]
+        terms = [rank_3dof(m, scale, red, extra, cfg.weak_pool)]
         if cfg.per_scale_terms:
-            terms += [rank_3dof(ml[..., l], scale, red, None if mml is None else mml[..., l],
+            terms += [rank_3dof(ml[..., l], scale, red, [e[..., l] for e in extra_l],
                                 cfg.weak_pool)
                       for l in range(ml.shape[-1])]
     else:  # pragma: no cover - the config validates the choice

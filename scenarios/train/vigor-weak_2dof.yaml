@@ -16,6 +16,8 @@
 # poses). Local negatives need the true pose, so weak supervision has none. The semantic
 # embeddings are centred per map (a named variant, not the paper): without it one training seed
 # in three never left chance (docs/recipe.md, "Centred embeddings"); recipe-weak trains 2000 steps.
+# Each sample also ranks its own tile at places outside the noise square, where the protocol
+# says the truth is not: the translation signal the yaw ranking alone never asks for.
 # Search: coarse 17 x 17 x 32 seeded at its 8 best local maxima, then 3 finer levels.
 name: vigor-weak_2dof
 seed: 0
@@ -43,6 +45,10 @@ loss:
   rank_trains_depth: false         # depth trained by the mono loss alone: the ranking's
                                    # gradient broke seed 0's depth (docs/recipe.md, "Depth
                                    # left to the prior"; not the paper)
+  weak_outside_negatives: 192      # one more negative per sample: its own tile max-pooled
+                                   # over 192 places outside the +-20 m noise square, at the
+                                   # true yaw (docs/recipe.md, "Sure negatives outside the
+                                   # noise square"; not the paper)
 data:
   ground_size: [128, 64]
   sat_size: 128
