@@ -60,7 +60,7 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # within a level or two on a few hundred edge pixels).
 PNG_DEFLATE = {"library": "libdeflate", "version": "1.25",
                "rgb": {"filter": "none", "level": 1}, "labels": {"filter": "up", "level": 2}}
-_PNG_FILTER = {"none": 0, "sub": 1, "up": 2}   # PNG row filter types
+_PNG_FILTER = {"none": 0, "up": 2}   # the PNG row filter types PNG_DEFLATE uses
 ENCODING = {"png_deflate": PNG_DEFLATE, "semi_tiles": "cropped", "satellite_rgb": "cropped",
             "cube_depth": "guarded", "mesh_chunks_m": 48}
 TEMP_MARK = ".tmp-"
@@ -150,13 +150,13 @@ def encode_png(array: np.ndarray) -> bytes:
     """
     a = np.asarray(array)
     if a.ndim == 3 and a.shape[2] == 3 and a.dtype == np.uint8:
-        color, depth, bpp = 2, 8, 3
+        color, depth = 2, 8
         raw = a.reshape(a.shape[0], -1)
     elif a.ndim == 2 and a.dtype == np.uint8:
-        color, depth, bpp = 0, 8, 1
+        color, depth = 0, 8
         raw = a
     elif a.ndim == 2 and a.dtype == np.uint16:
-        color, depth, bpp = 0, 16, 2
+        color, depth = 0, 16
         raw = a.astype(">u2").view(np.uint8).reshape(a.shape[0], -1)
     else:
         raise ValueError(f"encode_png takes (H, W, 3) uint8, (H, W) uint8 or (H, W) uint16, "
@@ -170,12 +170,9 @@ def encode_png(array: np.ndarray) -> bytes:
     filtered[:, 0] = _PNG_FILTER[choice["filter"]]
     if choice["filter"] == "none":
         filtered[:, 1:] = raw
-    elif choice["filter"] == "up":
+    else:  # up
         filtered[0, 1:] = raw[0]
         np.subtract(raw[1:], raw[:-1], out=filtered[1:, 1:])  # uint8 arithmetic wraps mod 256
-    else:  # sub
-        filtered[:, 1:bpp + 1] = raw[:, :bpp]
-        np.subtract(raw[:, bpp:], raw[:, :-bpp], out=filtered[:, bpp + 1:])
     ihdr = struct.pack(">IIBBBBB", w, h, depth, color, 0, 0, 0)
     return (PNG_SIGNATURE + _png_chunk(b"IHDR", ihdr)
             + _png_chunk(b"IDAT", _deflate(filtered, choice["level"]))
@@ -230,13 +227,12 @@ def sync_filesystem(path: str | Path) -> None:
         os.close(fd)
 
 
-def atomic_write_bytes(path: str | Path, data: bytes, *, durable: bool = True,
-                       sync_dir: bool = True) -> None:
+def atomic_write_bytes(path: str | Path, data: bytes, *, durable: bool = True) -> None:
     """Write `data` to `path` so that `path` is never seen incomplete (see module docstring).
 
     durable=False skips the fsyncs (still atomic against crashes of the process, not of the
-    machine): for regenerable outputs such as exports. sync_dir=False leaves the folder fsync
-    to the caller, who can do it once for many files (`fsync_dir`).
+    machine): for regenerable outputs such as exports, and for files a hash check guards
+    with one `sync_filesystem` for all of them (the dataset writer's samples).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -254,7 +250,7 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, durable: bool = True,
         except OSError:
             pass
         raise
-    if durable and sync_dir:
+    if durable:
         fsync_dir(path.parent)
 
 
