@@ -120,3 +120,29 @@ def test_split_meshes_render_the_same_labels(town, monkeypatch):
         assert np.mean(va.instance != vb.instance) < 1e-3
         same = (va.instance == vb.instance) & (va.instance > 0)
         assert np.quantile(np.abs(va.depth - vb.depth)[same], 0.999) < 0.01
+
+
+def test_a_lone_triangle_renders(monkeypatch):
+    """MuJoCo refuses meshes of fewer than 4 vertices; a one-face object, and a one-face cell of
+    a split mesh (the radial suburb of kitti-like's training towns had one), still render: its
+    pixels carry its labels."""
+    from simworld.scene import Scene, SceneObject
+    tri = SceneObject("tri", 1, 7, [[-10.0, -10.0, 0.0], [10.0, -10.0, 0.0], [0.0, 10.0, 0.0]],
+                      [[0, 1, 2]])
+    # a 3000-face strip split into cells, one of which (the far one) holds a single face
+    n = 1500
+    xs = np.linspace(100.0, 140.0, n + 1)
+    verts = np.concatenate([np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], 1),
+                            np.stack([xs, np.ones_like(xs), np.zeros_like(xs)], 1),
+                            [[200.0, 0.0, 0.0], [201.0, 0.0, 0.0], [200.0, 1.0, 0.0]]])
+    quads = [[i, i + 1, n + 2 + i] for i in range(n)] + [[i, n + 2 + i, n + 1 + i] for i in range(n)]
+    strip = SceneObject("strip", 2, 8, verts, np.array(quads + [[2 * n + 2, 2 * n + 3, 2 * n + 4]]))
+    assert len(MB._spatial_chunks(strip.vertices, strip.faces, None)[-1][1]) == 1
+    scene = Scene([tri, strip], bounds=(-20.0, -20.0, 220.0, 20.0))
+    with make_renderer(scene, "mujoco", RenderOptions(max_width=64, max_height=64)) as r:
+        v = r.render_ortho(OrthoCamera(32, 0.25, (0.0, 0.0)), None)
+        hit = v.instance == 7
+        assert hit[16, 16] and hit.mean() > 0.2
+        assert np.all(v.semantic[hit] == 1)
+        far = r.render_ortho(OrthoCamera(16, 0.05, (200.3, 0.3)), None)
+        assert (far.instance == 8).mean() > 0.3

@@ -63,6 +63,17 @@ def _spatial_chunks(verts: np.ndarray, faces: np.ndarray, uv: np.ndarray | None)
     return out
 
 
+def _at_least_4_vertices(verts: np.ndarray, uv: np.ndarray | None):
+    """MuJoCo refuses a mesh of fewer than 4 vertices ("at least 4 vertices required"), such
+    as a lone triangle (an object, or a 48 m cell of a split mesh holding one face): pad it
+    with copies of its first vertex that no face uses, so nothing drawn changes."""
+    n = len(verts)
+    if n >= 4 or n == 0:
+        return verts, uv
+    pad = lambda a: np.concatenate([np.asarray(a), np.repeat(np.asarray(a)[:1], 4 - n, 0)])
+    return pad(verts), None if uv is None else pad(uv)
+
+
 class MujocoRenderer(Renderer):
     backend = "mujoco"
 
@@ -139,6 +150,7 @@ class MujocoRenderer(Renderer):
             else:
                 parent = spec.worldbody
             for k, (pv, pf, puv) in enumerate(pieces):
+                pv, puv = _at_least_4_vertices(pv, puv)
                 mesh = spec.add_mesh(name=f"{mname}_{k}")
                 mesh.uservert = np.asarray(pv, np.float64).reshape(-1).tolist()
                 mesh.userface = pf.reshape(-1).tolist()
