@@ -267,6 +267,19 @@ class LossConfig(StrictModel):
     # ranking). 0: none.
     weak_outside_negatives: int = Field(0, ge=0, le=4096)
     weak_outside_from_step: int = Field(0, ge=0)
+    # 3-DoF weak with a bounded yaw noise (data.orientation_noise_deg < 180: a compass-grade
+    # noisy yaw, the reading of the paper's noisy initial pose in which it carries information):
+    # each ground image also ranks its own tile at `weak_yaw_negatives` poses inside the
+    # +-hypotheses.max_xy_m square but with a yaw outside the +-hypotheses.max_yaw_deg band
+    # around the noisy yaw, max-pooled as one more candidate. The noise bound says the truth's
+    # yaw lies inside the band, so these are sure negatives, the yaw's counterpart of
+    # `weak_outside_negatives`: the right place at a wrong heading, which only a score that
+    # depends on the heading tells from the truth. Uses only the noisy pose and its bound. Not
+    # in the paper. Needs hypotheses.max_yaw_deg < 180 (and, in a training config, the data's
+    # orientation noise within it). Measured once (docs/recipe.md, "3-DoF weak with a
+    # compass-grade yaw"): with +-45 deg it does not start 3-DoF either; no shipped config uses
+    # it. 0: none.
+    weak_yaw_negatives: int = Field(0, ge=0, le=4096)
     # model.objective kind regression only: L1 pose loss |dx| + |dy| + w |dyaw| (w in metres per radian).
     regression_yaw_weight: float = Field(10.0, ge=0)
     # Full supervision only: a Gaussian soft target over the candidates instead of the paper's
@@ -333,6 +346,16 @@ class LossConfig(StrictModel):
                              "'weak_3dof' (full supervision has the true pose's own negatives)")
         if self.weak_outside_from_step and not self.weak_outside_negatives:
             raise ValueError("weak_outside_from_step needs weak_outside_negatives > 0")
+        return self
+
+    @model_validator(mode="after")
+    def _check_weak_yaw(self) -> "LossConfig":
+        if self.weak_yaw_negatives and (self.supervision != "weak_3dof"
+                                        or self.hypotheses.max_yaw_deg >= 180.0):
+            raise ValueError("weak_yaw_negatives needs supervision 'weak_3dof' and "
+                             "hypotheses.max_yaw_deg < 180 (the band the noisy yaw's bound "
+                             f"allows), got supervision {self.supervision!r}, max_yaw_deg "
+                             f"{self.hypotheses.max_yaw_deg}")
         return self
 
     @model_validator(mode="after")

@@ -704,3 +704,64 @@ def test_weak_outside_negatives_add_the_own_tile_outside_the_square_by_hand():
                       weak_outside_from_step=100).at_step(99).weak_outside_negatives == 0
     with pytest.raises(ValidationError, match="weak_outside_negatives"):
         LossConfig(supervision="full", weak_outside_negatives=8)
+
+
+def test_outside_band_hypotheses_keep_the_square_and_leave_the_yaw_band():
+    """Every drawn pose lies in the +-box_m square around the noisy translation with a yaw
+    farther than the band from the noisy yaw (wrapped), the band's complement covered on both
+    sides; rows of a global draw equal their slice's."""
+    from cross.models.hypotheses import RowSlice, outside_band_hypotheses
+    centre = torch.tensor([[3.0, -5.0, 3.0], [-10.0, 12.0, -2.0]])
+    band = math.radians(45.0)
+    p = outside_band_hypotheses(centre, 8.0, band, 400, torch.Generator().manual_seed(3))
+    assert p.shape == (2, 400, 3)
+    assert ((p[..., :2] - centre[:, None, :2]).abs() <= 8.0 + 1e-5).all()
+    d = torch.remainder(p[..., 2] - centre[:, None, 2] + math.pi, 2 * math.pi) - math.pi
+    assert (d.abs() > band - 1e-5).all()
+    assert (d > 2.5).any() and (d < -2.5).any() and (d.abs() < 1.0).any()   # both sides, near the band
+    assert (p[..., 2] > -math.pi - 1e-6).all() and (p[..., 2] <= math.pi + 1e-6).all()
+    part = outside_band_hypotheses(centre[1:2], 8.0, band, 400,
+                                   RowSlice(torch.Generator().manual_seed(3), 1, 2))
+    assert torch.equal(part, p[1:2])
+
+
+def test_weak_yaw_negatives_add_the_right_place_at_wrong_headings_by_hand():
+    """weak_yaw_negatives: each 3-DoF row gets one more candidate, its own tile max-pooled over
+    poses inside the square at yaws outside the band; by hand from model.score with the draws
+    replayed after the outside negatives' (the generator's order). Bad configs are refused."""
+    from cross.models.losses import prepare_for_loss
+    from cross.models.hypotheses import grid_hypotheses, outside_band_hypotheses, outside_box_hypotheses
+    from cross.data.batch import hide_unsupervised
+    from cross.train.config import TrainConfig
+    base = HypothesisConfig(n_xy=3, n_yaw=3, max_xy_m=6.0, max_yaw_deg=45.0)
+    model, b = _tiny_model_and_batch()
+    b = dataclasses.replace(b, pose_init=b.pose_true + torch.tensor([[3.0, -2.0, 0.5]]))
+    B, half = b.pose_init.shape[0], b.sat_mpp * 32
+    cfg = LossConfig(supervision="weak_3dof", hypotheses=base, mono_weight=0,
+                     weak_outside_negatives=10, weak_yaw_negatives=20)
+    got = float(training_loss(model, b, cfg, torch.Generator().manual_seed(5))["rank"])
+    plain = float(training_loss(model, b, cfg.model_copy(update={"weak_yaw_negatives": 0}),
+                                torch.Generator().manual_seed(5))["rank"])
+    with torch.no_grad():
+        prep = prepare_for_loss(model, hide_unsupervised(b, "weak_3dof"), cfg)
+        scale, centre = model.logit_scale(), b.pose_init
+        gi, tj = torch.arange(B).repeat_interleave(B), torch.arange(B).repeat(B)
+        grid = grid_hypotheses(centre, 3, 3, 6.0, math.radians(45.0))
+        inner = model.score(prep.pair(gi, tj), grid[tj])[0].max(1).values.view(B, B)
+        g = torch.Generator().manual_seed(5)
+        out_p, ok = outside_box_hypotheses(centre, b.sat_center, half, 6.0, 10, g)
+        yaw_p = outside_band_hypotheses(centre, 6.0, math.radians(45.0), 20, g)
+        out = model.score(prep, out_p)[0].max(1).values
+        yaw = model.score(prep, yaw_p)[0].max(1).values
+        logits = torch.cat([inner, out[:, None], yaw[:, None]], 1) * scale
+        want = float((torch.logsumexp(logits, 1) - logits.diagonal()).mean())
+    assert ok.all() and got == pytest.approx(want, rel=1e-5) and got > plain
+    with pytest.raises(ValidationError, match="weak_yaw_negatives"):
+        LossConfig(supervision="weak_2dof", weak_yaw_negatives=8)
+    with pytest.raises(ValidationError, match="max_yaw_deg < 180"):
+        LossConfig(supervision="weak_3dof", weak_yaw_negatives=8)   # the grid's +-180 deg: no band
+    with pytest.raises(ValidationError, match="orientation_noise_deg"):
+        TrainConfig(loss=cfg, data={"orientation_noise_deg": 90.0, "translation_noise_m": 6.0})
+    with pytest.raises(ValidationError, match="translation_noise_m"):
+        TrainConfig(loss=cfg, data={"orientation_noise_deg": 45.0, "translation_noise_m": 30.0})
+    assert TrainConfig(loss=cfg, data={"orientation_noise_deg": 45.0, "translation_noise_m": 6.0})

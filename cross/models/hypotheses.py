@@ -113,6 +113,21 @@ def outside_box_hypotheses(centre: torch.Tensor, tile_center: torch.Tensor,
     return poses.to(centre.dtype), count > 0
 
 
+def outside_band_hypotheses(centre: torch.Tensor, box_m: float, band_rad: float, k: int,
+                            generator: "torch.Generator | RowSlice") -> torch.Tensor:
+    """Poses inside the +-box_m square around a noisy translation whose yaw lies outside the
+    +-band_rad band around the noisy yaw.
+
+    centre (B, 3) noisy poses -> (B, k, 3): (x, y) uniform in the square, yaw = centre yaw +
+    band_rad + u (2 pi - 2 band_rad), u uniform in [0, 1), wrapped to (-pi, pi].
+    """
+    u = uniform_rows(generator, centre.shape[0], k, 3).to(centre.device)      # float64
+    c = centre.double()[:, None]
+    xy = c[..., :2] + (2.0 * u[..., :2] - 1.0) * box_m
+    yaw = wrap_rad(c[..., 2:] + band_rad + u[..., 2:] * (2.0 * math.pi - 2.0 * band_rad))
+    return torch.cat([xy, yaw], -1).to(centre.dtype)
+
+
 def uniform_rows(generator: "torch.Generator | RowSlice", B: int, *shape: int) -> torch.Tensor:
     """(B, *shape) float64 uniform [0, 1) draws: this process's rows of the global draw."""
     if isinstance(generator, RowSlice):

@@ -44,8 +44,8 @@ from cross.data.batch import Batch, hide_unsupervised
 from cross.models.dpt import OUT_STRIDES as SCALE_STRIDES
 from cross.models.hypotheses import (
     FULL_CIRCLE, RowSlice, apply_offsets, axis_offsets, centre_index, grid_hypotheses,
-    grid_offsets, grid_step, mirror_pose, outside_box_hypotheses, random_hypotheses,
-    uniform_rows, yaw_offsets,
+    grid_offsets, grid_step, mirror_pose, outside_band_hypotheses, outside_box_hypotheses,
+    random_hypotheses, uniform_rows, yaw_offsets,
 )
 from cross.models.inference import search_c2f
 from simworld.geometry import wrap_rad
@@ -245,6 +245,23 @@ def outside_scores(model, prep, centre: torch.Tensor, cfg: LossConfig,
     return [torch.where(ok[:, None], m, none)], [torch.where(ok[:, None, None], ml, none)]
 
 
+def yaw_band_scores(model, prep, centre: torch.Tensor, cfg: LossConfig,
+                    generator: "torch.Generator | RowSlice | None"):
+    """The aligned pairs' scores at `cfg.weak_yaw_negatives` poses inside the
+    +-hypotheses.max_xy_m square around centre (B, 3) with a yaw outside the
+    +-hypotheses.max_yaw_deg band around its yaw (`outside_band_hypotheses`):
+    ([(B, K')], [(B, K', L)]); empty lists when the option is off."""
+    k = cfg.weak_yaw_negatives
+    if not k:
+        return [], []
+    if generator is None:
+        raise ValueError("weak_yaw_negatives needs a seeded generator for its draws")
+    h = cfg.hypotheses
+    poses = outside_band_hypotheses(centre, h.max_xy_m, h.max_yaw_rad, k, generator)
+    m, ml = model.score(prep, poses, cfg.chunk_size, cfg.checkpoint_chunks)
+    return [m], [ml]
+
+
 def hypotheses_around(centre: torch.Tensor, h, generator: torch.Generator | None) -> torch.Tensor:
     """(B, K, 3) hypotheses around centre (B, 3): h's regular grid (centre at centre_index), or
     the centre itself followed by h.n_random seeded perturbations."""
@@ -436,8 +453,9 @@ def ranking_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generato
             mm, mml = pair_scores(mirrored, mirror_init, hypotheses_around(mirror_init, h, generator))
             extra, extra_l = [mm[:, None]], [mml[:, None]]
         mo, mol = outside_scores(model, prep, init, cfg, generator, true_yaw=False)
-        extra += [e[:, None] for e in mo]
-        extra_l += [e[:, None] for e in mol]
+        my, myl = yaw_band_scores(model, prep, init, cfg, generator)
+        extra += [e[:, None] for e in mo + my]
+        extra_l += [e[:, None] for e in mol + myl]
         terms = [rank_3dof(m, scale, red, extra, cfg.weak_pool)]
         if cfg.per_scale_terms:
             terms += [rank_3dof(ml[..., l], scale, red, [e[..., l] for e in extra_l],

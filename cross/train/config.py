@@ -73,6 +73,23 @@ class TrainConfig(StrictModel):
                              f"'{self.loss.supervision}'")
         return self
 
+    @model_validator(mode="after")
+    def _sure_negatives_are_sure(self) -> "TrainConfig":
+        # the weak sure negatives lie outside the hypotheses' box, which must hold the truth
+        l, h, d = self.loss, self.loss.hypotheses, self.data
+        if l.weak_outside_negatives and d.translation_noise_m > h.max_xy_m:
+            raise ValueError(f"loss.weak_outside_negatives are drawn outside the "
+                             f"+-loss.hypotheses.max_xy_m = {h.max_xy_m} m square, but "
+                             f"data.translation_noise_m = {d.translation_noise_m} m puts the "
+                             f"truth outside it; expected max_xy_m >= translation_noise_m")
+        if l.weak_yaw_negatives and d.orientation_noise_deg > h.max_yaw_deg:
+            raise ValueError(f"loss.weak_yaw_negatives are drawn outside the "
+                             f"+-loss.hypotheses.max_yaw_deg = {h.max_yaw_deg} deg band, but "
+                             f"data.orientation_noise_deg = {d.orientation_noise_deg} puts the "
+                             f"truth's yaw outside it; expected max_yaw_deg >= "
+                             f"orientation_noise_deg")
+        return self
+
     @property
     def supervision(self) -> str:
         return self.loss.supervision

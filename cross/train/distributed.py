@@ -98,9 +98,10 @@ def step_generator(seed: int, step: int, info: "DistInfo", local_batch: int) -> 
 def weak_3dof_loss(model, batch: Batch, cfg: LossConfig, generator: torch.Generator | None,
                    info: DistInfo) -> dict[str, torch.Tensor]:
     """3-DoF weak ranking over the global batch (local ground rows x all satellite tiles)."""
-    if cfg.weak_mirror_negatives or cfg.weak_outside_negatives:
-        raise ValueError("loss.weak_mirror_negatives and loss.weak_outside_negatives are "
-                         "single-process options: train them without torchrun")
+    if cfg.weak_mirror_negatives or cfg.weak_outside_negatives or cfg.weak_yaw_negatives:
+        raise ValueError("loss.weak_mirror_negatives, weak_outside_negatives and "
+                         "weak_yaw_negatives are single-process options: train them without "
+                         "torchrun")
     batch = hide_unsupervised(batch, "weak_3dof")
     prep = prepare_for_loss(model, batch, cfg)
     scale = model.logit_scale()
