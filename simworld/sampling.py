@@ -8,6 +8,8 @@ of workers cannot change a byte.
 - Splits: same-area towns are cut into square cells of `split_layout.cell_m`, each cell
   assigned to train / val / test_same, so those splits cover disjoint places of the same towns
   (for trajectories: disjoint stretches of the same drives). Cross-area towns are test_cross.
+  A scenario with `towns.val_area` draws val from those towns alone (held-out validation
+  towns); the same-area val cells then hold no samples, so train and test_same keep their cells.
 - Ground poses stand in free space (roads and/or sidewalks, minus buildings, trunks and any
   crown at camera height, grown by a clearance); vehicles of the ground capture that would
   contain the camera are removed from that capture.
@@ -37,8 +39,8 @@ _CELL_STREAM, _SEQ_STREAM = 0x5CE11, 0x5E0
 @dataclass
 class TownSlot:
     """A town of the scenario as the planner sees it."""
-    index: int                # position in the scenario's town list (same-area first)
-    area: str                 # 'same' or 'cross'
+    index: int                # position in the scenario's town list (TownsConfig.entries)
+    area: str                 # 'same', 'cross' or 'val' (a held-out validation town)
     seed: int
     vigor_city: str
 
@@ -66,24 +68,21 @@ class SamplePlan:
 
 
 def town_slots(scenario: Scenario) -> list[TownSlot]:
-    """Same-area towns then cross-area towns, with seeds and VIGOR cities."""
+    """Same-area, cross-area, then validation towns, with seeds and VIGOR cities."""
     out = []
-    entries = [("same", t) for t in scenario.towns.same_area] + \
-              [("cross", t) for t in scenario.towns.cross_area]
-    n_same = 0
-    for i, (area, t) in enumerate(entries):
+    seen = {"same": 0, "cross": 0, "val": 0}
+    for i, (area, t) in enumerate(scenario.towns.entries()):
         seed = t.seed if t.seed is not None else scenario.seed * 1000 + i
-        cities = SAME_AREA_CITIES if area == "same" else CROSS_AREA_CITIES
-        k = i if area == "same" else i - n_same
-        out.append(TownSlot(i, area, int(seed), cities[k % len(cities)]))
-        n_same += area == "same"
+        cities = CROSS_AREA_CITIES if area == "cross" else SAME_AREA_CITIES
+        out.append(TownSlot(i, area, int(seed), cities[seen[area] % len(cities)]))
+        seen[area] += 1
     return out
 
 
 def town_config(scenario: Scenario, index: int):
     """The TownConfig of town `index` (the scenario entry without its seed)."""
-    entries = list(scenario.towns.same_area) + list(scenario.towns.cross_area)
-    return TownConfig(**entries[index].model_dump(exclude={"seed"}))
+    entry = scenario.towns.entries()[index][1]
+    return TownConfig(**entry.model_dump(exclude={"seed"}))
 
 
 # ------------------------------------------------------------------------------------ regions
@@ -195,8 +194,19 @@ def _tile_mpp(scenario: Scenario, slot: TownSlot) -> float:
     return CITY_MPP[slot.vigor_city] if m == "vigor" else float(m)
 
 
-def _split_towns(slots: list[TownSlot], split: str) -> list[TownSlot]:
-    return [s for s in slots if (s.area == "cross") == (split == "test_cross")]
+def split_area(scenario: Scenario, split: str) -> str:
+    """The area whose towns hold `split`: test_cross the cross-area towns, val the validation
+    towns where the scenario has any, every other split the same-area towns."""
+    if split == "test_cross":
+        return "cross"
+    if split == "val" and scenario.towns.val_area:
+        return "val"
+    return "same"
+
+
+def _split_towns(scenario: Scenario, slots: list[TownSlot], split: str) -> list[TownSlot]:
+    area = split_area(scenario, split)
+    return [s for s in slots if s.area == area]
 
 
 def _camera_z(town, scenario, x, y, rng) -> float:
@@ -212,7 +222,7 @@ def plan_random(scenario: Scenario, slots: list[TownSlot], towns: list, split: s
     the split's first `count` samples (default all), only those of town index `town` if given
     (a sample depends on its own town alone)."""
     count = getattr(scenario.splits, split) if count is None else count
-    cands = _split_towns(slots, split)
+    cands = _split_towns(scenario, slots, split)
     plans = []
     for k in range(count):
         slot = cands[k % len(cands)]
@@ -240,7 +250,9 @@ def plan_trajectories(scenario: Scenario, slots: list[TownSlot], towns: list,
     g = scenario.ground
     need = {s: getattr(scenario.splits, s) for s in SPLITS}
     out: dict[str, list[SamplePlan]] = {s: [] for s in SPLITS}
-    for area_splits, area in ((("train", "val", "test_same"), "same"), (("test_cross",), "cross")):
+    areas = {area: tuple(s for s in SPLITS if split_area(scenario, s) == area)
+             for area in ("same", "cross", "val")}
+    for area, area_splits in areas.items():
         area_slots = [s for s in slots if s.area == area]
         if not area_slots or not any(need[s] for s in area_splits):
             continue
@@ -266,9 +278,8 @@ def plan_trajectories(scenario: Scenario, slots: list[TownSlot], towns: list,
             for fi, ((x, y), yaw) in enumerate(zip(pts, yaws)):
                 if not ok[fi]:
                     continue
-                split = "test_cross" if area == "cross" else next(
-                    (s for s in area_splits if shapely.contains_xy(regions[slot.index][s], x, y)),
-                    None)
+                split = next((s for s in area_splits
+                              if shapely.contains_xy(regions[slot.index][s], x, y)), None)
                 if split is None or len(out[split]) >= need[split]:
                     continue
                 k = len(out[split])
@@ -297,15 +308,14 @@ def check_tiles_fit(scenario: Scenario) -> None:
     from the scenario alone, before any work)."""
     if not scenario.satellite.inside_town:
         return
-    entries = list(scenario.towns.same_area) + list(scenario.towns.cross_area)
+    entries = scenario.towns.entries()
     for slot in town_slots(scenario):
         m = tile_margin(scenario, _tile_mpp(scenario, slot))
-        area = "same_area" if slot.area == "same" else "cross_area"
-        k = slot.index if slot.area == "same" else slot.index - len(scenario.towns.same_area)
-        size = entries[slot.index].size_m
+        k = sum(a == slot.area for a, _ in entries[:slot.index])   # its index within its area
+        size = entries[slot.index][1].size_m
         if size <= 2 * m + 10.0:
             raise ConfigError(
-                f"'towns.{area}.{k}.size_m' is {size:g}: too small for satellite tiles of "
+                f"'towns.{slot.area}_area.{k}.size_m' is {size:g}: too small for satellite tiles of "
                 f"{scenario.satellite.size} px that stay inside the town (needs more than "
                 f"{2 * m + 10:.0f} m); enlarge it or set satellite.inside_town: false.")
 
@@ -319,9 +329,11 @@ def town_regions(scenario: Scenario, slot: TownSlot, town) -> dict[str, object]:
         free = free.intersection(sbox(xmin + m, ymin + m, xmax - m, ymax - m))
     if slot.area == "same":
         cells = split_regions(town, scenario, slot.index, free)
+        if scenario.towns.val_area:   # validation lives in its own towns; these cells stay unused
+            del cells["val"]
         regions = {s: free.intersection(c) for s, c in cells.items()}
     else:
-        regions = {"test_cross": free}
+        regions = {"test_cross" if slot.area == "cross" else "val": free}
     regions["free"] = free
     for r in regions.values():
         shapely.prepare(r)
@@ -347,7 +359,7 @@ class TownPlanner:
         self.towns: list = [None] * len(self.slots)
         self.regions: dict[int, dict] = {}
         # what the full plan holds per split: the split's size where it has towns
-        sizes = {s: getattr(scenario.splits, s) if _split_towns(self.slots, s) else 0
+        sizes = {s: getattr(scenario.splits, s) if _split_towns(scenario, self.slots, s) else 0
                  for s in SPLITS}
         self.counts = limit_counts(sizes, limit)
         self._plans: dict[str, list[SamplePlan]] = {s: [] for s in SPLITS}

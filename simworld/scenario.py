@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_serializer, model_validator
 
 from simworld.config import ConfigError, StrictModel, apply_overrides, load_yaml, validate
 from simworld.geometry import ground_camera_class, ground_camera_from_fov
@@ -106,6 +106,23 @@ class SplitSizes(StrictModel):
 class TownsConfig(StrictModel):
     same_area: list[TownEntry] = Field(min_length=1)
     cross_area: list[TownEntry] = Field(default_factory=list)
+    # held-out validation towns: when given, the val split is drawn from these towns alone and
+    # the same-area towns' val cells stay unused, so train and test_same keep the places they
+    # have without them (simworld/sampling.py)
+    val_area: list[TownEntry] = Field(default_factory=list)
+
+    def entries(self) -> list[tuple[str, TownEntry]]:
+        """(area, entry) in town-index order: same-area, then cross-area, then validation towns
+        (appended last, so adding them keeps every other town's index and seed)."""
+        return ([("same", t) for t in self.same_area] + [("cross", t) for t in self.cross_area]
+                + [("val", t) for t in self.val_area])
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler):
+        data = handler(self)
+        if not data.get("val_area"):   # scenarios without them keep their resolved form
+            data.pop("val_area", None)
+        return data
 
 
 class SplitLayoutConfig(StrictModel):
@@ -131,6 +148,8 @@ class Scenario(StrictModel):
     def _consistent(self):
         if self.splits.test_cross > 0 and not self.towns.cross_area:
             raise ValueError("splits.test_cross > 0 needs at least one town under towns.cross_area")
+        if self.towns.val_area and self.splits.val == 0:
+            raise ValueError("towns.val_area holds validation towns but splits.val is 0")
         if self.split_layout.val_share + self.split_layout.test_share >= 1.0:
             raise ValueError("split_layout.val_share + test_share must stay below 1")
         return self
