@@ -97,7 +97,7 @@ claims:
     measure: {experiment: recipe-weak, dataset: vigor-like, split: test_same, setting: ori45_t20_c2f, metric: loc_mean_m}
     before: {label: supervision=weak_2dof, name: 2-DoF weak, paper: 3.09}
     after: {label: supervision=weak_3dof, name: 3-DoF weak, paper: 4.29}
-    why: "the 3-DoF ranking compares whole pairs only; without the yaw label nothing ties the score to where the ground image lies in its tile (docs/recipe.md)"
+    why: "the testbed's 3-DoF models do not localize at all (worse than always answering the tile centre, ~13.9 m): ranking whole pairs is learned as a bag of features that tells tiles apart without placing the ground image in its tile (the score is flat around the truth), and every probe of docs/recipe.md (sure negatives, mirrored tiles, one-town batches, a marginal pool, batch 8) left it at chance, so this fails on the testbed's CPU recipe, not necessarily in the method (the paper's frozen DINOv2 at 1024 px is not reproduced)"
   - id: weak-3dof-cross-area
     kind: bound
     words: "... and across areas (cross-area mean 2.98 m → 3.88 m at ±45°)"
