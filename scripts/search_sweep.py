@@ -41,15 +41,6 @@ def parse_variant(text: str) -> tuple[str, dict]:
     return name, out
 
 
-def hypotheses_per_sample(scfg) -> int:
-    """Poses one sample scores under SearchConfig `scfg` (after search_config)."""
-    if scfg.search == "exhaustive":
-        return scfg.n_xy ** 2 * scfg.n_yaw
-    coarse = scfg.c2f_coarse_xy ** 2 * scfg.c2f_coarse_yaw
-    fine_yaw = scfg.c2f_fine_yaw if scfg.max_yaw_deg > 0 else 1
-    return coarse + scfg.c2f_levels * scfg.c2f_topk * scfg.c2f_fine_xy ** 2 * fine_yaw
-
-
 @torch.no_grad()
 def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
           variants: list[tuple[str, dict]], checkpoint: str = "best") -> list[dict]:
@@ -68,21 +59,23 @@ def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
     err = {n: [] for n in shapes}
     lat = {n: [] for n in shapes}
     score = {n: [] for n in shapes}
+    counted = {n: 0 for n in shapes}   # hypotheses the search scored for one sample
     for batch in loader:
         batch = batch.to(device)
         prep = model.prepare(batch)
         true = batch.pose_true.double().cpu().numpy()
         for n, scfg in shapes.items():
             res = localize(model, batch, scfg, prep=prep)
+            counted[n] = int(res.hypotheses.shape[1])
             e = pose_errors(res.pose.double().cpu().numpy(), true)
             err[n] += list(e["loc_err_m"])
             lat[n] += list(np.abs(e["lateral_m"]))
             score[n] += list(res.score.double().cpu().numpy())
     ex = np.array(score["exhaustive"])
     rows = []
-    for n, scfg in shapes.items():
+    for n in shapes:
         e = np.array(err[n])
-        rows.append({"variant": n, "hypotheses": hypotheses_per_sample(scfg), "n": len(e),
+        rows.append({"variant": n, "hypotheses": counted[n], "n": len(e),
                      "median_m": float(np.median(e)), "mean_m": float(e.mean()),
                      "lateral_median_m": float(np.median(lat[n])),
                      "r1": float(np.mean(e <= 1)), "r5": float(np.mean(e <= 5)),

@@ -765,3 +765,37 @@ def test_weak_yaw_negatives_add_the_right_place_at_wrong_headings_by_hand():
     with pytest.raises(ValidationError, match="translation_noise_m"):
         TrainConfig(loss=cfg, data={"orientation_noise_deg": 45.0, "translation_noise_m": 30.0})
     assert TrainConfig(loss=cfg, data={"orientation_noise_deg": 45.0, "translation_noise_m": 6.0})
+
+
+def test_search_sweep_script_agrees_with_a_plain_evaluation(tiny_run, tmp_path):
+    """scripts/search_sweep.py (docs/recipe.md's kitti-like search table) on the tiny run: its
+    c2f and exhaustive rows are what `cross eval` gives on the same samples, a variant equal to
+    the run's own shape gives the same numbers, and hypothesis counts are the grids'."""
+    import shutil
+    from pathlib import Path
+
+    from cross.evaluation.config import EvalSetting
+    from cross.train.run_folder import evaluate_run, read_checkpoint, run_data
+    mod = load_script("search_sweep")
+    tiny_run = Path(shutil.copytree(tiny_run, tmp_path / "run"))   # evaluate_run writes into it
+    _, _, cfg = read_checkpoint(tiny_run)
+    topk = cfg.eval.search.c2f_topk
+    rows = {r["variant"]: r for r in mod.sweep(
+        tiny_run, Path(run_data(tiny_run)), "test_same", 4, 10.0,
+        [mod.parse_variant(f"same:c2f_topk={topk}"), mod.parse_variant("k1:c2f_topk=1")])}
+    settings = [EvalSetting(orientation_noise_deg=10, translation_noise_m=20, search=s)
+                for s in ("c2f", "exhaustive")]
+    doc = evaluate_run(tiny_run, None, "test_same", settings=settings, max_samples=4,
+                       progress=False)
+    for got in doc["by_setting"]:
+        row = rows[got["search"]]
+        assert row["n"] == got["n"]
+        assert row["median_m"] == pytest.approx(got["loc_median_m"], abs=1e-4)
+        assert row["lateral_median_m"] == pytest.approx(got["lateral_median_m"], abs=1e-4)
+    assert {k: v for k, v in rows["same"].items() if k != "variant"} == \
+        {k: v for k, v in rows["c2f"].items() if k != "variant"}
+    s = cfg.eval.search
+    assert rows["exhaustive"]["hypotheses"] == s.n_xy ** 2 * 17      # +-10 deg: 17 yaw steps
+    assert rows["exhaustive"]["missed"] == 0.0                        # it cannot miss itself
+    fine = s.c2f_fine_xy ** 2 * s.c2f_fine_yaw
+    assert rows["k1"]["hypotheses"] == s.c2f_coarse_xy ** 2 * 5 + s.c2f_levels * fine
