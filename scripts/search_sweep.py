@@ -2,7 +2,8 @@
 
 Each batch is prepared once (features, nodes, depth) and then searched with every variant, so
 the variants differ in the search alone: the exhaustive grid and c2f shapes given as
-`NAME:KEY=VALUE,...` over the run's `eval.search` (keys of cross.config.SearchConfig). One line
+`NAME:KEY=VALUE,...` over the run's `eval.search` (keys of cross.config.SearchConfig; `search`,
+`n_xy` and `n_yaw` are the setting's, e.g. `fine:search=exhaustive,n_xy=65,n_yaw=33`). One line
 per variant: hypotheses scored per sample, median / mean error, lateral median, R@1m / R@5m,
 and the share of samples whose exhaustive pose outscores the variant's (a basin the search
 missed). Tune on val; read test once.
@@ -35,7 +36,7 @@ def parse_variant(text: str) -> tuple[str, dict]:
     out = {}
     for item in filter(None, body.split(",")):
         k, _, v = item.partition("=")
-        out[k] = {"true": True, "false": False}.get(v, None)
+        out[k] = {"true": True, "false": False}.get(v, v if k == "search" else None)
         if out[k] is None:
             out[k] = int(v)
     return name, out
@@ -51,8 +52,10 @@ def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
     base = cfg.eval.search
     shapes = {"exhaustive": search_config(base, setting.model_copy(update={"search": "exhaustive"})),
               "c2f": search_config(base, setting)}
-    for name, keys in variants:
-        shapes[name] = search_config(base.model_copy(update=keys), setting)
+    for name, keys in variants:   # 'search', 'n_xy', 'n_yaw' are the setting's (exhaustive grids)
+        keys = dict(keys)
+        own = {k: keys.pop(k) for k in ("search", "n_xy", "n_yaw") if k in keys}
+        shapes[name] = search_config(base.model_copy(update=keys), setting.model_copy(update=own))
     ds = eval_dataset(cfg.data, cfg.eval, data, split, setting, None)
     ds = Subset(ds, subset_indices(len(ds), min(samples, len(ds)), cfg.eval.subset))
     loader = DataLoader(ds, batch_size=cfg.eval.batch_size, collate_fn=collate)
