@@ -434,6 +434,9 @@ class SearchConfig(StrictModel):
     # Seed the first refinement with the topk best local maxima of the coarse score map (one
     # seed per basin) rather than the topk best coarse cells.
     c2f_peaks: bool = False
+    # Keep the finer levels inside the +-max_xy_m, +-max_yaw_deg box (the prior's region);
+    # false: the search before 2026-12-24, whose levels could step past the box's border.
+    c2f_clamp: bool = True
     chunk_size: int = Field(4096, ge=1, le=10_000_000)
 
     @property

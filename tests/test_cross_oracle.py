@@ -151,3 +151,33 @@ def test_c2f_with_peaks_recovers_the_pose_as_exhaustive_does():
                      fine_yaw=5, levels=3, topk=4, peaks=True)
     err = (c2f.pose - TRUE)[0]
     assert err[:2].norm() < 0.5 and abs(err[2]) < math.radians(3), err
+
+
+def test_c2f_stays_inside_the_search_box():
+    """A score that keeps rising past the box's corner (x + y + yaw): the coarse grid's best is
+    the corner, and the finer levels around it must not step beyond +-max_xy / +-max_yaw
+    (clamp_to_box), where the exhaustive grid never looks; unclamped they do, by up to one step
+    of the level before."""
+    from cross.models.hypotheses import clamp_to_box
+    centre = torch.tensor([[10.0, -5.0, 3.0]])          # yaw near +pi: the box wraps
+    fn = lambda poses: (poses[..., 0] - centre[:, None, 0] + poses[..., 1]
+                        - centre[:, None, 1] + torch.remainder(poses[..., 2] - 3.0 + math.pi,
+                                                               2 * math.pi))
+    max_xy, max_yaw = 4.0, math.radians(10)
+    kw = dict(coarse_xy=5, coarse_yaw=5, fine_xy=5, fine_yaw=5, levels=3, topk=2)
+    inside = search_c2f(fn, centre, max_xy, max_yaw, **kw)
+    leaky = search_c2f(fn, centre, max_xy, max_yaw, clamp=False, **kw)
+    for res, ok in ((inside, True), (leaky, False)):
+        d = res.hypotheses - centre[:, None]
+        dyaw = torch.remainder(d[..., 2] + math.pi, 2 * math.pi) - math.pi
+        within = (d[..., :2].abs() <= max_xy + 1e-5).all() and (dyaw.abs() <= max_yaw + 1e-5).all()
+        assert bool(within) == ok
+    d = inside.pose - centre                              # the corner, exactly
+    assert torch.allclose(d[0, :2], torch.tensor([max_xy, max_xy]), atol=1e-5)
+    assert float(torch.remainder(d[0, 2] + math.pi, 2 * math.pi) - math.pi) == \
+        pytest.approx(max_yaw, abs=1e-5)
+    # inside the box a pose is left as it is; over the full circle the yaw is never clipped
+    p = torch.tensor([[[11.0, -6.0, 3.05], [20.0, -5.0, -3.0]]])
+    q = clamp_to_box(p, centre, max_xy, math.pi)
+    assert torch.allclose(q[0, 0], p[0, 0]) and q[0, 1, 0] == pytest.approx(14.0)
+    assert q[0, 1, 2] == pytest.approx(-3.0, abs=1e-6)

@@ -62,6 +62,19 @@ def apply_offsets(centre: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
     return torch.cat([poses[..., :2], wrap_rad(poses[..., 2:])], -1)
 
 
+def clamp_to_box(poses: torch.Tensor, centre: torch.Tensor, max_xy: float,
+                 max_yaw: float) -> torch.Tensor:
+    """poses (B, K, 3) moved into the search box around `centre` (B, 3): each translation
+    offset clipped to +-max_xy, the yaw offset (wrapped) to +-max_yaw unless the box spans
+    the full circle. A search never answers outside the region its prior allows."""
+    d = poses - centre[:, None, :]
+    dxy = d[..., :2].clamp(-max_xy, max_xy)
+    dyaw = wrap_rad(d[..., 2:])
+    if max_yaw < FULL_CIRCLE:
+        dyaw = dyaw.clamp(-max_yaw, max_yaw)
+    return apply_offsets(centre, torch.cat([dxy, dyaw], -1))
+
+
 def grid_hypotheses(centre: torch.Tensor, n_xy: int, n_yaw: int, max_xy: float,
                     max_yaw: float) -> torch.Tensor:
     """(B, 3) centres -> (B, n_xy^2 n_yaw, 3) grid hypotheses."""

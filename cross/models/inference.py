@@ -6,7 +6,7 @@ Both searches take a `score_fn(poses (B, K, 3)) -> scores (B, K)` so they run on
 - `search_exhaustive`: one (x, y, yaw) grid around the centre; returns the best pose and the
   score map (B, n_xy, n_xy, n_yaw) (axes x, y, yaw; see `cross.models.hypotheses` for the order).
 - `search_c2f`: a coarse grid over the whole range, then `levels` finer grids spanning +-1
-  step of the level before around each of its `topk` best hypotheses (optionally the first
+  step of the level before (kept inside the range) around each of its `topk` best hypotheses (optionally the first
   level around the `topk` best local maxima of the coarse map: `coarse_peaks`). Returns the best pose
   over all levels and every level's hypotheses and scores (the coarse score map first).
 """
@@ -22,7 +22,7 @@ import torch.nn.functional as F
 from cross.config import SearchConfig
 from cross.data.batch import Batch
 from cross.models.hypotheses import (
-    FULL_CIRCLE, apply_offsets, grid_hypotheses, grid_offsets, grid_step,
+    FULL_CIRCLE, apply_offsets, clamp_to_box, grid_hypotheses, grid_offsets, grid_step,
 )
 
 ScoreFn = Callable[[torch.Tensor], torch.Tensor]
@@ -78,11 +78,16 @@ def coarse_peaks(score_map: torch.Tensor, k: int, wrap_yaw: bool) -> torch.Tenso
 
 def search_c2f(score_fn: ScoreFn, centre: torch.Tensor, max_xy: float, max_yaw: float,
                coarse_xy: int = 9, coarse_yaw: int = 33, fine_xy: int = 5, fine_yaw: int = 5,
-               levels: int = 2, topk: int = 3, peaks: bool = False) -> SearchResult:
+               levels: int = 2, topk: int = 3, peaks: bool = False,
+               clamp: bool = True) -> SearchResult:
     """Coarse-to-fine search around `centre` (B, 3); radians inside.
 
     peaks: seed the first refinement with the `topk` best local maxima of the coarse map
     (`coarse_peaks`) instead of its `topk` best cells, which often crowd one basin.
+    clamp: keep the finer levels inside the box (+-max_xy, +-max_yaw) the coarse grid spans
+    (`clamp_to_box`); False lets a level around a border seed step up to one step of the level
+    before beyond it (the search before 2026-12-24: on kitti-like's unseen town 41 % of its
+    +-10 deg answers lay outside the box, docs/recipe.md).
     """
     B = centre.shape[0]
     hyps = grid_hypotheses(centre, coarse_xy, coarse_yaw, max_xy, max_yaw)
@@ -102,6 +107,8 @@ def search_c2f(score_fn: ScoreFn, centre: torch.Tensor, max_xy: float, max_yaw: 
         ny = fine_yaw if step_yaw > 0 else 1
         off = grid_offsets(nx, ny, step_xy, step_yaw, centre.device, centre.dtype)   # (F, 3)
         hyps = apply_offsets(seeds.reshape(B * k, 3), off).reshape(B, -1, 3)
+        if clamp:
+            hyps = clamp_to_box(hyps, centre, max_xy, max_yaw)
         scores = score_fn(hyps)
         out.append((hyps, scores))
         step_xy = grid_step(nx, step_xy)
@@ -124,7 +131,7 @@ def search(score_fn: ScoreFn, centre: torch.Tensor, cfg: SearchConfig) -> Search
                                  cfg.max_yaw_rad)
     return search_c2f(score_fn, centre, cfg.max_xy_m, cfg.max_yaw_rad, cfg.c2f_coarse_xy,
                       cfg.c2f_coarse_yaw, cfg.c2f_fine_xy, cfg.c2f_fine_yaw, cfg.c2f_levels,
-                      cfg.c2f_topk, cfg.c2f_peaks)
+                      cfg.c2f_topk, cfg.c2f_peaks, cfg.c2f_clamp)
 
 
 @torch.no_grad()
