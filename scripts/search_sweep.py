@@ -44,7 +44,8 @@ def parse_variant(text: str) -> tuple[str, dict]:
 
 @torch.no_grad()
 def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
-          variants: list[tuple[str, dict]], checkpoint: str = "best") -> list[dict]:
+          variants: list[tuple[str, dict]], checkpoint: str = "best",
+          exhaustive: bool = True) -> list[dict]:
     cfg, model, _, device = load_run(run, checkpoint)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
@@ -52,6 +53,8 @@ def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
     base = cfg.eval.search
     shapes = {"exhaustive": search_config(base, setting.model_copy(update={"search": "exhaustive"})),
               "c2f": search_config(base, setting)}
+    if not exhaustive:   # +-180 deg: the 69,696-pose grid is most of the cost
+        del shapes["exhaustive"]
     for name, keys in variants:   # 'search', 'n_xy', 'n_yaw' are the setting's (exhaustive grids)
         keys = dict(keys)
         own = {k: keys.pop(k) for k in ("search", "n_xy", "n_yaw") if k in keys}
@@ -74,7 +77,7 @@ def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
             err[n] += list(e["loc_err_m"])
             lat[n] += list(np.abs(e["lateral_m"]))
             score[n] += list(res.score.double().cpu().numpy())
-    ex = np.array(score["exhaustive"])
+    ex = np.array(score["exhaustive"]) if exhaustive else None
     rows = []
     for n in shapes:
         e = np.array(err[n])
@@ -82,7 +85,8 @@ def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
                      "median_m": float(np.median(e)), "mean_m": float(e.mean()),
                      "lateral_median_m": float(np.median(lat[n])),
                      "r1": float(np.mean(e <= 1)), "r5": float(np.mean(e <= 5)),
-                     "missed": float(np.mean(ex > np.array(score[n]) + 1e-6))})
+                     "missed": (float(np.mean(ex > np.array(score[n]) + 1e-6))
+                                if ex is not None else None)})
     return rows
 
 
@@ -97,16 +101,18 @@ def main() -> None:
     p.add_argument("--orientation", type=float, default=10.0, help="+- degrees of yaw noise")
     p.add_argument("--checkpoint", choices=("best", "latest"), default="best")
     p.add_argument("--out", type=Path, default=None, help="append the rows as JSON lines here")
+    p.add_argument("--no-exhaustive", action="store_true", help="leave the exhaustive grid out")
     a = p.parse_args()
     data = a.data or Path(run_data(a.run))
     rows = sweep(a.run, data, a.split, a.samples, a.orientation,
-                 [parse_variant(v) for v in a.variant], a.checkpoint)
+                 [parse_variant(v) for v in a.variant], a.checkpoint, not a.no_exhaustive)
     print(f"{a.run} on {data.name} {a.split}, +-{a.orientation:g} deg, {rows[0]['n']} samples")
     print("| variant | hypotheses | median m | mean m | lateral m | R@1m | R@5m | exhaustive outscores |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['variant']} | {r['hypotheses']} | {r['median_m']:.2f} | {r['mean_m']:.2f} | "
-              f"{r['lateral_median_m']:.2f} | {r['r1']:.2f} | {r['r5']:.2f} | {r['missed']:.2f} |")
+              f"{r['lateral_median_m']:.2f} | {r['r1']:.2f} | {r['r5']:.2f} | "
+              f"{'n/a' if r['missed'] is None else format(r['missed'], '.2f')} |")
     if a.out:
         with open(a.out, "a") as f:
             for r in rows:

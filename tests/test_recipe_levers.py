@@ -799,3 +799,7 @@ def test_search_sweep_script_agrees_with_a_plain_evaluation(tiny_run, tmp_path):
     assert rows["exhaustive"]["missed"] == 0.0                        # it cannot miss itself
     fine = s.c2f_fine_xy ** 2 * s.c2f_fine_yaw
     assert rows["k1"]["hypotheses"] == s.c2f_coarse_xy ** 2 * 5 + s.c2f_levels * fine
+    alone = mod.sweep(tiny_run, Path(run_data(tiny_run)), "test_same", 4, 10.0, [],
+                      exhaustive=False)
+    assert [r["variant"] for r in alone] == ["c2f"] and alone[0]["missed"] is None
+    assert alone[0]["median_m"] == rows["c2f"]["median_m"]
