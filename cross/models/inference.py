@@ -6,9 +6,10 @@ Both searches take a `score_fn(poses (B, K, 3)) -> scores (B, K)` so they run on
 - `search_exhaustive`: one (x, y, yaw) grid around the centre; returns the best pose and the
   score map (B, n_xy, n_xy, n_yaw) (axes x, y, yaw; see `cross.models.hypotheses` for the order).
 - `search_c2f`: a coarse grid over the whole range, then `levels` finer grids spanning +-1
-  step of the level before (kept inside the range) around each of its `topk` best hypotheses (optionally the first
-  level around the `topk` best local maxima of the coarse map: `coarse_peaks`). Returns the best pose
-  over all levels and every level's hypotheses and scores (the coarse score map first).
+  step of the level before (kept inside the range) around each of its `topk` best hypotheses
+  (optionally the first level around the `topk` best local maxima of the coarse map:
+  `coarse_peaks`). Returns the best pose over all levels and every level's hypotheses and
+  scores (the coarse score map first).
 """
 
 from __future__ import annotations
