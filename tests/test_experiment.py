@@ -13,6 +13,7 @@ from simworld.config import load_config
 from cross.experiments.config import ExperimentConfig
 from cross.experiments.experiment import run_experiment
 from cross.experiments.record import RunRecord
+from cross.models.inference import SEARCH_VERSION
 
 from conftest import ROOT
 
@@ -477,6 +478,19 @@ def test_reuse_runs_adopts_identical_training_and_evaluates_it_anew(rich, tmp_pa
     rows = json.loads((out / "results.json").read_text())["rows"]
     assert all([s["setting"] for s in r["metrics"]["test_same"]["by_setting"]] == [
         "ori180_t7_c2f"] for r in rows)
+    assert {p: p.stat().st_mtime_ns for p in logs} == logs
+    # metrics of an older search code (a record without search_version) are re-evaluated too
+    for done in out.glob("runs/*/*/done.json"):
+        state = json.loads(done.read_text())
+        state["eval"].pop("search_version")
+        state["metrics"]["test_same"]["loc_median_m"] = -1.0   # what the old search gave
+        done.write_text(json.dumps(state))
+    run_experiment(_write(tmp_path, doc2), out, progress=False,
+                   datasets_dir=src_out / "datasets")
+    for done in out.glob("runs/*/*/done.json"):
+        state = json.loads(done.read_text())
+        assert state["eval"]["search_version"] == SEARCH_VERSION
+        assert state["metrics"]["test_same"]["loc_median_m"] > 0
     assert {p: p.stat().st_mtime_ns for p in logs} == logs
     with pytest.raises(ConfigError, match="not an experiment folder"):
         index_finished_runs([tmp_path / "nope"])

@@ -200,3 +200,43 @@ def test_town_batches_on_a_dataset(tiny_dataset, tiny_train_config, tmp_path):
         assert len({towns[i] for i in batch.sample_id}) == 1
         seen |= {towns[i] for i in batch.sample_id}
     assert len(seen) == 2
+
+
+def test_weight_average_follows_the_hand_computed_ema():
+    from cross.train.ema import WeightAverage, warm_decay
+    torch.manual_seed(0)
+    net = torch.nn.Linear(3, 2)
+    w0 = net.weight.detach().clone()
+    avg = WeightAverage(net, decay=0.5)
+    expected = w0.clone()
+    for t in range(4):
+        with torch.no_grad():
+            net.weight.add_(1.0)
+        avg.update(net, t)
+        d = min(0.5, (1 + t) / (10 + t))
+        expected = d * expected + (1 - d) * net.weight.detach()
+        assert warm_decay(0.5, t) == d
+    torch.testing.assert_close(avg.average.weight, expected)
+    assert not torch.equal(avg.average.weight, net.weight)   # a copy, not the same tensor
+
+
+def test_ema_run_saves_the_average_and_resumes_exactly(tiny_dataset, tiny_train_config, tmp_path):
+    cfg = _cfg(tiny_train_config, max_steps=8, ema_decay=0.9)
+    cfg = cfg.model_copy(update={"eval": cfg.eval.model_copy(update={"val_every": 0})})
+    train(cfg, tiny_dataset, tmp_path / "a", progress=False)
+    train(cfg, tiny_dataset, tmp_path / "b", max_steps=4, progress=False)
+    train(cfg, tiny_dataset, tmp_path / "b", resume=True, progress=False)
+    sa, sb = (ckpt.load(tmp_path / r / "latest.pt") for r in ("a", "b"))
+    for key in ("model", ckpt.TRAIN_MODEL):
+        for k in sa[key]:
+            torch.testing.assert_close(sa[key][k], sb[key][k], rtol=1e-5, atol=1e-6)
+    moved = [k for k in sa["model"] if sa["model"][k].is_floating_point()
+             and not torch.equal(sa["model"][k], sa[ckpt.TRAIN_MODEL][k])]
+    assert moved, "the average equals the trained weights"
+    # without the average the same 8 steps train the same weights: the EMA never feeds back
+    plain = _cfg(cfg, ema_decay=None)
+    train(plain, tiny_dataset, tmp_path / "c", progress=False)
+    sc = ckpt.load(tmp_path / "c" / "latest.pt")
+    assert ckpt.TRAIN_MODEL not in sc
+    for k in sc["model"]:
+        torch.testing.assert_close(sc["model"][k], sa[ckpt.TRAIN_MODEL][k], rtol=1e-5, atol=1e-6)

@@ -26,6 +26,7 @@ from simworld.config import ConfigError
 from simworld.dataset.io import atomic_write_text
 from simworld.dataset.reader import read_dataset_json
 
+from cross.models.inference import SEARCH_VERSION
 from cross.train import checkpoint as ckpt
 from cross.train.config import config_from_json
 
@@ -98,9 +99,9 @@ def check_result(doc, name: str) -> dict:
 
 def _inputs(run_dir: Path, data_root: Path) -> dict:
     """What an analysis document depends on besides its name, split and max_samples: the
-    checkpoint (its step and evaluation settings, which pick the searched poses) and the
-    dataset. A saved document is reused only if they all still hold."""
-    out: dict = {"checkpoint_step": None, "eval": None,
+    checkpoint (its step and evaluation settings, which pick the searched poses), the search
+    code's version and the dataset. A saved document is reused only if they all still hold."""
+    out: dict = {"checkpoint_step": None, "eval": None, "search_version": SEARCH_VERSION,
                  "dataset_fingerprint": read_dataset_json(data_root).get("fingerprint")}
     for name in (ckpt.BEST, ckpt.LATEST):
         p = Path(run_dir) / name

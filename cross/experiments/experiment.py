@@ -67,6 +67,7 @@ from cross.experiments.plan import (
 from cross.experiments.record import RunRecord, RunTime
 from cross.experiments.results import write_knob_plots, write_plots, write_results_md
 from cross.experiments.reuse import adopt_evaluation, adopt_run, index_finished_runs
+from cross.models.inference import SEARCH_VERSION
 from cross.train.config import config_from_json, same_training
 from cross.train.run_folder import evaluate_run
 from cross.train.trainer import train
@@ -95,9 +96,10 @@ def _settings_record(cfg) -> list[dict]:
 
 
 def _eval_spec(exp: ExperimentConfig, cfg) -> dict:
-    """What a finished run's metrics depend on beyond its training (re-evaluated on change)."""
+    """What a finished run's metrics depend on beyond its training (re-evaluated on change):
+    records of an older search code (SEARCH_VERSION, none before 2) are re-evaluated too."""
     return {"search": exp.search, "max_eval_samples": exp.max_eval_samples,
-            "settings": _settings_record(cfg)}
+            "settings": _settings_record(cfg), "search_version": SEARCH_VERSION}
 
 
 def _recorded_eval(state: dict, run_dir: Path) -> dict | None:

@@ -28,6 +28,11 @@ from cross.models.hypotheses import (
 
 ScoreFn = Callable[[torch.Tensor], torch.Tensor]
 
+# Bumped whenever the same SearchConfig can answer differently: experiments record it with their
+# test metrics and re-evaluate finished runs whose record holds an older one (or none).
+# 1: the search up to 88a6936; 2: c2f's finer levels kept inside the prior's box (c2f_clamp).
+SEARCH_VERSION = 2
+
 
 @dataclass
 class SearchResult:

@@ -2,9 +2,9 @@
 
 A checkpoint is a dict of plain types and tensors only: {'step', 'model' (state dict),
 'optim' (state dict), 'best_val' (float or None), 'best_step', 'config' (TrainConfig JSON
-text), 'dataset_fingerprint', 'world_size'}. Saved to a temporary name in the same folder,
-then `os.replace`d, so a crash never leaves a half-written `latest.pt` / `best.pt`.
-The trainer writes `best.pt` before `latest.pt`, and `reconcile_best` repairs the pair on
+text), 'dataset_fingerprint', 'world_size'} and, with optim.ema_decay, 'train_model'.
+Saved to a temporary name in the same folder, then `os.replace`d, so a crash never leaves a
+half-written `latest.pt` / `best.pt`. The trainer writes `best.pt` before `latest.pt`, and `reconcile_best` repairs the pair on
 resume, so `best.pt` always holds the best validated step that `latest.pt` knows of.
 Non-finite weights are never written, and `load` refuses files this tool did not write.
 """
@@ -23,6 +23,7 @@ import torch
 from simworld.config import ConfigError
 
 LATEST, BEST = "latest.pt", "best.pt"
+TRAIN_MODEL = "train_model"   # with optim.ema_decay: the trained weights ('model' is their average)
 KEYS = ("step", "model", "optim", "best_val", "best_step", "config", "dataset_fingerprint")
 
 

@@ -8,7 +8,8 @@ with one sentence naming the file and the key):
            `weak_3dof`; `loss.hypotheses` is the training K (grid n_xy^2 n_yaw) and radii
 - `data`   training resolution, split names, the initial-pose noise of the training labels
            (weak supervision centres its hypotheses on it), the simulated mono prior, the cache
-- `optim`  AdamW + linear warm-up then cosine decay (the paper's recipe by default)
+- `optim`  AdamW + linear warm-up then cosine decay (the paper's recipe by default); an
+           optional moving average of the weights (`ema_decay`, cross/train/ema.py)
 - `eval`   the evaluation settings (orientation / translation noise x exhaustive | c2f) and
            the validation that picks the best checkpoint (median localization error)
 """
@@ -43,6 +44,9 @@ class OptimConfig(StrictModel):
     max_steps: Optional[int] = Field(None, ge=1, le=MAX_STEPS)
     epochs: int = Field(20, ge=1, le=1_000_000)
     log_every: int = Field(1, ge=1, le=MAX_STEPS)
+    # Validation, best.pt and latest.pt's 'model' hold an exponential moving average of the
+    # trained weights with this decay (cross/train/ema.py); null: the trained weights themselves.
+    ema_decay: Optional[float] = Field(None, gt=0, lt=1)
 
 
 class TrainConfig(StrictModel):

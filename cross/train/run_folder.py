@@ -26,6 +26,7 @@ from cross.evaluation.metrics import metrics_file
 from cross.evaluation.predict import eval_dataset, predict
 from cross.evaluation.resume import PartialPredictions, file_sha256
 from cross.models.cross_model import CrossModel
+from cross.models.inference import SEARCH_VERSION
 from cross.train import checkpoint as ckpt
 from cross.train.config import TrainConfig, config_from_json
 from cross.train.distributed import DistInfo
@@ -169,7 +170,8 @@ def evaluate_run(run_dir: str | Path, data: str | Path | None, split: str, *,
         "split": split, "checkpoint_sha256": file_sha256(ckpt_path),
         "dataset_fingerprint": doc.get("fingerprint"), "max_samples": max_samples,
         "eval": cfg.eval.model_dump(mode="json", exclude={"settings"}),
-        "settings": [s.model_dump(mode="json") for s in settings]})
+        "settings": [s.model_dump(mode="json") for s in settings],
+        "search_version": SEARCH_VERSION})
     metrics_path = run_dir / f"metrics-{split}.json"
     if reuse and partial.finished_matches() and metrics_path.is_file():
         return json.loads(metrics_path.read_text())

@@ -7,7 +7,9 @@ Files in the run folder RUN:
                     "depth_ratio", "node_sky"} (step = optimizer steps done, 1-based; loss
                     averaged over DDP processes; the last three: `health`, this process's batch)
 - `val_log.jsonl`   {"step", "val_loc_median_m", "val_ori_median_deg", "n"} per validation
-- `latest.pt`, `best.pt` (best validation median localization error), see `checkpoint`
+- `latest.pt`, `best.pt` (best validation median localization error), see `checkpoint`;
+  with `optim.ema_decay` their 'model' is the weights' moving average (what validation
+  scored) and 'train_model' the trained weights that `--resume` continues (`ema`)
 
 Determinism: the model is initialised after `torch.manual_seed(seed)`; the batch order is a
 function of (seed, step) (`data.StepBatchSampler`); the hypothesis generator of step s is
@@ -40,6 +42,7 @@ from cross.evaluation.predict import eval_dataset, predict
 from cross.train import checkpoint as ckpt
 from cross.train.augment import augment_batch, augment_generator
 from cross.train.config import TrainConfig, config_from_json, same_training
+from cross.train.ema import WeightAverage
 from cross.train.data import check_dataset, train_dataset, train_loader
 from cross.train.distributed import (
     average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
@@ -146,9 +149,13 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
     if state is not None:
         if info.main:
             state = ckpt.reconcile_best(run_dir, state)
-        load_trainable_state(model, state["model"])
+        load_trainable_state(model, state[ckpt.TRAIN_MODEL if cfg.optim.ema_decay else "model"])
         opt.load_state_dict(state["optim"])
         start, best_val, best_step = int(state["step"]), state["best_val"], state["best_step"]
+    ema = WeightAverage(model, cfg.optim.ema_decay) if cfg.optim.ema_decay else None
+    if ema is not None and state is not None:
+        load_trainable_state(ema.average, state["model"])
+    scored = ema.average if ema is not None else model   # what validation and 'model' hold
     if info.main:
         if state is None:
             for name in (LOG, VAL_LOG):
@@ -164,9 +171,11 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
     def save(step: int, best: bool) -> None:
         if not info.main:
             return
-        obj = {"step": step, "model": trainable_state(model), "optim": opt.state_dict(),
+        obj = {"step": step, "model": trainable_state(scored), "optim": opt.state_dict(),
                "best_val": best_val, "best_step": best_step, "config": cfg.to_json(),
                "dataset_fingerprint": doc.get("fingerprint"), "world_size": info.world}
+        if ema is not None:
+            obj[ckpt.TRAIN_MODEL] = trainable_state(model)
         if best:   # best first: a kill between the writes leaves best.pt ahead, never stale
             ckpt.save_atomic(obj, run_dir / ckpt.BEST)
         ckpt.save_atomic(obj, run_dir / ckpt.LATEST)
@@ -175,7 +184,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
         nonlocal best_val, best_step
         improved = False
         if info.main:
-            v = validate_model(model, cfg, data_root, run_dir, device)
+            v = validate_model(scored, cfg, data_root, run_dir, device)
             with open(run_dir / VAL_LOG, "a") as f:
                 f.write(json.dumps({"step": step, **v}) + "\n")
             if best_val is None or v["val_loc_median_m"] < best_val:
@@ -230,6 +239,8 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, resume: bool =
             if not math.isfinite(gn):
                 raise TrainingError(nonfinite_message(step + 1, gn, "gradient norm", run_dir, latest))
             opt.step()
+            if ema is not None:
+                ema.update(model, step)
             bad = [n for n, p in model.named_parameters()
                    if p.requires_grad and not torch.isfinite(p).all()]
             if bad:   # e.g. an overflowing update: never go on (or save) with such weights
