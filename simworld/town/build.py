@@ -30,6 +30,7 @@ from simworld.town.buildings import Building, building_mesh, plan_buildings
 from simworld.town.config import TownConfig
 from simworld.town.markings import road_texcoords, road_texture
 from simworld.town.meshutil import MeshBuilder, polygons_of
+from simworld.town.palette import jittered_palette
 from simworld.town.parcels import Parcel, make_parcels
 from simworld.town.physics import settle
 from simworld.town.roads import GRID, Lane, RoadNetwork, build_network
@@ -231,6 +232,8 @@ def build_town(config: TownConfig, seed: int) -> Town:
     tm = {}
     assets = load_assets(config.assets_dir)
     style = assets.styles[config.style]          # TownConfig checked that both exist
+    # this town's colours (the style's unless palette_jitter); a stream of its own
+    style, tree_kinds = jittered_palette(style, assets.trees, config.palette_jitter or 0.0, seed)
     car_models, model_p = town_vehicle_models(assets, config.vehicles)
     layout_kind = style.layout if config.layout == "auto" else config.layout
     S = float(config.size_m)
@@ -305,7 +308,7 @@ def build_town(config: TownConfig, seed: int) -> Town:
         v, f, uv = tree_mesh(t, r_meshes)
         T = np.eye(4)
         T[:3, 3] = (t.x, t.y, t.z)
-        rgb = assets.trees[t.kind].rgb
+        rgb = tree_kinds[t.kind].rgb
         objects.append(SceneObject(f"tree_{k:04d}", TREE, iid, v, f, rgb=rgb, T_world_obj=T))
         iid += 1
     tm["meshes"] = time.perf_counter() - t_start

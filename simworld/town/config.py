@@ -11,7 +11,7 @@ from simworld.config import StrictModel
 
 # Keys that are left out of dumps (town ids, town.json, dataset.json) while unset, so towns
 # from before they existed keep their ids and bytes.
-_OMITTED_WHEN_UNSET = ("assets_dir", "vehicles")
+_OMITTED_WHEN_UNSET = ("assets_dir", "vehicles", "palette_jitter")
 
 
 class TownConfig(StrictModel):
@@ -30,6 +30,9 @@ class TownConfig(StrictModel):
     terrain_relief_m: float = Field(1.5, ge=0.0, le=8.0)     # peak-to-mean terrain relief
     terrain_cell_m: float = Field(5.0, ge=2.0, le=20.0)      # terrain mesh / PL grid spacing
     textures: bool = True                                    # procedural textures + texcoords
+    # each colour of the style and the tree kinds times a per-channel gain from [1 - a, 1 + a],
+    # drawn per town (simworld/town/palette.py); unset: the style's own palette
+    palette_jitter: float | None = Field(None, gt=0.0, le=0.8)
     physics: bool = True                                     # settle vehicles with MuJoCo
     # an extra asset folder (styles/, vehicles/, trees/ laid out as assets/) whose files add to
     # the shipped ones; relative to the working directory (a scenario's: to the scenario file)
