@@ -42,11 +42,11 @@ from cross.evaluation.predict import eval_dataset, predict
 from cross.train import checkpoint as ckpt
 from cross.train.augment import augment_batch, augment_generator
 from cross.train.config import TrainConfig, config_from_json, same_training
-from cross.train.ema import WeightAverage
 from cross.train.data import check_dataset, train_dataset, train_loader
 from cross.train.distributed import (
     average_gradients, init_from_env, reduce_scalar, step_generator, step_loss,
 )
+from cross.train.ema import WeightAverage
 from cross.train.health import depth_health, nonfinite_message
 from cross.train.label_noise import noisy_yaw_labels
 from cross.train.run_folder import (
