@@ -135,6 +135,6 @@ def test_structure_warmup_leaves_depth_to_the_monocular_loss(supervision):
             torch.testing.assert_close(warm[n], g, msg=n)
     a = training_loss(model, _batch(), cfg.at_step(0))["loss"]
     b = training_loss(model, _batch(), cfg.at_step(3))["loss"]
-    assert float(a) == float(b)
+    assert float(a.detach()) == float(b.detach())
     warm = _grads(model, _batch(), cfg.at_step(0))
     assert all(_has(g) for n, g in warm.items() if n.startswith("structure.depth."))
