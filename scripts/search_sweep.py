@@ -51,10 +51,10 @@ def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
         torch.set_num_threads(cfg.threads)
     setting = EvalSetting(orientation_noise_deg=orientation, translation_noise_m=20.0)
     base = cfg.eval.search
-    shapes = {"exhaustive": search_config(base, setting.model_copy(update={"search": "exhaustive"})),
-              "c2f": search_config(base, setting)}
-    if not exhaustive:   # +-180 deg: the 69,696-pose grid is most of the cost
-        del shapes["exhaustive"]
+    shapes = {}
+    if exhaustive:   # left out at +-180 deg, where the 69,696-pose grid is most of the cost
+        shapes["exhaustive"] = search_config(base, setting.model_copy(update={"search": "exhaustive"}))
+    shapes["c2f"] = search_config(base, setting)
     for name, keys in variants:   # 'search', 'n_xy', 'n_yaw' are the setting's (exhaustive grids)
         keys = dict(keys)
         own = {k: keys.pop(k) for k in ("search", "n_xy", "n_yaw") if k in keys}

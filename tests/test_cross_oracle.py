@@ -159,6 +159,7 @@ def test_c2f_stays_inside_the_search_box():
     (clamp_to_box), where the exhaustive grid never looks; unclamped they do, by up to one step
     of the level before."""
     from cross.models.hypotheses import clamp_to_box
+    from simworld.geometry import wrap_rad
     centre = torch.tensor([[10.0, -5.0, 3.0]])          # yaw near +pi: the box wraps
     fn = lambda poses: (poses[..., 0] - centre[:, None, 0] + poses[..., 1]
                         - centre[:, None, 1] + torch.remainder(poses[..., 2] - 3.0 + math.pi,
@@ -169,13 +170,12 @@ def test_c2f_stays_inside_the_search_box():
     leaky = search_c2f(fn, centre, max_xy, max_yaw, clamp=False, **kw)
     for res, ok in ((inside, True), (leaky, False)):
         d = res.hypotheses - centre[:, None]
-        dyaw = torch.remainder(d[..., 2] + math.pi, 2 * math.pi) - math.pi
+        dyaw = wrap_rad(d[..., 2])
         within = (d[..., :2].abs() <= max_xy + 1e-5).all() and (dyaw.abs() <= max_yaw + 1e-5).all()
         assert bool(within) == ok
     d = inside.pose - centre                              # the corner, exactly
     assert torch.allclose(d[0, :2], torch.tensor([max_xy, max_xy]), atol=1e-5)
-    assert float(torch.remainder(d[0, 2] + math.pi, 2 * math.pi) - math.pi) == \
-        pytest.approx(max_yaw, abs=1e-5)
+    assert float(wrap_rad(d[0, 2])) == pytest.approx(max_yaw, abs=1e-5)
     # inside the box a pose is left as it is; over the full circle the yaw is never clipped
     p = torch.tensor([[[11.0, -6.0, 3.05], [20.0, -5.0, -3.0]]])
     q = clamp_to_box(p, centre, max_xy, math.pi)

@@ -218,6 +218,12 @@ def test_weight_average_follows_the_hand_computed_ema():
         assert warm_decay(0.5, t) == d
     torch.testing.assert_close(avg.average.weight, expected)
     assert not torch.equal(avg.average.weight, net.weight)   # a copy, not the same tensor
+    # a frozen parameter is left exactly as it is (no d x + (1 - d) x rounding)
+    net.bias.requires_grad_(False)
+    frozen = WeightAverage(net, decay=0.5)
+    frozen.average.bias.data.fill_(7.0)
+    frozen.update(net, 3)
+    assert torch.equal(frozen.average.bias, torch.full_like(net.bias, 7.0))
 
 
 def test_ema_run_saves_the_average_and_resumes_exactly(tiny_dataset, tiny_train_config, tmp_path):

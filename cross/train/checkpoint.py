@@ -4,8 +4,9 @@ A checkpoint is a dict of plain types and tensors only: {'step', 'model' (state 
 'optim' (state dict), 'best_val' (float or None), 'best_step', 'config' (TrainConfig JSON
 text), 'dataset_fingerprint', 'world_size'} and, with optim.ema_decay, 'train_model'.
 Saved to a temporary name in the same folder, then `os.replace`d, so a crash never leaves a
-half-written `latest.pt` / `best.pt`. The trainer writes `best.pt` before `latest.pt`, and `reconcile_best` repairs the pair on
-resume, so `best.pt` always holds the best validated step that `latest.pt` knows of.
+half-written `latest.pt` / `best.pt`. The trainer writes `best.pt` before `latest.pt`, and
+`reconcile_best` repairs the pair on resume, so `best.pt` always holds the best validated step
+that `latest.pt` knows of.
 Non-finite weights are never written, and `load` refuses files this tool did not write.
 """
 

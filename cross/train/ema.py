@@ -8,7 +8,8 @@ validation median swings by metres between neighbouring checkpoints of the same 
 cross-area town pays for where the last step happened to land.
 
 The decay of update t (0-based) is min(ema_decay, (1 + t) / (10 + t)), so the first hundred
-steps are not pinned to the random initialisation. Non-float tensors are copied.
+steps are not pinned to the random initialisation. Non-float tensors are copied, frozen
+parameters left as they are.
 """
 
 from __future__ import annotations
@@ -30,6 +31,9 @@ class WeightAverage:
         self.decay = decay
         self.average = copy.deepcopy(model)
         self.average.eval()
+        # frozen weights (a DINOv2 backbone) never change: skipping them keeps them exact and
+        # keeps a pass over the backbone out of every step
+        self._frozen = {n for n, p in model.named_parameters() if not p.requires_grad}
 
     @torch.no_grad()
     def update(self, model: torch.nn.Module, t: int) -> None:
@@ -37,6 +41,8 @@ class WeightAverage:
         d = warm_decay(self.decay, t)
         src = model.state_dict()
         for name, avg in self.average.state_dict().items():
+            if name in self._frozen:
+                continue
             cur = src[name]
             if avg.is_floating_point():
                 avg.mul_(d).add_(cur.detach(), alpha=1.0 - d)
