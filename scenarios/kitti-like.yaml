@@ -3,13 +3,18 @@
 # every ~1 m along drives on the road graph (turns included; `sequence` in meta.json),
 # 100 m north-up satellite tiles (512 px at KITTI's 0.195829 m/px), the camera within +-20 m
 # of their centre.
-# test_same holds disjoint stretches of the same drives' towns; test_cross unseen towns.
+# test_same holds disjoint stretches of the same drives' towns; test_cross an unseen town of a style
+# no training town has (the village).
 name: kitti-like
 seed: 0
 towns:
   same_area:
     - {style: suburb, size_m: 360, lane_density: 0.3}
     - {style: downtown, size_m: 320, lane_density: 0.3}
+    # two more, varied training towns (docs/recipe.md, 'kitti-like: two more, more varied training
+    # towns' and 'The front image at 320 x 96'): narrower roads and twice the trees; a radial layout
+    - {style: downtown, size_m: 280, lane_density: 0.3, road_width_scale: 0.8, tree_density: 2.0}
+    - {style: suburb, size_m: 320, lane_density: 0.3, layout: radial, road_width_scale: 0.75, tree_density: 1.8}
   cross_area:
     - {style: village, size_m: 320, lane_density: 0.3}
 splits: {train: 3000, val: 300, test_same: 600, test_cross: 600}

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every paper analysis / ablation / sweep experiment, one after another on this machine, then
-# docs/results.md (docs/experiments.md: about 29 h on 2 idle CPU cores). The experiments share
+# docs/results.md (docs/experiments.md: about 40 h on 2 idle CPU cores). The experiments share
 # one dataset folder (a dataset is generated once for all experiments that use it). Rerunning
 # resumes: finished runs are skipped, a killed run continues from its latest checkpoint.
 # EXPERIMENTS="semantics structure" picks a subset; OUT (default exp) is the output root.

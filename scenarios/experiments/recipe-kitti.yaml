@@ -6,7 +6,8 @@
 # (docs/recipe.md, "kitti-like: the levers and more drives"); 150 test samples of each split,
 # spread over it (kitti-full.yaml's eval.subset: the first 150 are two or three drives).
 # Runs: 3, 2000 steps each (scenarios/train/kitti-full.yaml).
-# Estimated CPU time on 2 idle cores: ~7 min generation + 3 x ~65 min (two at a time: ~2.5 h).
+# Estimated CPU time on 2 idle cores: ~8 min generation + ~80 min for the three runs at once (measured
+# 2026-12-25 with the 320 x 96 front image, one thread each, evaluation included).
 name: recipe-kitti
 datasets:
   - name: kitti-like

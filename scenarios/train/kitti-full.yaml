@@ -1,7 +1,7 @@
-# kitti-like, full supervision: the CPU recipe (docs/recipe.md), ~1 hour per run at one thread
-# on 2 shared cores, trained on the whole scenario (`simworld generate scenarios/kitti-like.yaml`,
+# kitti-like, full supervision: the CPU recipe (docs/recipe.md), ~50 min per run at one thread
+# on an idle core (~80 min three at a time on 2 cores), trained on the whole scenario (`simworld generate scenarios/kitti-like.yaml`,
 # 3000 training samples: on a 1500-sample cut it overfits, docs/recipe.md).
-# Shrunk from the paper: 160x48 front images (paper 1024 wide) and 128 px tiles (paper 512), a
+# Shrunk from the paper: 320x96 front images (paper 1024 wide) and 128 px tiles (paper 512), a
 # frozen ImageNet EfficientNet-Lite0 instead of the frozen DINOv2 (both frozen encoders under a
 # trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 9 training grid
 # (paper 17^3) plus 256 negatives within 3 m / 15 deg of the truth, the grid shifted per sample
@@ -37,7 +37,7 @@ loss:
   soft_target_yaw_deg: 2.0         # score's basin wider than the search grid (docs/recipe.md)
   mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
 data:
-  ground_size: [160, 48]
+  ground_size: [320, 96]        # 160 x 48 before 2026-12-25 (docs/recipe.md, 'The front image at 320 x 96')
   sat_size: 128
   translation_noise_m: 20.0       # KITTI protocol: +-20 m
   orientation_noise_deg: 180.0

@@ -1,7 +1,7 @@
 # kitti-like, 2-DoF weak supervision (true yaw, noisy translation): vigor-weak_2dof.yaml's
 # recipe (docs/recipe.md) on kitti-full.yaml's inputs, ported without a kitti-like weak
 # measurement of its own (scenarios/kitti-like.yaml, the whole scenario; the supervision
-# experiment trains it). Shrunk from the paper: 160x48 front images (paper 1024 wide) and 128 px
+# experiment trains it). Shrunk from the paper: 320x96 front images (paper 1024 wide) and 128 px
 # tiles (paper 512), a frozen ImageNet EfficientNet-Lite0 instead of the frozen DINOv2 (both
 # frozen encoders under a trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a
 # 9 x 9 x 9 training grid around the noisy translation with the true yaw (paper 17^3; the score
@@ -34,7 +34,7 @@ loss:
   mono_scale_weight: 1.0           # the prior's scale anchor (vigor-weak_2dof.yaml)
   rank_trains_depth: false         # depth trained by the mono loss alone (vigor-weak_2dof.yaml)
 data:
-  ground_size: [160, 48]
+  ground_size: [320, 96]        # 160 x 48 before 2026-12-25 (docs/recipe.md, 'The front image at 320 x 96')
   sat_size: 128
   translation_noise_m: 20.0       # KITTI protocol: +-20 m
   orientation_noise_deg: 10.0     # weak labels: +-10 deg (set 180 for the hard setting)

@@ -1,6 +1,6 @@
 # kitti-like, 3-DoF weak supervision (only the noisy pose): the CPU recipe of kitti-full.yaml
 # (docs/recipe.md), untested on kitti-like weak labels (scenarios/kitti-like.yaml, e.g. `simworld
-# generate scenarios/kitti-like.yaml --limit 1500`). Shrunk from the paper: 160x48 front images
+# generate scenarios/kitti-like.yaml --limit 1500`). Shrunk from the paper: 320x96 front images
 # (paper 1024 wide) and 128 px tiles (paper 512), a frozen ImageNet EfficientNet-Lite0 instead of
 # the frozen DINOv2 (both frozen encoders under a trained DPT decoder), C = 16, D = 32, N = 64
 # nodes (paper 256), a 7 x 7 x 9 training grid per pair around its noisy pose (paper 17^3), batch
@@ -29,7 +29,7 @@ loss:
   mono_weight: 1.0
   mono_scale_weight: 1.0           # the prior is metric up to a per-image error (docs/recipe.md)
 data:
-  ground_size: [160, 48]
+  ground_size: [320, 96]        # 160 x 48 before 2026-12-25 (docs/recipe.md, 'The front image at 320 x 96')
   sat_size: 128
   translation_noise_m: 20.0       # KITTI protocol: +-20 m
   orientation_noise_deg: 10.0     # weak labels: +-10 deg (set 180 for the hard setting)
