@@ -13,7 +13,7 @@ claims:
     measure: {experiment: recipe-kitti, dataset: kitti-like, setting: ori10_t20_c2f, metric: loc_mean_m}
     before: {label: default, split: test_same, name: "same-area ±10°", paper: 2.86}
     after: {label: default, split: test_cross, name: "cross-area ±10°", paper: 3.24}
-    why: "kitti-like's cross-area town is a village, a style its training towns do not have, where KITTI's cross-area split is other roads of the same city; and these figures predate the c2f fix of 2026-12-24 (its finer levels left the prior's box on 41 % of the village's answers; kept inside it, kv's models gain 1.4 m there: docs/recipe.md)"
+    why: "kitti-like's cross-area town is a village, a style its training towns do not have, where KITTI's cross-area split is other roads of the same city; the 320 × 96 front image of 2026-12-25 fits the training styles better without transferring to the unseen style (docs/recipe.md, 'The front image at 320 × 96')"
   - id: kitti-full-orientation
     kind: bound
     words: "CROSS is more robust to severe orientation ambiguity (cross-area mean 3.24 m at ±10° → 3.50 m at ±180°)"

@@ -1,6 +1,7 @@
 # kitti-like, full supervision: the CPU recipe (docs/recipe.md), ~50 min per run at one thread
-# on an idle core (~80 min three at a time on 2 cores), trained on the whole scenario (`simworld generate scenarios/kitti-like.yaml`,
-# 3000 training samples: on a 1500-sample cut it overfits, docs/recipe.md).
+# on an idle core (~80 min three at a time on 2 cores), trained on the whole scenario
+# (`simworld generate scenarios/kitti-like.yaml`, 3000 training samples: on a 1500-sample cut it
+# overfits, docs/recipe.md).
 # Shrunk from the paper: 320x96 front images (paper 1024 wide) and 128 px tiles (paper 512), a
 # frozen ImageNet EfficientNet-Lite0 instead of the frozen DINOv2 (both frozen encoders under a
 # trained DPT decoder), C = 16, D = 32, N = 64 nodes (paper 256), a 9 x 9 x 9 training grid
