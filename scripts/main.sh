@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job on a fresh machine, a small but real end-to-end run (~23 min on 2 idle cores):
+# The main job on a fresh machine, a small but real end-to-end run (15–23 min on 2 idle cores):
 # set up; generate a vigor-like dataset (LIMIT samples, towns of seed SEED) and verify it;
 # export it in VIGOR's layout; write preview images; train CROSS with the CPU recipe (full
 # supervision, scenarios/train/vigor-full.yaml, its 1000 steps); evaluate it on the first
