@@ -106,7 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description=SUBCOMMANDS["summarize"])
     m.add_argument("experiments", nargs="*", metavar="EXP_DIR",
                    help="finished experiment folders, or the snapshots an earlier summary kept "
-                        "beside its document (e.g. docs/results/recipe-full)")
+                        "beside its document (e.g. docs/results/recipe-full); folders holding "
+                        "parts of one experiment (--settings / --seeds parts, a snapshot and "
+                        "the part trained since) are merged into one section")
     m.add_argument("--out", required=True, help="markdown file (figures go to a folder beside it)")
     m.add_argument("--note", action="append", default=[], metavar="TEXT",
                    help="a caveat printed under the header (repeatable)")

@@ -81,6 +81,24 @@ def test_figures_come_from_the_rows():
     assert "**not run**" in md and "run `ablation`" in md
 
 
+def test_sides_searched_with_different_code_are_not_compared():
+    """Parts of one experiment evaluated before and after a search change (rows' search
+    versions differ) give no verdict on a localization measure; an analysis measure, which
+    does not search, is judged all the same."""
+    rows = [dict(_row("3dga", s, v), search_version=None) for s, v in enumerate([8.0, 9.0, 7.0])]
+    rows += [dict(_row("3dga+sam", s, v), search_version=2)
+             for s, v in enumerate([4.0, 4.5, 3.5])]
+    md = claims_markdown(_claims(), {"ablation": {"rows": rows}}, "c.yaml")
+    assert "**inconclusive (searched with different code)**" in md
+    assert "+3DGA 8.000 ± 1.000 (3) m → +SAM 4.000 ± 0.500 (3) m" in md   # figures still shown
+    for r in rows:
+        r["analyses"] = {"semantics": {"test_same": {"rows": {"trained": {
+            "r1_g2s": 0.3 if r["label"] == "3dga" else 0.6}}}}}
+    sem = _claims(analysis="semantics", row="trained", metric="r1_g2s")
+    md = claims_markdown(sem, {"ablation": {"rows": rows}}, "c.yaml")
+    assert "searched with different code)**" not in md and "**inconclusive (spread" not in md
+
+
 def test_analysis_measures_and_sides_with_their_own_rows():
     rows = [_row("weak_2dof", s, 0, {"depth": {"test_same": {"rows": {
         "model": {"abs_rel": m}, "mono_prior": {"abs_rel": p}}}}})

@@ -694,6 +694,57 @@ def test_summarize_regenerates_from_its_snapshots_without_the_experiment_folders
     assert not (tmp_path / "r2.md").exists()
 
 
+def test_summarize_merges_the_parts_of_one_experiment(rich, tmp_path):
+    """Two folders each holding a part of one experiment (one setting each, trained in
+    different sessions) summarize as one section: both rows, both parts named, every plan's run
+    counted; the merged snapshot alone regenerates it. Parts that hold a run twice, or differ
+    in a dataset's fingerprint or a setting's definition, are refused by name."""
+    import shutil
+
+    from cross.experiments.experiment import run_experiment
+    from cross.experiments.summary import summarize
+    path, src_out, _ = rich
+    parts = []
+    for setting in ("mono_probability=0.0", "nomono_probability=0.0"):
+        out = tmp_path / f"part-{setting[:4]}"
+        run_experiment(path, out, progress=False, datasets_dir=src_out / "datasets",
+                       reuse_runs=[src_out], settings=[setting])
+        parts.append(out)
+    a = json.loads((parts[0] / "results.json").read_text())
+    assert a["rows"][0]["search_version"] == 2      # rows record the search code that scored them
+    target = tmp_path / "docs" / "results.md"
+    summarize(parts, target)
+    text = target.read_text()
+    assert text.count("## Experiment tiny-rich") == 1 and "Merged from parts: " in text
+    assert "2 of 2 planned runs" in text and "| mono, probability=0.0 |" in text
+    assert "| nomono, probability=0.0 |" in text and "different search code" not in text
+    snap = target.parent / "results" / "tiny-rich"
+    merged = json.loads((snap / "results.json").read_text())
+    assert [r["variant"] for r in merged["rows"]] == ["mono", "nomono"] and merged["complete"]
+    assert [len(p["runs"]) for p in merged["parts"]] == [1, 1]
+    names = sorted(p.name for p in snap.glob("*.png"))
+    assert any(n.startswith("part1-") for n in names)     # each part's own CDFs kept
+    body = lambda t: t[t.index("## Experiment"):]
+    summarize([snap], tmp_path / "again.md")
+    assert body((tmp_path / "again.md").read_text()) == body(text).replace(
+        "](results/", "](again/")
+    with pytest.raises(ConfigError, match="also in an earlier part"):
+        summarize([parts[0], parts[0]], tmp_path / "r.md")
+    odd = tmp_path / "odd"
+    shutil.copytree(parts[1], odd, ignore=shutil.ignore_patterns("datasets", "cache", "*.pt"))
+    doc = json.loads((odd / "results.json").read_text())
+    doc["datasets"][0]["fingerprint"] = "0" * 64
+    (odd / "results.json").write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match="not of one dataset"):
+        summarize([parts[0], odd], tmp_path / "r.md")
+    doc = json.loads((parts[1] / "results.json").read_text())
+    doc["settings"][0]["name"] = "mono_probability=0.0"
+    (odd / "results.json").write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match="defined otherwise"):
+        summarize([parts[0], odd], tmp_path / "r.md")
+    assert not (tmp_path / "r.md").exists()
+
+
 def test_summarize_refuses_missing_and_unfinished(rich, tmp_path):
     from cross.experiments.summary import summarize
     _, out, _ = rich

@@ -154,6 +154,16 @@ def _seed_values(docs: dict[str, dict], m: Measure, label: str) -> dict[int, flo
     return out
 
 
+def _search_versions(docs: dict[str, dict], m: Measure, label: str) -> set:
+    """The SEARCH_VERSIONs (None: unrecorded) of the runs a localization measure reads for
+    row `label`; empty for an analysis measure (semantics, depth: no search)."""
+    doc = docs.get(m.experiment)
+    if m.analysis is not None or doc is None:
+        return set()
+    return {r.search_version for r in records_of(doc)
+            if r.dataset == m.dataset and row_label(r) == label}
+
+
 def _paired(before: dict[int, float], after: dict[int, float]) -> tuple[float, float, int] | None:
     """(mean, std, seeds) of the per-seed change after - before over the seeds both sides have,
     for two sides that are the same runs (one row label read at two settings, splits or
@@ -291,8 +301,12 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
         a, b = _summary(sa), _summary(sb)
         pair = _paired(sa, sb) if c.before.label == c.after.label else None
         spread = None if pair is None else pair[1]
+        versions = set().union(*(_search_versions(docs, _side_measure(c.measure, side),
+                                                  side.label) for side in (c.before, c.after)))
         if a is None or b is None:
             v = "not run"
+        elif len(versions) > 1:   # parts of an experiment searched with different code
+            v = "inconclusive (searched with different code)"
         elif c.kind == "bound":
             v = bound_verdict(a, b, c.before.paper, c.after.paper, c.better, spread)
         else:
@@ -316,7 +330,9 @@ def claims_markdown(claims: ClaimsFile, docs: dict[str, dict], source: str,
             "the same two configurations on the testbed (test splits, mean ± std over seeds). "
             "Verdicts: holds (same direction, beyond the spread, within 2x of the paper's "
             "change), holds in order, not in size, does not hold (opposite direction beyond the "
-            "spread), inconclusive (within the spread, or one seed), not run; the spread is the "
+            "spread), inconclusive (within the spread, or one seed, or sides searched with "
+            "different code: parts of an experiment evaluated before and after a search "
+            "change), not run; the spread is the "
             "sum of the two sides' stds, or the std of the per-seed change where both sides are "
             "the same runs (read at two settings or splits). Rows marked "
             "*(bound)* claim that a cost is small: they hold when the testbed's relative cost "

@@ -190,7 +190,8 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
         label=s.label, setting=s.name, group=s.group, x=s.x, seed=r.seed,
         dataset_key=r.dataset.key, scenario_overrides=r.dataset.scenario_overrides,
         dataset_fingerprint=fp, run_dir=str(r.run_dir), run_rel=_rel(r.run_dir, plan.out),
-        metrics=state["metrics"], reused_from=timing.get("reused_from"),
+        metrics=state["metrics"], search_version=(state.get("eval") or {}).get("search_version"),
+        reused_from=timing.get("reused_from"),
         time=RunTime.from_json(t),
         analyses=analyses)
 

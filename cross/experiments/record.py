@@ -44,6 +44,8 @@ class RunRecord:
     run_dir: str = ""                       # absolute path when written
     run_rel: Optional[str] = None           # run_dir relative to the experiment folder
     metrics: dict[str, dict] = field(default_factory=dict)   # split -> metrics-SPLIT.json
+    search_version: Optional[int] = None    # SEARCH_VERSION its metrics were searched with
+                                            # (None: recorded before rows held it)
     reused_from: Optional[str] = None       # the run whose checkpoints were adopted
     time: RunTime = field(default_factory=RunTime)
     # analysis -> split -> {"rows": {row: {metric: float | None}}, "figures", "notes", "time_s"}

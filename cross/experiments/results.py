@@ -222,6 +222,18 @@ def results_markdown(doc: dict, *, level: int = 1,
         lines += [f"Reproduce: `{doc['command']}`"
                   + (f" (experiment file `{doc['experiment_file']}`)."
                      if doc.get("experiment_file") else "."), ""]
+    if len(doc.get("parts") or []) > 1:   # summary.merge_parts: runs trained in several folders
+        lines += ["Merged from parts: " + "; ".join(
+            f"`{p['folder']}` ({len(p['runs'])} runs, `{p['command']}`)" for p in doc["parts"])
+            + ".", ""]
+    versions = {r.search_version for r in rows}
+    if len(versions) > 1:   # e.g. a part evaluated before the c2f kept inside the prior's box
+        named = sorted(str(v) for v in versions if v is not None) + (
+            ["unrecorded (rows written before they held it)"] if None in versions else [])
+        lines += [f"Its rows were searched with different search code (SEARCH_VERSION "
+                  f"{', '.join(named)}): "
+                  "localization metrics compare only between rows of one version; analyses "
+                  "that do not search (semantics, depth) compare across them.", ""]
     meta = []
     if doc.get("seeds") is not None:
         meta.append(f"seeds {', '.join(str(s) for s in doc['seeds'])}")

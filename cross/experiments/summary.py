@@ -13,6 +13,11 @@ results as the document shows them and its figures' captions. A snapshot folder 
 docs/results/recipe-kitti) is accepted wherever an experiment folder is, so a document can be
 regenerated on a machine that lacks some experiment folders (a fresh clone): the sections of the
 missing ones come from their snapshots, unchanged.
+
+Folders that hold parts of one experiment (its `--settings` / `--seeds` parts, or a snapshot
+and the part trained in a later session: a machine keeps no experiment folder between
+sessions) are merged into one section and one snapshot (`merge_parts`), checked to be parts of
+the same plan on the same datasets.
 """
 
 from __future__ import annotations
@@ -122,6 +127,90 @@ def experiment_figures(exp_dir: Path, doc: dict) -> list[tuple[str, Path, str]]:
     return out
 
 
+PART_KEYS = ("experiment_file", "splits", "search", "analyses", "analysis_splits", "x_key")
+
+
+def merge_parts(parts: list[tuple[Path, dict]]) -> dict:
+    """One results document from folders that each hold a part of one experiment (e.g. a
+    summary's snapshot of the runs trained in one session and an `--settings` / `--seeds` part
+    trained in another: a machine keeps no experiment folder between sessions). The parts must
+    agree on the experiment file, splits, search and analyses, on the definition of every
+    setting and the fingerprint of every dataset they share, and hold no run twice; the merged
+    document lists each part (folder, command, runs) under `parts`. ConfigError otherwise."""
+    if len(parts) == 1:
+        return parts[0][1]
+    (first_dir, first), name = parts[0], parts[0][1]["experiment"]
+    settings: dict[str, dict] = {}
+    datasets: dict[str, dict] = {}
+    rows: dict[str, dict] = {}
+    merged_parts = []
+    for exp_dir, doc in parts:
+        for key in PART_KEYS:
+            if doc.get(key) != first.get(key):
+                raise ConfigError(f"{exp_dir} and {first_dir} hold parts of experiment "
+                                  f"'{name}' that differ in '{key}' ({doc.get(key)!r} vs "
+                                  f"{first.get(key)!r}); summarize one of them.")
+        for s in doc.get("settings") or []:
+            if settings.setdefault(s["name"], s) != s:
+                raise ConfigError(f"{exp_dir}: setting '{s['name']}' of experiment '{name}' is "
+                                  f"defined otherwise than in an earlier part "
+                                  f"({s} vs {settings[s['name']]}).")
+        for d in doc.get("datasets") or []:
+            seen = datasets.setdefault(d["name"], d)
+            if seen.get("fingerprint") != d.get("fingerprint"):
+                raise ConfigError(f"{exp_dir}: dataset '{d['name']}' of experiment '{name}' has "
+                                  f"fingerprint {d.get('fingerprint')}, an earlier part "
+                                  f"{seen.get('fingerprint')}: the parts are not of one "
+                                  "dataset; regenerate it or summarize one part.")
+        for r in doc["rows"]:
+            if r["name"] in rows:
+                raise ConfigError(f"{exp_dir}: run '{r['name']}' of experiment '{name}' is "
+                                  "also in an earlier part; summarize each run once.")
+            rows[r["name"]] = r
+        merged_parts += doc.get("parts") or [{
+            "folder": str(exp_dir), "command": doc.get("command"),
+            "runs": [r["name"] for r in doc["rows"]]}]
+    not_trained = sorted({n for _, d in parts for n in d.get("not_trained") or []} - set(rows))
+    order = list(settings)
+    return {**first, "command": first.get("command"),
+            "seeds": sorted({s for _, d in parts for s in d.get("seeds") or []}),
+            "settings": list(settings.values()), "datasets": list(datasets.values()),
+            "n_planned": len(rows) + len(not_trained),
+            "complete": all(d.get("complete", True) for _, d in parts),
+            "not_trained": not_trained,
+            "time": {"runs_s": sum((d.get("time") or {}).get("runs_s", 0.0) for _, d in parts)},
+            "parts": merged_parts,
+            "rows": sorted(rows.values(), key=lambda r: (
+                order.index(r["setting"]) if r.get("setting") in order else len(order),
+                r["dataset"], r.get("seed", 0)))}
+
+
+def load_experiments(exp_dirs) -> list[tuple[list[Path], dict]]:
+    """The experiments of `exp_dirs` (checked as `load_experiment` does, paths as given), the
+    folders holding parts of one experiment merged (`merge_parts`), in first-seen order."""
+    by_name: dict[str, list[tuple[Path, dict]]] = {}
+    for d in exp_dirs:
+        doc = as_given(load_experiment(Path(d)), Path(d))
+        by_name.setdefault(doc["experiment"], []).append((Path(d), doc))
+    return [([p for p, _ in parts], merge_parts(parts)) for parts in by_name.values()]
+
+
+def _part_figures(exp_dirs: list[Path], doc: dict) -> list[tuple[str, bytes, str]]:
+    """(caption, bytes, target name) of the figures of an experiment's folders; a later part's
+    figure whose name an earlier part has (each part draws its own error CDFs) is kept as
+    `part<k>-<name>`, its caption naming the part's folder."""
+    out, earlier = [], set()
+    for k, exp_dir in enumerate(exp_dirs):
+        part_doc = doc if len(exp_dirs) == 1 else load_experiment(exp_dir)
+        mine = experiment_figures(exp_dir, part_doc)
+        for caption, src, name in mine:
+            if name in earlier:
+                name, caption = f"part{k}-{name}", f"{caption} (part {exp_dir})"
+            out.append((caption, src.read_bytes(), name))
+        earlier |= {name for _, _, name in mine}
+    return out
+
+
 def summarize_command(exp_dirs, out, options: str = "") -> str:
     """The `cross summarize` call that writes `out` from `exp_dirs`, named in its header."""
     return f"cross summarize {' '.join(str(d) for d in exp_dirs)}{options} --out {out}"
@@ -131,7 +220,7 @@ def summarize_claims(exp_dirs: list[str | Path], claims_path: str | Path,
                      out: str | Path) -> Path:
     """Write the claims document `out` (cross/experiments/claims.py) from the finished experiments."""
     claims = load_claims(claims_path)
-    docs = {d["experiment"]: d for d in (load_experiment(Path(p)) for p in exp_dirs)}
+    docs = {d["experiment"]: d for _, d in load_experiments(exp_dirs)}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     command = summarize_command(exp_dirs, out, f" --claims {claims_path}")
@@ -154,18 +243,13 @@ def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | Non
         raise ConfigError("summarize needs at least one experiment folder.")
     out = Path(out)
     # all checked first
-    docs = [(Path(d), as_given(load_experiment(Path(d)), Path(d))) for d in exp_dirs]
-    names = [d["experiment"] for _, d in docs]
-    dup = next((n for n in names if names.count(n) > 1), None)
-    if dup is not None:
-        raise ConfigError(f"two of the folders hold experiment '{dup}'; summarize each "
-                          f"experiment once.")
+    docs = load_experiments(exp_dirs)
     fig_root = out.parent / out.stem
-    command = command or summarize_command([d for d, _ in docs], out,
+    command = command or summarize_command([Path(d) for d in exp_dirs], out,
                                            "".join(f' --note "{n}"' for n in notes))
     parts = ["# Results of the experiments", "",
              f"Generated by `{command}` from the experiment folders "
-             + ", ".join(f"`{d}`" for d, _ in docs) + "; do not edit by hand. To regenerate "
+             + ", ".join(f"`{d}`" for ds, _ in docs for d in ds) + "; do not edit by hand. To regenerate "
              "it, run each experiment's command (below; finished runs are skipped) and then "
              f"the command above. Figures are copied to `{fig_root.name}/<experiment>/`.", ""]
     parts += [f"> Note: {n}\n" for n in notes]
@@ -176,9 +260,9 @@ def summarize(exp_dirs: list[str | Path], out: str | Path, *, command: str | Non
     parts.append("")
     out.parent.mkdir(parents=True, exist_ok=True)
     copied: dict[str, Path] = {}   # sha256 -> copy: a figure shared by experiments (an adopted
-    for exp_dir, doc in docs:      # run's analysis) is stored once and linked from each
+    for exp_dirs_, doc in docs:    # run's analysis) is stored once and linked from each
         target = fig_root / doc["experiment"]
-        sources = [(c, src.read_bytes(), n) for c, src, n in experiment_figures(exp_dir, doc)]
+        sources = _part_figures(exp_dirs_, doc)
         if target.is_dir():        # stale figures of an earlier summary (read above: the
             shutil.rmtree(target)  # folder may be this experiment's own snapshot)
         target.mkdir(parents=True)
