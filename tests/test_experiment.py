@@ -732,6 +732,13 @@ def test_summarize_merges_the_parts_of_one_experiment(rich, tmp_path):
         summarize([parts[0], parts[0]], tmp_path / "r.md")
     odd = tmp_path / "odd"
     shutil.copytree(parts[1], odd, ignore=shutil.ignore_patterns("datasets", "cache", "*.pt"))
+    doc = json.loads((odd / "results.json").read_text())   # a part scored before rows held it
+    for r in doc["rows"]:
+        r["search_version"] = None
+    (odd / "results.json").write_text(json.dumps(doc))
+    mixed = summarize([parts[0], odd], tmp_path / "mixed.md").read_text()
+    assert "different search code (SEARCH_VERSION 2, unrecorded" in mixed
+    assert ": searched with different code, not comparable" in mixed
     doc = json.loads((odd / "results.json").read_text())
     doc["datasets"][0]["fingerprint"] = "0" * 64
     (odd / "results.json").write_text(json.dumps(doc))

@@ -115,6 +115,9 @@ def _heading(level: int, text: str) -> str:
 
 def _metric_tables(rows: list[RunRecord], level: int) -> list[str]:
     lines = []
+    versions: dict[str, set] = {}   # label -> the search versions of its rows
+    for r in rows:
+        versions.setdefault(row_label(r), set()).add(r.search_version)
     for (ds, split, setting), by_label in grouped(rows).items():
         lines += [_heading(level, f"{ds} · {split} · {setting}"), ""]
         lines.append("| setting | " + " | ".join(c for _, c in COLUMNS) + " |")
@@ -138,6 +141,8 @@ def _metric_tables(rows: list[RunRecord], level: int) -> list[str]:
                     d, spread, big = exceeds(sa, sb)
                     verdict = {True: "exceeds the spread", False: "within the spread",
                                None: "one seed, no spread to judge by"}[big]
+                    if versions.get(a) != versions.get(b) or len(versions.get(a, ())) > 1:
+                        verdict = "searched with different code, not comparable"
                     lines.append(f"- {b} − {a}: {d:+.2f} m (spread {spread:.2f} m): {verdict}")
         lines.append("")
     return lines
@@ -224,7 +229,8 @@ def results_markdown(doc: dict, *, level: int = 1,
                      if doc.get("experiment_file") else "."), ""]
     if len(doc.get("parts") or []) > 1:   # summary.merge_parts: runs trained in several folders
         lines += ["Merged from parts: " + "; ".join(
-            f"`{p['folder']}` ({len(p['runs'])} runs, `{p['command']}`)" for p in doc["parts"])
+            f"`{p['folder']}` ({len(p['runs'])} run{'s' if len(p['runs']) != 1 else ''}, "
+            f"`{p['command']}`)" for p in doc["parts"])
             + ".", ""]
     versions = {r.search_version for r in rows}
     if len(versions) > 1:   # e.g. a part evaluated before the c2f kept inside the prior's box
