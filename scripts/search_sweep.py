@@ -26,7 +26,8 @@ from cross.data.loader import collate
 from cross.evaluation.config import EvalSetting, search_config
 from cross.evaluation.metrics import pose_errors
 from cross.evaluation.predict import eval_dataset, subset_indices
-from cross.models.inference import localize
+from cross.models.inference import localize, search
+from cross.train.augment import rotate_pose, sat_rot90
 from cross.train.run_folder import load_run, run_data
 
 
@@ -42,10 +43,29 @@ def parse_variant(text: str) -> tuple[str, dict]:
     return name, out
 
 
+def rot90_score_fn(model, batch):
+    """Test-time averaging over the tile's four quarter turns (`augment.sat_rot90`: exact, the
+    poses turned with it): score(poses) = mean over k of the model's score of the poses turned
+    by k quarter turns against the tile turned by k. The panorama's yaw roll is exact too but
+    the model is nearly roll-equivariant, so only the tile's turns average anything out."""
+    B = batch.sat.shape[0]
+    preps = [model.prepare(sat_rot90(batch, torch.full((B,), k))) for k in range(4)]
+
+    def score(poses: torch.Tensor) -> torch.Tensor:   # (B, K, 3) -> (B, K)
+        K = poses.shape[1]
+        centre = batch.sat_center.repeat_interleave(K, 0)
+        total = 0.0
+        for k, prep in enumerate(preps):
+            turned = rotate_pose(poses.reshape(-1, 3), centre, torch.full((B * K,), k))
+            total = total + model.score(prep, turned.view(B, K, 3), 4096)[0]
+        return total / 4
+    return score
+
+
 @torch.no_grad()
 def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
           variants: list[tuple[str, dict]], checkpoint: str = "best",
-          exhaustive: bool = True) -> list[dict]:
+          exhaustive: bool = True, rot90_tta: bool = False) -> list[dict]:
     cfg, model, _, device = load_run(run, checkpoint)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
@@ -59,19 +79,23 @@ def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
         keys = dict(keys)
         own = {k: keys.pop(k) for k in ("search", "n_xy", "n_yaw") if k in keys}
         shapes[name] = search_config(base.model_copy(update=keys), setting.model_copy(update=own))
+    tta = {"c2f-rot90": shapes["c2f"]} if rot90_tta else {}
     ds = eval_dataset(cfg.data, cfg.eval, data, split, setting, None)
     ds = Subset(ds, subset_indices(len(ds), min(samples, len(ds)), cfg.eval.subset))
     loader = DataLoader(ds, batch_size=cfg.eval.batch_size, collate_fn=collate)
-    err = {n: [] for n in shapes}
-    lat = {n: [] for n in shapes}
-    score = {n: [] for n in shapes}
-    counted = {n: 0 for n in shapes}   # hypotheses the search scored for one sample
+    names = list(shapes) + list(tta)
+    err = {n: [] for n in names}
+    lat = {n: [] for n in names}
+    score = {n: [] for n in names}
+    counted = {n: 0 for n in names}   # hypotheses the search scored for one sample
     for batch in loader:
         batch = batch.to(device)
         prep = model.prepare(batch)
         true = batch.pose_true.double().cpu().numpy()
-        for n, scfg in shapes.items():
-            res = localize(model, batch, scfg, prep=prep)
+        tta_fn = rot90_score_fn(model, batch) if tta else None
+        for n, scfg in list(shapes.items()) + list(tta.items()):
+            res = (search(tta_fn, batch.pose_init, scfg) if n in tta
+                   else localize(model, batch, scfg, prep=prep))
             counted[n] = int(res.hypotheses.shape[1])
             e = pose_errors(res.pose.double().cpu().numpy(), true)
             err[n] += list(e["loc_err_m"])
@@ -79,7 +103,7 @@ def sweep(run: Path, data: Path, split: str, samples: int, orientation: float,
             score[n] += list(res.score.double().cpu().numpy())
     ex = np.array(score["exhaustive"]) if exhaustive else None
     rows = []
-    for n in shapes:
+    for n in names:
         e = np.array(err[n])
         rows.append({"variant": n, "hypotheses": counted[n], "n": len(e),
                      "median_m": float(np.median(e)), "mean_m": float(e.mean()),
@@ -102,10 +126,13 @@ def main() -> None:
     p.add_argument("--checkpoint", choices=("best", "latest"), default="best")
     p.add_argument("--out", type=Path, default=None, help="append the rows as JSON lines here")
     p.add_argument("--no-exhaustive", action="store_true", help="leave the exhaustive grid out")
+    p.add_argument("--rot90-tta", action="store_true",
+                   help="also c2f on the score averaged over the tile's four quarter turns")
     a = p.parse_args()
     data = a.data or Path(run_data(a.run))
     rows = sweep(a.run, data, a.split, a.samples, a.orientation,
-                 [parse_variant(v) for v in a.variant], a.checkpoint, not a.no_exhaustive)
+                 [parse_variant(v) for v in a.variant], a.checkpoint, not a.no_exhaustive,
+                 a.rot90_tta)
     print(f"{a.run} on {data.name} {a.split}, +-{a.orientation:g} deg, {rows[0]['n']} samples")
     print("| variant | hypotheses | median m | mean m | lateral m | R@1m | R@5m | exhaustive outscores |")
     print("|---|---|---|---|---|---|---|---|")

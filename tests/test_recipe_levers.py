@@ -803,3 +803,39 @@ def test_search_sweep_script_agrees_with_a_plain_evaluation(tiny_run, tmp_path):
                       exhaustive=False)
     assert [r["variant"] for r in alone] == ["c2f"] and alone[0]["missed"] is None
     assert alone[0]["median_m"] == rows["c2f"]["median_m"]
+
+
+def test_search_sweep_rot90_tta_is_invariant_to_a_quarter_turn_of_the_input(tiny_run):
+    """The tile-turn averaging of scripts/search_sweep.py (`rot90_score_fn`): its score is a mean
+    over the group of quarter turns, so turning the input tile (with its poses) by one more
+    quarter turn permutes the four terms and leaves the score unchanged, while the model's own
+    score is not rotation-invariant."""
+    from pathlib import Path
+
+    from torch.utils.data import DataLoader, Subset
+
+    from cross.data.loader import collate
+    from cross.evaluation.config import EvalSetting
+    from cross.evaluation.predict import eval_dataset
+    from cross.train.augment import rotate_pose, sat_rot90
+    from cross.train.run_folder import load_run, run_data
+    mod = load_script("search_sweep")
+    cfg, model, _, _ = load_run(tiny_run, "best")
+    setting = EvalSetting(orientation_noise_deg=180, translation_noise_m=10.0)
+    ds = eval_dataset(cfg.data, cfg.eval, Path(run_data(tiny_run)), "test_same", setting, None)
+    batch = next(iter(DataLoader(Subset(ds, range(2)), batch_size=2, collate_fn=collate)))
+    B, K = 2, 16
+    g = torch.Generator().manual_seed(0)
+    poses = batch.pose_true[:, None, :] + torch.cat(
+        [torch.rand(B, K, 2, generator=g) * 8 - 4, torch.rand(B, K, 1, generator=g) * 6 - 3], -1)
+    centre = batch.sat_center.repeat_interleave(K, 0)
+    one = torch.ones(B * K, dtype=torch.long)
+    turned_batch = sat_rot90(batch, torch.ones(B, dtype=torch.long))
+    turned = rotate_pose(poses.reshape(-1, 3), centre, one).view(B, K, 3)
+    with torch.no_grad():
+        tta = mod.rot90_score_fn(model, batch)(poses)
+        tta_turned = mod.rot90_score_fn(model, turned_batch)(turned)
+        plain = model.score(model.prepare(batch), poses, 4096)[0]
+        plain_turned = model.score(model.prepare(turned_batch), turned, 4096)[0]
+    assert torch.allclose(tta, tta_turned, atol=1e-5, rtol=1e-5)
+    assert not torch.allclose(plain, plain_turned, atol=1e-3)   # what the averaging removes

@@ -48,7 +48,7 @@ def augment_generator(seed: int, step: int, rank: int, local_batch: int, world: 
     return RowSlice(torch.Generator().manual_seed(s), rank * local_batch, world * local_batch)
 
 
-def _rotate_pose(pose: torch.Tensor, centre: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+def rotate_pose(pose: torch.Tensor, centre: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
     """(B, 3) poses in a world frame turned by k (B,) quarter turns about centre (B, 2)."""
     a = k.to(pose.dtype) * (math.pi / 2)
     c, s = torch.cos(a), torch.sin(a)
@@ -66,7 +66,7 @@ def sat_rot90(batch: Batch, k: torch.Tensor) -> Batch:
                                for t, kb in zip(batch.sat, k)])}
     for key in ("pose_true", "pose_init"):
         if getattr(batch, key) is not None:
-            out[key] = _rotate_pose(getattr(batch, key), batch.sat_center, k)
+            out[key] = rotate_pose(getattr(batch, key), batch.sat_center, k)
     return batch.replace(**out)
 
 
