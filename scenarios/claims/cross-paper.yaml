@@ -150,7 +150,7 @@ claims:
     measure: {experiment: semantics, dataset: vigor-like, analysis: semantics, row: trained, metric: r1_g2s}
     before: {label: full, name: CROSS, paper: 0.7689}
     after: {label: wo-sam, name: w/o SAM, paper: 0.4196}
-    why: "point-wise matching penalises same-class matches at other places (the semantics analysis, docs/results.md)"
+    why: "the testbed's w/o SAM runs (2026-12-25, same dataset and seeds) retrieve better than CROSS's on each of the three seeds, not worse, but the seeds' spread of R@1 is wide (the semantics analysis, docs/results.md), so neither direction is shown"
   # tab:ablation-structure (KITTI)
   - id: structure-wo-3dga
     words: "Without explicit 3D grounding, ... the AbsRel error increasing from 0.183 to 0.792"
