@@ -141,7 +141,7 @@ def _metric_tables(rows: list[RunRecord], level: int) -> list[str]:
                     d, spread, big = exceeds(sa, sb)
                     verdict = {True: "exceeds the spread", False: "within the spread",
                                None: "one seed, no spread to judge by"}[big]
-                    if versions.get(a) != versions.get(b) or len(versions.get(a, ())) > 1:
+                    if len(versions[a] | versions[b]) > 1:   # as claims' rule
                         verdict = "searched with different code, not comparable"
                     lines.append(f"- {b} − {a}: {d:+.2f} m (spread {spread:.2f} m): {verdict}")
         lines.append("")
