@@ -159,7 +159,7 @@ claims:
     measure: {experiment: structure, dataset: kitti-like, analysis: depth, row: model, metric: abs_rel}
     before: {label: full, name: CROSS, paper: 0.183}
     after: {label: wo-3dga, name: w/o 3DGA, paper: 0.792}
-    why: "2D-2D matching never reads depth, so only the monocular term shapes it"
+    why: "2D-2D matching never reads depth, so only the monocular term shapes it: AbsRel is higher without 3DGA on every seed (0.33 / 0.21 / 0.20 against 0.15 / 0.16 / 0.19 on test_same, and on test_cross), mostly in metric scale (median-aligned per image 0.18 +- 0.02 against 0.15 +- 0.03), but seed 0's scale miss (delta1 0.22) widens the spread past the change"
   - id: structure-wo-mono
     words: "removing only the monocular-guided loss mildly degrades the structure prediction accuracy"
     table: tab:ablation-structure
