@@ -730,6 +730,24 @@ def test_summarize_merges_the_parts_of_one_experiment(rich, tmp_path):
         "](results/", "](again/")
     with pytest.raises(ConfigError, match="also in an earlier part"):
         summarize([parts[0], parts[0]], tmp_path / "r.md")
+    # a merged snapshot merged again: the new part's figures take names of their own, so the
+    # snapshot's part figures keep their bytes (a snapshot of mono holding part figures)
+    half = tmp_path / "half-snap"
+    shutil.copytree(snap, half)
+    doc = json.loads((half / "results.json").read_text())
+    doc["rows"] = [r for r in doc["rows"] if r["variant"] == "mono"]
+    (half / "results.json").write_text(json.dumps(doc))
+    kept = {}
+    for n in names:   # the snapshot's own part figures, as an earlier third part drew them
+        if n.startswith("part1-"):
+            kept[n] = (snap / n).read_bytes() + b"earlier part"
+            (half / n).write_bytes(kept[n])
+    summarize([half, parts[1]], tmp_path / "twice" / "results.md")
+    snap2 = tmp_path / "twice" / "results" / "tiny-rich"
+    for n, data in kept.items():
+        assert (snap2 / n).read_bytes() == data
+    figs = json.loads((snap2 / "results.json").read_text())["summary_snapshot"]["figures"]
+    assert any(f.startswith("part2-") for _, f in figs)      # the new part's CDFs, named anew
     odd = tmp_path / "odd"
     shutil.copytree(parts[1], odd, ignore=shutil.ignore_patterns("datasets", "cache", "*.pt"))
     doc = json.loads((odd / "results.json").read_text())   # a part scored before rows held it

@@ -199,14 +199,19 @@ def load_experiments(exp_dirs) -> list[tuple[list[tuple[Path, dict]], dict]]:
 def _part_figures(parts: list[tuple[Path, dict]]) -> list[tuple[str, bytes, str]]:
     """(caption, bytes, target name) of the figures of an experiment's folders; a later part's
     figure whose name an earlier part has (each part draws its own error CDFs) is kept as
-    `part<k>-<name>`, its caption naming the part's folder."""
-    out, earlier = [], set()
+    `part<j>-<name>`, its caption naming the part's folder, j the part's index or the next one
+    free (a merged snapshot already holds `part1-...` figures of its own parts)."""
+    out, earlier = [], set()   # the names the earlier parts' figures were given
     for k, (exp_dir, part_doc) in enumerate(parts):
-        mine = experiment_figures(exp_dir, part_doc)
-        for caption, src, name in mine:
+        mine = []
+        for caption, src, name in experiment_figures(exp_dir, part_doc):
             if name in earlier:
-                name, caption = f"part{k}-{name}", f"{caption} (part {exp_dir})"
-            out.append((caption, src.read_bytes(), name))
+                j = k
+                while f"part{j}-{name}" in earlier:
+                    j += 1
+                name, caption = f"part{j}-{name}", f"{caption} (part {exp_dir})"
+            mine.append((caption, src.read_bytes(), name))
+        out += mine
         earlier |= {name for _, _, name in mine}
     return out
 

@@ -167,7 +167,7 @@ claims:
     measure: {experiment: structure, dataset: kitti-like, analysis: depth, row: model, metric: abs_rel}
     before: {label: full, name: CROSS, paper: 0.183}
     after: {label: wo-mono, name: w/o mono, paper: 0.315}
-    why: "without the monocular term only the ranking trains the depth, and only at the nodes it scores; the analysis scores every pixel with exact depth"
+    why: "without the monocular term only the ranking trains the depth, and only at the nodes it scores, while the analysis scores every pixel with exact depth: AbsRel is about three times CROSS's on every seed (0.52 / 0.43 / 0.54, and on test_cross), in shape as well as scale (median-aligned per image 0.51-0.73), so the loss is not mild here; localization pays too (test_same +-10 deg median 4.51 +- 1.56 against 2.36 +- 0.46 m, docs/results.md)"
   # tab:kitti-depth (KITTI, 2-DoF weak): the trained depth against the monocular prior
   - id: structure-weak-beats-prior
     words: "CROSS ... learns metric depth better than its monocular prior (AbsRel 0.285 → 0.235)"
