@@ -26,7 +26,7 @@ from cross.data.loader import collate
 from cross.evaluation.config import EvalSetting, search_config
 from cross.evaluation.metrics import pose_errors
 from cross.evaluation.predict import eval_dataset, subset_indices
-from cross.models.inference import localize, search
+from cross.models.inference import localize, model_score_fn, search
 from cross.train.augment import rotate_pose, sat_rot90
 from cross.train.run_folder import load_run, run_data
 
@@ -49,15 +49,16 @@ def rot90_score_fn(model, batch):
     by k quarter turns against the tile turned by k. The panorama's yaw roll is exact too but
     the model is nearly roll-equivariant, so only the tile's turns average anything out."""
     B = batch.sat.shape[0]
-    preps = [model.prepare(sat_rot90(batch, torch.full((B,), k))) for k in range(4)]
+    turns = [model_score_fn(model, model.prepare(sat_rot90(batch, torch.full((B,), k))))
+             for k in range(4)]
 
     def score(poses: torch.Tensor) -> torch.Tensor:   # (B, K, 3) -> (B, K)
         K = poses.shape[1]
         centre = batch.sat_center.repeat_interleave(K, 0)
         total = 0.0
-        for k, prep in enumerate(preps):
+        for k, turned_score in enumerate(turns):
             turned = rotate_pose(poses.reshape(-1, 3), centre, torch.full((B * K,), k))
-            total = total + model.score(prep, turned.view(B, K, 3), 4096)[0]
+            total = total + turned_score(turned.view(B, K, 3))
         return total / 4
     return score
 
