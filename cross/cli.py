@@ -80,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--settings", nargs="+", default=None, metavar="NAME",
                    help="run only these settings (their run folder names, as --dry-run lists "
                         "them, e.g. supervision=weak_3dof or a variant's name)")
+    x.add_argument("--dataset-names", nargs="+", default=None, metavar="NAME",
+                   help="run only the runs of these of the file's datasets (their names, "
+                        "e.g. kitti-like)")
     x.add_argument("--no-train", action="store_true",
                    help="leave out the runs that would have to train (neither finished in "
                         "--out nor adoptable from --reuse-runs); the others are evaluated and "
@@ -150,7 +153,8 @@ def _run(args) -> int:
         return 0
     if args.command == "experiment" and args.dry_run:
         print(describe_plan(plan_experiment(args.experiment, args.out, args.datasets,
-                                            seeds=args.seeds, settings=args.settings),
+                                            seeds=args.seeds, settings=args.settings,
+                                            dataset_names=args.dataset_names),
                             index_finished_runs(args.reuse_runs)))
         return 0
     if args.command == "experiment":
@@ -161,7 +165,7 @@ def _run(args) -> int:
                              reuse_runs=args.reuse_runs,
                              executor=args.executor, ray_address=args.ray_address,
                              seeds=args.seeds, settings=args.settings,
-                             no_train=args.no_train)
+                             no_train=args.no_train, dataset_names=args.dataset_names)
         print(f"wrote {out}/results.json and {out}/results.md")
         return 0
     if args.command == "analyze":

@@ -314,6 +314,32 @@ def test_seeds_and_settings_plan_a_part_of_the_experiment(tmp_path, capsys):
     assert "-seed1" not in text and not (tmp_path / "part").exists()
 
 
+
+def test_dataset_names_plan_the_part_of_one_dataset(tmp_path, capsys):
+    """--dataset-names: the part holds exactly the whole plan's runs of that dataset (same
+    configs and run folders' names), in the file's order; an unknown name is refused."""
+    from cross.cli import main
+    path = EXPERIMENTS / "supervision.yaml"
+    whole = plan_experiment(path, tmp_path / "all")
+    part = plan_experiment(path, tmp_path / "part", seeds=[0],
+                           settings=["supervision=weak_3dof"], dataset_names=["kitti-like"])
+    assert [r.name for r in part.runs] == ["kitti-like/supervision=weak_3dof-seed0"]
+    assert [d.entry.name for d in part.datasets] == ["kitti-like"]
+    same = {r.name: r.config for r in whole.runs}
+    assert part.runs[0].config.model_dump(exclude={"data": {"cache_dir"}}) == \
+        same[part.runs[0].name].model_dump(exclude={"data": {"cache_dir"}})
+    assert {r.dataset.key for r in part.runs} == {r.dataset.key for r in whole.runs
+                                                  if r.dataset.entry.name == "kitti-like"}
+    with pytest.raises(ConfigError, match=r"--dataset-names kitti must be distinct dataset "
+                                          r"names of the file's datasets \(vigor-like, "
+                                          r"kitti-like\)"):
+        plan_experiment(path, tmp_path / "x", dataset_names=["kitti"])
+    assert main(["experiment", str(path), "--out", str(tmp_path / "part"), "--dry-run",
+                 "--dataset-names", "vigor-like"]) == 0
+    text = capsys.readouterr().out
+    assert "9 runs = 3 settings x 3 seeds x 1 datasets" in text
+    assert "todo  vigor-like/" in text and "kitti-like/" not in text
+
 def test_registry_imports_analyses_lazily():
     code = ("import sys; from cross.experiments.plan import plan_experiment; "
             f"plan_experiment({str(EXPERIMENTS / 'structure.yaml')!r}, '/nonexistent/out'); "

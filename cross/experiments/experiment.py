@@ -196,7 +196,8 @@ def _execute(plan: ExperimentPlan, r: RunPlan, root: Path, fp: str | None,
         analyses=analyses)
 
 
-def _command(plan: ExperimentPlan, seeds=None, settings=None, no_train: bool = False) -> str:
+def _command(plan: ExperimentPlan, seeds=None, settings=None, no_train: bool = False,
+             dataset_names=None) -> str:
     ds = plan.out / "datasets"
     shared = {d.root.parent for d in plan.datasets if d.key is not None} - {ds}
     extra = f" --datasets {next(iter(shared))}" if shared else ""
@@ -204,6 +205,8 @@ def _command(plan: ExperimentPlan, seeds=None, settings=None, no_train: bool = F
         extra += " --seeds " + " ".join(str(s) for s in plan.exp.seeds)
     if settings is not None:
         extra += " --settings " + " ".join(s.name for s in plan.settings)
+    if dataset_names is not None:
+        extra += " --dataset-names " + " ".join(d.name for d in plan.exp.datasets)
     if no_train:
         extra += " --no-train"
     return f"cross experiment {_rel(plan.source, ROOT)} --out {plan.out}{extra}"
@@ -249,24 +252,26 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
                    progress: bool = True, datasets_dir: str | Path | None = None,
                    reuse_runs: list[str | Path] = (), executor: str = "local",
                    ray_address: str | None = None, seeds: list[int] | None = None,
-                   settings: list[str] | None = None, no_train: bool = False) -> Path:
+                   settings: list[str] | None = None, no_train: bool = False,
+                   dataset_names: list[str] | None = None) -> Path:
     """Run (or resume) experiment `path` into `out`; `reuse_runs`: experiment folders whose
     finished runs are adopted where a run here would train identically (cross/experiments/reuse.py);
     `executor`: 'local' (one run after another here) or 'ray' (every run a Ray task on the
     cluster `ray_address` / RAY_ADDRESS, or a local Ray instance; `out` must then be a path
-    every node sees). Datasets are prepared here first either way. `seeds` / `settings`: run
-    only those of the file's runs (cross/experiments/plan.py's `plan_experiment`). `no_train`:
-    leave out every run that would have to train (neither finished here nor adoptable from
-    `reuse_runs`); the others are evaluated and analysed as usual and the document names the
-    ones left out, so a long experiment can be summarised while its runs still train."""
+    every node sees). Datasets are prepared here first either way. `seeds` / `settings` /
+    `dataset_names`: run only those of the file's runs (cross/experiments/plan.py's
+    `plan_experiment`). `no_train`: leave out every run that would have to train (neither
+    finished here nor adoptable from `reuse_runs`); the others are evaluated and analysed as
+    usual and the document names the ones left out, so a long experiment can be summarised
+    while its runs still train."""
     if executor not in RUN_EXECUTORS:
         raise ConfigError(f"--executor must be one of {', '.join(RUN_EXECUTORS)}, got "
                           f"{executor!r}.")
     if executor == "ray":
         check_executor("ray")
     t_start = time.perf_counter()
-    plan = plan_experiment(path, out, datasets_dir, seeds=seeds,
-                           settings=settings)   # every run's config validated first
+    plan = plan_experiment(path, out, datasets_dir, seeds=seeds, settings=settings,
+                           dataset_names=dataset_names)   # every run's config validated first
     finished = index_finished_runs(list(reuse_runs))
     exp, out = plan.exp, plan.out
     for a in exp.analyses:
@@ -301,7 +306,8 @@ def run_experiment(path: str | Path, out: str | Path, *, workers: int = 1,
     runs_s = sum(r.time.train_s + r.time.eval_s + r.time.analysis_s for r in rows)
     planned = len(plan.runs) - len(not_trained)
     doc = {"experiment": exp.name, "experiment_file": _rel(plan.source, ROOT),
-           "command": _command(plan, seeds, settings, no_train), "seeds": list(exp.seeds),
+           "command": _command(plan, seeds, settings, no_train, dataset_names),
+           "seeds": list(exp.seeds),
            "splits": list(exp.splits),
            "search": exp.search, "analyses": list(exp.analyses),
            "analysis_splits": plan.analysis_splits if exp.analyses else [],

@@ -172,14 +172,15 @@ class ExperimentPlan:
 def plan_experiment(path: str | Path, out: str | Path,
                     datasets_dir: str | Path | None = None, *,
                     seeds: Sequence[int] | None = None,
-                    settings: Sequence[str] | None = None) -> ExperimentPlan:
+                    settings: Sequence[str] | None = None,
+                    dataset_names: Sequence[str] | None = None) -> ExperimentPlan:
     """Validate the experiment and every run's config (no training, no generation).
 
     `datasets_dir` (default DIR/datasets) holds the generated datasets; experiments may share
     one (names carry the content key), run one after the other then. `seeds` / `settings`
-    (setting folder names): plan only those of the file's runs, so one experiment can be split
-    over sessions or machines (one folder per part) and its full run adopts the parts with
-    `--reuse-runs`."""
+    (setting folder names) / `dataset_names` (the file's `datasets[].name`): plan only those
+    of the file's runs, so one experiment can be split over sessions or machines (one folder
+    per part) and its full run adopts the parts with `--reuse-runs`."""
     path, out = Path(path), Path(out)
     ds_dir = Path(datasets_dir) if datasets_dir is not None else out / "datasets"
     exp = load_config(ExperimentConfig, path)
@@ -202,6 +203,15 @@ def plan_experiment(path: str | Path, out: str | Path,
             raise ConfigError(f"{src}: --settings {' '.join(settings)}: unknown setting "
                               f"{', '.join(repr(n) for n in bad) or '(none given)'}; the file's "
                               f"settings are {', '.join(names)}.")
+    if dataset_names is not None:
+        known = [d.name for d in exp.datasets]
+        bad = [n for n in dataset_names if n not in known]
+        if bad or not dataset_names or len(set(dataset_names)) != len(dataset_names):
+            raise ConfigError(f"{src}: --dataset-names {' '.join(dataset_names)} must be "
+                              f"distinct dataset names of the file's datasets "
+                              f"({', '.join(known)}).")
+        exp = exp.model_copy(update={"datasets": [d for d in exp.datasets
+                                                  if d.name in dataset_names]})
     settings = [s for s in all_settings if settings is None or s.name in settings]
     base_scen = {k[len(SCENARIO_PREFIX):]: v for k, v in exp.overrides.items()
                  if k.startswith(SCENARIO_PREFIX)}
