@@ -185,7 +185,7 @@ claims:
     measure: {experiment: geometry, dataset: kitti-like, split: test_cross, analysis: geometry, row: ground_to_ground, metric: loc_mean_m}
     before: {label: cross, name: CROSS, paper: 1.01}
     after: {label: wo-hr, name: w/o HR, paper: 4.09}
-    why: "a regressed pose is tied to the ground-to-satellite transformation seen in training"
+    why: "a regressed pose is tied to the ground-to-satellite transformation seen in training: on every seed CROSS's ranked score localizes the previous frame zero-shot far better than the satellite (mean 1.76 against 9.28 m), while w/o HR's regression does no better than against the satellite (9.52 against 9.90 m; the geometry analysis, docs/results.md); the gap exceeds the paper's because w/o HR here also localizes worse against the satellite (median 8.40 against 5.71 m)"
   # tab:noise (VIGOR same-area)
   - id: robustness-noise
     kind: bound
