@@ -140,7 +140,7 @@ claims:
     measure: {experiment: supervision, dataset: kitti-like, split: test_cross, setting: ori10_t20_c2f, metric: loc_mean_m}
     before: {label: supervision=weak_2dof, name: 2-DoF weak, paper: 7.04}
     after: {label: supervision=weak_3dof, name: 3-DoF weak, paper: 9.01}
-    why: "as on vigor-like: the 3-DoF ranking compares whole pairs only"
+    why: "the order holds only between two models that do not localize: 3-DoF weak (seeds 0 and 1, 09d63e8's recipe, 2026-12-25) learns which tile a frame belongs to (rank loss ~0.1) but not where in it, its median (19.8 / 23.7 m) beyond always answering the tile centre (15.6 m) at every checkpoint, and 2-DoF weak is near that prior too (median 11.2 / 15.6 / 19.8 m); as on vigor-like, the 3-DoF ranking compares whole pairs only (docs/recipe.md, 'The weak max-pool')"
   # tab:ablation-semantic (VIGOR)
   - id: semantics-wo-sam
     words: "the cross-view semantic retrieval R@1 dropping from around 80 to below 50 [without SAM]"
