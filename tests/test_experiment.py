@@ -314,7 +314,6 @@ def test_seeds_and_settings_plan_a_part_of_the_experiment(tmp_path, capsys):
     assert "-seed1" not in text and not (tmp_path / "part").exists()
 
 
-
 def test_dataset_names_plan_the_part_of_one_dataset(tmp_path, capsys):
     """--dataset-names: the part holds exactly the whole plan's runs of that dataset (same
     configs and run folders' names), in the file's order; an unknown name is refused."""
@@ -339,6 +338,7 @@ def test_dataset_names_plan_the_part_of_one_dataset(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "9 runs = 3 settings x 3 seeds x 1 datasets" in text
     assert "todo  vigor-like/" in text and "kitti-like/" not in text
+
 
 def test_registry_imports_analyses_lazily():
     code = ("import sys; from cross.experiments.plan import plan_experiment; "
